@@ -1,0 +1,32 @@
+cmake_minimum_required(VERSION 3.25)
+project(barcast VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(BARCAST_BUILD_TOOLS "Build the barcast command" ON)
+option(BARCAST_BUILD_TESTS "Build the tests (needs CGAL and GoogleTest)" ON)
+option(BARCAST_BUILD_BENCH "Build the benchmarks (needs Google Benchmark)" ON)
+
+include(GNUInstallDirs)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(BarcastDependencies)
+
+add_subdirectory(lib)
+if(BARCAST_BUILD_TOOLS)
+  add_subdirectory(vdb_tools)
+endif()
+if(BARCAST_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(BARCAST_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
+install(DIRECTORY data/ocio DESTINATION ${CMAKE_INSTALL_DATADIR}/barcast)

@@ -1,0 +1,26 @@
+# Dependencies of the library and tools: all Debian 12 packages (see README).
+
+# Some of Debian's package configs list include directories that do not exist (OpenImageIO names
+# OpenCV's; OpenColorIO's config, installed one level too shallow, computes "/include"). CMake
+# refuses those, so keep the existing ones and add the real directory where needed.
+function(barcast_fix_includes target)
+  get_target_property(_inc ${target} INTERFACE_INCLUDE_DIRECTORIES)
+  set(_kept ${ARGN})
+  foreach(_dir IN LISTS _inc)
+    if(EXISTS "${_dir}" AND NOT _dir STREQUAL "/include")
+      list(APPEND _kept "${_dir}")
+    endif()
+  endforeach()
+  set_target_properties(${target} PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_kept}")
+endfunction()
+
+find_package(glm CONFIG REQUIRED)
+find_package(TBB CONFIG REQUIRED)
+find_package(OpenImageIO CONFIG REQUIRED)
+barcast_fix_includes(OpenImageIO::OpenImageIO)
+find_package(OpenColorIO CONFIG REQUIRED PATHS /usr/share/cmake)
+barcast_fix_includes(OpenColorIO::OpenColorIO /usr/include)
+find_package(nlohmann_json CONFIG REQUIRED)
+if(BARCAST_BUILD_TOOLS)
+  find_package(CLI11 CONFIG REQUIRED)
+endif()

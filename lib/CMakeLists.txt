@@ -1,0 +1,38 @@
+add_library(barcast
+  barcast/camera.cpp
+  barcast/frame_buffer.cpp
+  barcast/freeform.cpp
+  barcast/image_output.cpp
+  barcast/poly1.cpp
+  barcast/polynomial.cpp
+  barcast/quadric.cpp
+  barcast/renderer.cpp
+  barcast/scene_json.cpp
+  barcast/shading.cpp
+  barcast/tape.cpp
+  barcast/work_scene.cpp
+)
+add_library(barcast::barcast ALIAS barcast)
+target_include_directories(barcast PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(barcast
+  PUBLIC glm::glm TBB::tbb nlohmann_json::nlohmann_json
+  PRIVATE OpenImageIO::OpenImageIO OpenColorIO::OpenColorIO)
+target_compile_options(barcast PRIVATE -Wall -Wextra)
+# Where image_output finds barcast's OCIO config when $OCIO is unset: installed, else the source tree.
+target_compile_definitions(barcast PRIVATE
+  BARCAST_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/barcast"
+  BARCAST_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+
+install(TARGETS barcast EXPORT barcastTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY barcast DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+install(EXPORT barcastTargets NAMESPACE barcast:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/barcast)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/barcastConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/barcastConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/barcast)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/barcastConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/barcastConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/barcastConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/barcast)

@@ -1,0 +1,59 @@
+#pragma once
+/// Cameras and the projective map between world space and work space M.
+///
+/// M is the cube [-1,1]^3: x to the right, y up, the screen (near plane) at z = -1 and the far plane
+/// at z = +1. Every pixel's ray is the line (x, y) = const in M, so bars are axis-aligned boxes. The
+/// map M -> world is homogeneous, X = N(m) / W(m), with W > 0 throughout the cube.
+#include <glm/mat4x4.hpp>
+#include <glm/vec3.hpp>
+
+namespace barcast {
+
+struct Camera {
+  enum class Type { Perspective, Orthographic } type = Type::Perspective;
+  glm::dvec3 position{0, 0, 5};
+  glm::dvec3 look_at{0, 0, 0};
+  glm::dvec3 up{0, 1, 0};
+  double fov_y = 40;   ///< perspective: vertical field of view, degrees
+  double height = 2;   ///< orthographic: height of the view in world units (width follows the aspect)
+  double near = 0.1;   ///< distance of the near plane along the view direction
+  double far = 100;    ///< distance of the far plane along the view direction
+};
+
+/// A camera fixed to an image size: the maps that the renderer and the tests share.
+class View {
+ public:
+  View(const Camera& cam, int width, int height);
+
+  const Camera& camera() const { return cam_; }
+  int width() const { return width_; }
+  int height() const { return height_; }
+  bool perspective() const { return cam_.type == Camera::Type::Perspective; }
+
+  /// Homogeneous M -> world: world = (H m).xyz / (H m).w for m = (x, y, z, 1).
+  const glm::dmat4& m_to_world() const { return h_; }
+  /// M coordinates of the centre of pixel (i, j); row 0 is the top of the image.
+  double pixel_x(double i) const { return -1 + (2 * i + 1) / width_; }
+  double pixel_y(double j) const { return 1 - (2 * j + 1) / height_; }
+
+  glm::dvec3 to_world(double x, double y, double z) const;
+  /// W(m) = w0 + w1 z + wx x + wy y (zero slope terms for the standard cameras).
+  double w_at(double x, double y, double z) const;
+
+  /// The world ray of a pixel centre: origin on the near plane, unit direction.
+  void pixel_ray(int i, int j, glm::dvec3& origin, glm::dvec3& dir) const;
+  /// Distance along the pixel ray, as written to the Z channel: from the eye for perspective, from the
+  /// camera plane for orthographic. `len` is the length of the ray's camera-space direction per unit of
+  /// view depth (1 on the axis), see depth_scale.
+  double distance(double x, double y, double z) const;
+  /// Derivative of distance() with respect to z in M at (x, y, z): converts world tolerances to M depth.
+  double distance_per_z(double x, double y, double z) const;
+
+ private:
+  Camera cam_;
+  int width_, height_;
+  double tan_x_, tan_y_, half_w_, half_h_;
+  glm::dmat4 cam_to_world_{1.0}, h_{1.0};
+};
+
+}  // namespace barcast

@@ -1,0 +1,26 @@
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+namespace barcast {
+
+/// Planar float AOV channels of a rendered frame, row-major, row 0 is the TOP row of the image.
+/// Colour is scene-linear and premultiplied by alpha. Pixels with no hit: r=g=b=a=0, z=+inf,
+/// n=0, p=0, id=0 (object ids are >= 1).
+///
+/// Planar storage keeps each AOV contiguous, so passes that touch one channel (depth, ids)
+/// stay cache friendly; writers interleave only when a file format needs it.
+struct FrameBuffer {
+  int width = 0, height = 0;
+  std::vector<float> r, g, b, a, z, nx, ny, nz, px, py, pz, id;
+  /// Allocates every channel for a w x h frame and fills it with the no-hit values above,
+  /// so a renderer only has to write the pixels it hits. Throws std::invalid_argument if
+  /// w or h is negative (a programming error, not user input).
+  void resize(int w, int h);
+  /// Offset of pixel (x, y) within every channel vector.
+  size_t index(int x, int y) const { return size_t(y) * size_t(width) + size_t(x); }
+};
+
+}  // namespace barcast

@@ -1,0 +1,42 @@
+#pragma once
+/// The scene tree as the user describes it: primitives in their own frames, CSG constructors over
+/// children, and an affine transform on every node that applies to its whole subtree.
+#include <string>
+#include <vector>
+
+#include <glm/mat4x4.hpp>
+
+#include "freeform.h"
+#include "polynomial.h"
+#include "quadric.h"
+
+namespace barcast {
+
+enum class NodeKind {
+  Quadric,        ///< any quadric, including the named primitives (sphere, cylinder, ...)
+  Polynomial,     ///< algebraic surface of any degree
+  Freeform,       ///< base quadric + perturbations
+  Union,          ///< max of children
+  Intersection,   ///< min of children
+  Difference,     ///< first child minus the others: min(f0, -f1, ...)
+  Complement,     ///< -f
+  RUnion,         ///< R-function union with parameter alpha (alpha = 1: max)
+  RIntersection,  ///< R-function intersection with parameter alpha (alpha = 1: min)
+  RDifference,    ///< R-intersection with the complement of the second child
+  BlendUnion,     ///< R0 union plus a0 / (1 + (f1/a1)^2 + (f2/a2)^2)
+};
+
+struct Node {
+  NodeKind kind = NodeKind::Union;
+  Quadric quadric;
+  Polynomial polynomial;
+  Freeform freeform;
+  std::vector<Node> children;
+  double alpha = 1, a0 = 0, a1 = 1, a2 = 1;
+  glm::dmat4 to_parent{1.0};  ///< affine map of this node's frame into its parent's
+  int material = -1;          ///< index into Scene::materials; -1 inherits from the parent
+  int id = 0;                 ///< object id written to the id AOV; 0 inherits from the parent
+  std::string where;          ///< JSON path of the node, for messages
+};
+
+}  // namespace barcast

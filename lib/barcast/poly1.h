@@ -1,0 +1,51 @@
+#pragma once
+/// Univariate polynomials: what every object becomes along one pixel's ray in work space M, where the
+/// ray is the line (x, y) = const (the seed's one-pixel "slice" test with fewer coefficients).
+#include <array>
+#include <cmath>
+
+#include "box.h"
+#include "interval.h"
+
+namespace barcast {
+
+struct Poly1 {
+  static constexpr int kMaxDegree = 24;
+  int degree = 0;
+  std::array<double, kMaxDegree + 1> c{};  ///< ascending powers
+  /// Bound on the error of the coefficients themselves (from forming them at a pixel), valid for
+  /// |t| <= 1, which is all of work space M; added to every bound.
+  double coefficient_error = 0;
+
+  double eval(double t) const {
+    double v = c[degree];
+    for (int i = degree - 1; i >= 0; --i) v = v * t + c[i];
+    return v;
+  }
+  double derivative(double t) const {
+    double v = 0;
+    for (int i = degree; i >= 1; --i) v = v * t + i * c[i];
+    return v;
+  }
+  /// Conservative range over [a, b]: Taylor form at the centre, with the linear and quadratic terms
+  /// bounded together exactly (they dominate on short spans), the higher terms term by term, and the
+  /// whole widened by an a-posteriori bound of the rounding error.
+  Interval bound(double a, double b) const;
+};
+
+/// Exact range of g*d + q*d^2 over d in [-h, h]: the linear-plus-quadratic part of a centred form.
+inline void linear_quadratic_range(double g, double q, double h, double& lo, double& hi) {
+  double vp = (q * h + g) * h, vm = (q * h - g) * h;
+  lo = std::min(vp, vm);
+  hi = std::max(vp, vm);
+  if (q != 0) {
+    double d = -g / (2 * q);
+    if (std::fabs(d) < h) {
+      double v = -g * g / (4 * q);
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+  }
+}
+
+}  // namespace barcast

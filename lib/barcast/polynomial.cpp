@@ -1,0 +1,215 @@
+#include "polynomial.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace barcast {
+
+Polynomial::Polynomial(int degree) : degree_(degree), n_(degree + 1), c_(size_t(n_) * n_ * n_, 0.0) {
+  if (degree < 0 || degree > kMaxDegree) throw std::invalid_argument("polynomial degree out of range");
+}
+
+Polynomial Polynomial::from_terms(const std::vector<Monomial>& terms) {
+  int d = 0;
+  for (const auto& t : terms) d = std::max(d, t.i + t.j + t.k);
+  Polynomial p(d);
+  for (const auto& t : terms) p.c_[p.index(t.i, t.j, t.k)] += t.coef;
+  p.prepare();
+  return p;
+}
+
+std::vector<Monomial> Polynomial::terms() const {
+  std::vector<Monomial> out;
+  for (const auto& t : nonzero_) out.push_back({c_[t.index], t.i, t.j, t.k});
+  return out;
+}
+
+void Polynomial::prepare() {
+  nonzero_.clear();
+  fill_.clear();
+  shifted_.clear();
+  for (auto& s : shift_) s.clear();
+  std::vector<char> pattern(c_.size(), 0);
+  for (int k = 0; k <= degree_; ++k)
+    for (int j = 0; j + k <= degree_; ++j)
+      for (int i = 0; i + j + k <= degree_; ++i) {
+        int id = index(i, j, k);
+        if (c_[id] != 0) {
+          nonzero_.push_back({id, uint8_t(i), uint8_t(j), uint8_t(k)});
+          pattern[id] = 1;
+        }
+      }
+  // Shifting variable v mixes the coefficients along each line of exponents of v; a line needs it only
+  // if it holds a term with a positive exponent of v, and then fills every lower exponent.
+  const int stride[3] = {1, n_, n_ * n_};
+  for (int v = 0; v < 3; ++v) {
+    int a = (v + 1) % 3, b = (v + 2) % 3;
+    for (int eb = 0; eb <= degree_; ++eb)
+      for (int ea = 0; ea + eb <= degree_; ++ea) {
+        int base = ea * stride[a] + eb * stride[b];
+        int top = -1;
+        for (int e = 1; e + ea + eb <= degree_; ++e)
+          if (pattern[base + e * stride[v]]) top = e;
+        if (top < 1) continue;
+        shift_[v].push_back({base, stride[v], top + 1});
+        for (int e = 0; e <= top; ++e) {
+          int id = base + e * stride[v];
+          if (!pattern[id]) {
+            pattern[id] = 1;
+            if (c_[id] == 0) fill_.push_back(id);
+          }
+        }
+      }
+  }
+  for (int v = 0; v < 3; ++v) linear_[v] = square_[v] = -1;
+  for (int k = 0; k <= degree_; ++k)
+    for (int j = 0; j + k <= degree_; ++j)
+      for (int i = 0; i + j + k <= degree_; ++i) {
+        int id = index(i, j, k);
+        if (!pattern[id] || id == 0) continue;
+        int e[3] = {i, j, k};
+        bool pure = false;
+        for (int v = 0; v < 3; ++v)
+          if (e[v] == i + j + k && e[v] <= 2) {
+            (e[v] == 1 ? linear_[v] : square_[v]) = id;
+            pure = true;
+          }
+        if (!pure) shifted_.push_back({id, uint8_t(i), uint8_t(j), uint8_t(k)});
+      }
+}
+
+double Polynomial::eval(const glm::dvec3& x) const {
+  double px[kMaxDegree + 1], py[kMaxDegree + 1], pz[kMaxDegree + 1];
+  px[0] = py[0] = pz[0] = 1;
+  for (int e = 1; e <= degree_; ++e) px[e] = px[e - 1] * x.x, py[e] = py[e - 1] * x.y, pz[e] = pz[e - 1] * x.z;
+  double v = 0;
+  for (const auto& t : nonzero_) v += c_[t.index] * px[t.i] * py[t.j] * pz[t.k];
+  return v;
+}
+
+glm::dvec3 Polynomial::gradient(const glm::dvec3& x) const {
+  double px[kMaxDegree + 1], py[kMaxDegree + 1], pz[kMaxDegree + 1];
+  px[0] = py[0] = pz[0] = 1;
+  for (int e = 1; e <= degree_; ++e) px[e] = px[e - 1] * x.x, py[e] = py[e - 1] * x.y, pz[e] = pz[e - 1] * x.z;
+  glm::dvec3 g(0);
+  for (const auto& t : nonzero_) {
+    double a = c_[t.index];
+    if (t.i) g.x += a * t.i * px[t.i - 1] * py[t.j] * pz[t.k];
+    if (t.j) g.y += a * t.j * px[t.i] * py[t.j - 1] * pz[t.k];
+    if (t.k) g.z += a * t.k * px[t.i] * py[t.j] * pz[t.k - 1];
+  }
+  return g;
+}
+
+Polynomial Polynomial::product(const Polynomial& a, const Polynomial& b) {
+  Polynomial r(a.degree_ + b.degree_);
+  for (const auto& s : a.nonzero_)
+    for (const auto& t : b.nonzero_)
+      r.c_[r.index(s.i + t.i, s.j + t.j, s.k + t.k)] += a.c_[s.index] * b.c_[t.index];
+  r.prepare();
+  return r;
+}
+
+void Polynomial::add_scaled(const Polynomial& o, double s) {
+  for (const auto& t : o.nonzero_) c_[index(t.i, t.j, t.k)] += s * o.c_[t.index];
+}
+
+Polynomial Polynomial::mapped(const glm::dmat4& g) const {
+  // Linear forms of m: row r of G (glm is column-major: g[col][row]).
+  auto row = [&](int r) {
+    return Polynomial::from_terms({{g[0][r], 1, 0, 0}, {g[1][r], 0, 1, 0}, {g[2][r], 0, 0, 1}, {g[3][r], 0, 0, 0}});
+  };
+  Polynomial one = Polynomial::from_terms({{1.0, 0, 0, 0}});
+  std::vector<Polynomial> pw[4];
+  for (int r = 0; r < 4; ++r) {
+    Polynomial base = row(r);
+    pw[r].push_back(one);
+    for (int e = 1; e <= degree_; ++e) pw[r].push_back(product(pw[r].back(), base));
+  }
+  Polynomial out(degree_);
+  for (const auto& t : nonzero_) {
+    Polynomial m = product(product(pw[0][t.i], pw[1][t.j]), product(pw[2][t.k], pw[3][degree_ - t.i - t.j - t.k]));
+    out.add_scaled(m, c_[t.index]);
+  }
+  // Cancellation leaves tiny residues where exact arithmetic gives zero; drop those far below the
+  // largest coefficient so the sparsity that makes bounds cheap survives a rotation-free map.
+  double big = 0;
+  for (double v : out.c_) big = std::max(big, std::fabs(v));
+  for (double& v : out.c_)
+    if (std::fabs(v) <= big * 0x1p-60) v = 0;
+  out.prepare();
+  return out;
+}
+
+Polynomial Polynomial::scaled(double s) const {
+  Polynomial r = *this;
+  for (double& v : r.c_) v *= s;
+  r.prepare();
+  return r;
+}
+
+Polynomial Polynomial::negated() const { return scaled(-1.0); }
+
+Interval Polynomial::bound(const Box3& box) const {
+  CentredBox cb(box);
+  thread_local std::vector<double> t;
+  if (t.size() < c_.size()) t.resize(c_.size());
+  for (const auto& s : nonzero_) t[s.index] = c_[s.index];
+  for (int id : fill_) t[id] = 0;
+  t[0] = c_[0];
+  for (int v = 0; v < 3; ++v) {
+    double s = cb.c[v];
+    if (s == 0) continue;
+    for (const Line& l : shift_[v]) {
+      double* a = t.data() + l.base;
+      int n = l.length - 1;
+      for (int i = 0; i < n; ++i)
+        for (int j = n - 1; j >= i; --j) a[j * l.stride] += s * a[(j + 1) * l.stride];
+    }
+  }
+  double hp[3][kMaxDegree + 1], ap[3][kMaxDegree + 1];
+  for (int v = 0; v < 3; ++v) {
+    hp[v][0] = ap[v][0] = 1;
+    double av = std::fabs(cb.c[v]) + cb.h[v];
+    for (int e = 1; e <= degree_; ++e) hp[v][e] = hp[v][e - 1] * cb.h[v], ap[v][e] = ap[v][e - 1] * av;
+  }
+  double lo = t[0], hi = t[0];
+  for (int v = 0; v < 3; ++v) {
+    double g = linear_[v] >= 0 ? t[linear_[v]] : 0, q = square_[v] >= 0 ? t[square_[v]] : 0;
+    double l, u;
+    linear_quadratic_range(g, q, cb.h[v], l, u);
+    lo += l, hi += u;
+  }
+  for (const auto& s : shifted_) {
+    double v = t[s.index] * hp[0][s.i] * hp[1][s.j] * hp[2][s.k];
+    if (s.i % 2 == 0 && s.j % 2 == 0 && s.k % 2 == 0) {
+      (v < 0 ? lo : hi) += v;
+    } else {
+      lo -= std::fabs(v);
+      hi += std::fabs(v);
+    }
+  }
+  double mag = 0;
+  for (const auto& s : nonzero_) mag += std::fabs(c_[s.index]) * ap[0][s.i] * ap[1][s.j] * ap[2][s.k];
+  double ops = 6.0 * degree_ + double(shifted_.size()) + 16;
+  return widen({lo, hi}, mag * ops * 0x1p-51);
+}
+
+Poly1 Polynomial::along_z(double x, double y) const {
+  Poly1 p;
+  p.degree = degree_;
+  double px[kMaxDegree + 1], py[kMaxDegree + 1];
+  px[0] = py[0] = 1;
+  for (int e = 1; e <= degree_; ++e) px[e] = px[e - 1] * x, py[e] = py[e - 1] * y;
+  double mag = 0;
+  for (const auto& t : nonzero_) {
+    double v = c_[t.index] * px[t.i] * py[t.j];
+    p.c[t.k] += v;
+    mag += std::fabs(v);
+  }
+  p.coefficient_error = mag * (2.0 * degree_ + 4) * 0x1p-52;
+  return p;
+}
+
+}  // namespace barcast

@@ -1,0 +1,74 @@
+#pragma once
+/// Algebraic surfaces: polynomials in x, y, z of any degree (the tanglecube is one), inside where p >= 0.
+///
+/// Stored densely by exponent so that a projective substitution (work space M) and the Taylor shift
+/// of the centred bar test are plain array loops; the sparsity pattern is analysed once (`prepare`)
+/// so the shift touches only lines that hold a non-constant term (a separable quartic shifts three
+/// short lines, not 125 coefficients).
+#include <cstdint>
+#include <vector>
+
+#include <glm/mat4x4.hpp>
+#include <glm/vec3.hpp>
+
+#include "box.h"
+#include "interval.h"
+#include "poly1.h"
+
+namespace barcast {
+
+struct Monomial {
+  double coef;
+  int i, j, k;  ///< coef * x^i y^j z^k
+};
+
+class Polynomial {
+ public:
+  static constexpr int kMaxDegree = Poly1::kMaxDegree;
+
+  Polynomial() = default;
+  explicit Polynomial(int degree);
+  static Polynomial from_terms(const std::vector<Monomial>& terms);
+
+  int degree() const { return degree_; }
+  double coefficient(int i, int j, int k) const { return c_[index(i, j, k)]; }
+  std::vector<Monomial> terms() const;
+
+  double eval(const glm::dvec3& x) const;
+  glm::dvec3 gradient(const glm::dvec3& x) const;
+
+  /// The same zero set seen through the homogeneous map m -> G m: W(m)^d p(N(m)/W(m)), where
+  /// N is the first three rows of G and W the last. Sign is kept where W > 0.
+  Polynomial mapped(const glm::dmat4& g) const;
+  Polynomial negated() const;
+  Polynomial scaled(double s) const;
+
+  /// Conservative range over a box by the centred (Taylor) form; see Quadric::bound.
+  Interval bound(const Box3& box) const;
+  /// The restriction to the line (x, y) = const.
+  Poly1 along_z(double x, double y) const;
+
+ private:
+  int index(int i, int j, int k) const { return i + n_ * (j + n_ * k); }
+  void prepare();
+  static Polynomial product(const Polynomial& a, const Polynomial& b);
+  void add_scaled(const Polynomial& other, double s);
+
+  struct Line {
+    int base, stride, length;  ///< coefficients base + s*stride, s < length, shifted together
+  };
+  struct Term {
+    int index;
+    uint8_t i, j, k;
+  };
+  int degree_ = 0, n_ = 1;
+  std::vector<double> c_{0.0};
+  // Analysis of the sparsity pattern (prepare()).
+  std::vector<Term> nonzero_;       ///< terms of p itself
+  std::vector<int> fill_;           ///< indices the Taylor shift fills in that p has as zeros
+  std::vector<Line> shift_[3];      ///< lines shifted per variable
+  std::vector<Term> shifted_;       ///< non-constant terms of the shifted form, except pure d and d^2
+  int linear_[3] = {-1, -1, -1}, square_[3] = {-1, -1, -1};
+};
+
+}  // namespace barcast

@@ -1,0 +1,40 @@
+#pragma once
+/// Recursive multi-level ray casting (the seed's algorithm) over a WorkScene.
+///
+/// The screen is a quadtree of bars, full-depth boxes in work space M. Each bar bounds the scene over
+/// its remaining column; "outside" drops the bar and all its pixels, otherwise the tape is simplified
+/// for the bar and the first slab in depth that may hold the surface is found by galloping from the
+/// depth the parent proved empty. Children start there. One-pixel bars search the ray's 1-D restriction
+/// the same way down to the world-space tolerance, then refine the bracketed root by false position.
+#include <atomic>
+#include <cstdint>
+#include <functional>
+
+#include "frame_buffer.h"
+#include "scene.h"
+
+namespace barcast {
+
+struct RenderOptions {
+  int threads = 0;            ///< 0: all cores
+  double tolerance = -1;      ///< world units along the ray; < 0: the scene's
+  /// Called now and then from a worker thread with the fraction of pixels decided so far.
+  std::function<void(double)> progress;
+};
+
+struct RenderStats {
+  double render_seconds = 0;  ///< mapping to M, casting and shading; not loading
+  uint64_t pixels = 0, hit_pixels = 0;
+  uint64_t bar_tests = 0;     ///< box bounds of the scene over bars (columns and depth slabs)
+  uint64_t depth_steps = 0;   ///< 1-D bounds along one-pixel bars
+  uint64_t point_evals = 0;   ///< point values along rays
+  uint64_t bars_culled = 0;   ///< bars dropped with all their pixels
+  uint64_t tape_instructions = 0, tape_bars = 0;  ///< sum of tape lengths over bar tests, and their count
+  uint64_t unreachable_tolerance = 0;  ///< pixels whose depth resolution in M is coarser than the tolerance
+  int threads = 0;
+  double tolerance = 0;
+};
+
+FrameBuffer render(const Scene& scene, const RenderOptions& opt, RenderStats* stats = nullptr);
+
+}  // namespace barcast

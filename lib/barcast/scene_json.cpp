@@ -1,0 +1,498 @@
+#include "scene_json.h"
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <glm/geometric.hpp>
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "error.h"
+
+namespace barcast {
+
+namespace {
+
+using nlohmann::json;
+
+/// A JSON value with its path, so every complaint can say where it is.
+class Value {
+ public:
+  Value(const json& j, std::string path, const std::string& source) : j_(j), path_(std::move(path)), src_(source) {}
+
+  [[noreturn]] void fail(const std::string& what) const { throw Error(src_ + ": " + path_ + ": " + what); }
+  const std::string& path() const { return path_; }
+  const json& raw() const { return j_; }
+
+  bool has(const char* key) const { return j_.is_object() && j_.contains(key); }
+  Value operator[](const char* key) const {
+    if (!has(key)) fail(std::string("missing field \"") + key + "\"");
+    return Value(j_.at(key), path_ + "." + key, src_);
+  }
+  Value at(size_t i) const { return Value(j_.at(i), path_ + "[" + std::to_string(i) + "]", src_); }
+  size_t size() const { return j_.size(); }
+
+  void expect_object(std::initializer_list<const char*> allowed) const {
+    if (!j_.is_object()) fail("expected an object");
+    std::set<std::string> ok(allowed.begin(), allowed.end());
+    for (auto it = j_.begin(); it != j_.end(); ++it)
+      if (!ok.count(it.key())) {
+        std::string list;
+        for (const auto& k : ok) list += (list.empty() ? "" : ", ") + k;
+        Value(it.value(), path_ + "." + it.key(), src_).fail("unknown field (expected one of: " + list + ")");
+      }
+  }
+  const json& array(size_t min_size = 0) const {
+    if (!j_.is_array()) fail("expected an array");
+    if (j_.size() < min_size) fail("expected at least " + std::to_string(min_size) + " elements");
+    return j_;
+  }
+  double number() const {
+    if (!j_.is_number()) fail("expected a number");
+    double v = j_.get<double>();
+    if (!std::isfinite(v)) fail("expected a finite number");
+    return v;
+  }
+  double positive() const {
+    if (!j_.is_number() || !(j_.get<double>() > 0) || !std::isfinite(j_.get<double>())) fail("expected a positive number");
+    return j_.get<double>();
+  }
+  double nonnegative() const {
+    if (!j_.is_number() || !(j_.get<double>() >= 0) || !std::isfinite(j_.get<double>()))
+      fail("expected a non-negative number");
+    return j_.get<double>();
+  }
+  double in_range(double lo, double hi) const {
+    double v = number();
+    if (v < lo || v > hi) {
+      std::ostringstream s;
+      s << "expected a number in [" << lo << ", " << hi << "]";
+      fail(s.str());
+    }
+    return v;
+  }
+  int integer(int lo, int hi) const {
+    if (!j_.is_number_integer()) fail("expected an integer");
+    long long v = j_.get<long long>();
+    if (v < lo || v > hi) fail("expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    return int(v);
+  }
+  std::string string() const {
+    if (!j_.is_string()) fail("expected a string");
+    return j_.get<std::string>();
+  }
+  glm::dvec3 vec3() const {
+    if (!j_.is_array() || j_.size() != 3) fail("expected an array of 3 numbers");
+    return {at(0).number(), at(1).number(), at(2).number()};
+  }
+  glm::dvec3 direction() const {
+    glm::dvec3 v = vec3();
+    if (glm::length(v) == 0) fail("expected a non-zero direction");
+    return glm::normalize(v);
+  }
+  glm::dvec3 color() const {
+    glm::dvec3 c = vec3();
+    if (c.r < 0 || c.g < 0 || c.b < 0) fail("expected a non-negative colour");
+    return c;
+  }
+
+ private:
+  const json& j_;
+  std::string path_;
+  const std::string& src_;
+};
+
+// An orthonormal frame whose local +z is `axis`.
+glm::dmat4 frame_along(const glm::dvec3& axis) {
+  glm::dvec3 z = glm::normalize(axis);
+  glm::dvec3 t = std::fabs(z.x) < 0.9 ? glm::dvec3(1, 0, 0) : glm::dvec3(0, 1, 0);
+  glm::dvec3 x = glm::normalize(glm::cross(t, z)), y = glm::cross(z, x);
+  glm::dmat4 m(1.0);
+  m[0] = glm::dvec4(x, 0), m[1] = glm::dvec4(y, 0), m[2] = glm::dvec4(z, 0);
+  return m;
+}
+
+glm::dmat4 parse_transform(const Value& v) {
+  v.expect_object({"translate", "rotate", "scale", "matrix"});
+  if (v.has("matrix")) {
+    if (v.has("translate") || v.has("rotate") || v.has("scale"))
+      v.fail("\"matrix\" cannot be combined with translate/rotate/scale");
+    Value m = v["matrix"];
+    if (!m.raw().is_array() || m.size() != 16) m.fail("expected 16 numbers (row-major 4x4)");
+    glm::dmat4 r;
+    for (int row = 0; row < 4; ++row)
+      for (int col = 0; col < 4; ++col) r[col][row] = m.at(size_t(row * 4 + col)).number();
+    if (r[0][3] != 0 || r[1][3] != 0 || r[2][3] != 0 || r[3][3] != 1)
+      m.fail("expected an affine matrix (last row 0 0 0 1)");
+    if (std::fabs(glm::determinant(glm::dmat3(r))) < 1e-300) m.fail("matrix is singular");
+    return r;
+  }
+  glm::dmat4 s(1.0), rot(1.0), t(1.0);
+  if (v.has("scale")) {
+    Value sv = v["scale"];
+    glm::dvec3 k = sv.raw().is_array() ? sv.vec3() : glm::dvec3(sv.number());
+    if (k.x == 0 || k.y == 0 || k.z == 0) sv.fail("scale factors must be non-zero");
+    s = glm::scale(glm::dmat4(1.0), k);
+  }
+  if (v.has("rotate")) {
+    glm::dvec3 a = v["rotate"].vec3();
+    rot = glm::rotate(glm::dmat4(1.0), glm::radians(a.z), {0, 0, 1}) *
+          glm::rotate(glm::dmat4(1.0), glm::radians(a.y), {0, 1, 0}) *
+          glm::rotate(glm::dmat4(1.0), glm::radians(a.x), {1, 0, 0});
+  }
+  if (v.has("translate")) t = glm::translate(glm::dmat4(1.0), v["translate"].vec3());
+  return t * rot * s;
+}
+
+Quadric q_from(std::array<double, 10> c) { return Quadric::from_coefficients(c); }
+
+struct Parser {
+  const std::string& source;
+  std::map<std::string, int> materials;
+
+  static constexpr const char* kCommon[] = {"type", "material", "id", "transform", "name"};
+
+  void common(const Value& v, Node& n, std::initializer_list<const char*> own) {
+    std::vector<const char*> allowed(std::begin(kCommon), std::end(kCommon));
+    allowed.insert(allowed.end(), own.begin(), own.end());
+    if (!v.raw().is_object()) v.fail("expected an object");
+    for (auto it = v.raw().begin(); it != v.raw().end(); ++it) {
+      bool ok = false;
+      for (const char* a : allowed) ok |= it.key() == a;
+      if (!ok) {
+        std::string list;
+        for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
+        Value(it.value(), v.path() + "." + it.key(), source).fail("unknown field (expected one of: " + list + ")");
+      }
+    }
+    if (v.has("material")) {
+      Value m = v["material"];
+      auto it = materials.find(m.string());
+      if (it == materials.end()) m.fail("unknown material \"" + m.string() + "\"");
+      n.material = it->second;
+    }
+    if (v.has("id")) n.id = v["id"].integer(1, 1 << 24);
+    if (v.has("transform")) n.to_parent = parse_transform(v["transform"]);
+    n.where = v.path();
+  }
+
+  Node quadric_node(Quadric q, const glm::dmat4& placement) {
+    Node n;
+    n.kind = NodeKind::Quadric;
+    n.quadric = q;
+    n.to_parent = placement;
+    return n;
+  }
+
+  // A named quadric primitive: the canonical quadric in its own frame plus where that frame sits.
+  // Keeping centres in the transform (not in the coefficients) is what keeps objects far from the
+  // origin precise: the translation cancels against the camera before anything is squared.
+  Node primitive(const Value& v, const std::string& type) {
+    Node n;
+    auto at = [&](const char* key) { return v.has(key) ? v[key].vec3() : glm::dvec3(0); };
+    auto axis = [&]() { return v.has("axis") ? v["axis"].direction() : glm::dvec3(0, 1, 0); };
+    if (type == "sphere") {
+      common(v, n, {"center", "radius"});
+      double r = v["radius"].positive();
+      n = with(n, quadric_node(q_from({-1, -1, -1, 0, 0, 0, 0, 0, 0, r * r}), glm::translate(glm::dmat4(1.0), at("center"))));
+    } else if (type == "ellipsoid") {
+      common(v, n, {"center", "radii", "rotate"});
+      Value rv = v["radii"];
+      glm::dvec3 r = rv.vec3();
+      if (r.x <= 0 || r.y <= 0 || r.z <= 0) rv.fail("expected three positive radii");
+      glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("center"));
+      if (v.has("rotate")) {
+        glm::dvec3 a = v["rotate"].vec3();
+        place = place * glm::rotate(glm::dmat4(1.0), glm::radians(a.z), {0, 0, 1}) *
+                glm::rotate(glm::dmat4(1.0), glm::radians(a.y), {0, 1, 0}) *
+                glm::rotate(glm::dmat4(1.0), glm::radians(a.x), {1, 0, 0});
+      }
+      n = with(n, quadric_node(q_from({-1 / (r.x * r.x), -1 / (r.y * r.y), -1 / (r.z * r.z), 0, 0, 0, 0, 0, 0, 1}), place));
+    } else if (type == "cylinder") {
+      common(v, n, {"center", "axis", "radius", "height"});
+      double r = v["radius"].positive();
+      glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("center")) * frame_along(axis());
+      Node cyl = quadric_node(q_from({-1, -1, 0, 0, 0, 0, 0, 0, 0, r * r}), place);
+      if (v.has("height")) {
+        double h = v["height"].positive() / 2;
+        n = with(n, capped(cyl, quadric_node(q_from({0, 0, -1, 0, 0, 0, 0, 0, 0, h * h}), place)));
+      } else {
+        n = with(n, cyl);
+      }
+    } else if (type == "cone") {
+      common(v, n, {"apex", "axis", "angle", "height"});
+      double a = v["angle"].in_range(1e-6, 89.999);
+      double t = std::tan(glm::radians(a));
+      glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("apex")) * frame_along(axis());
+      // Double cone around +z: z^2 tan^2 - x^2 - y^2 >= 0.
+      Node cone = quadric_node(q_from({-1, -1, t * t, 0, 0, 0, 0, 0, 0, 0}), place);
+      if (v.has("height")) {
+        double h = v["height"].positive() / 2;  // keep the nappe along +axis, up to the height
+        n = with(n, capped(cone, quadric_node(q_from({0, 0, -1, 0, 0, 0, 0, 0, 2 * h, 0}), place)));
+      } else {
+        n = with(n, cone);
+      }
+    } else if (type == "paraboloid") {
+      common(v, n, {"vertex", "axis", "curvature"});
+      double k = v["curvature"].positive();
+      glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("vertex")) * frame_along(axis());
+      n = with(n, quadric_node(q_from({-k, -k, 0, 0, 0, 0, 0, 0, 1, 0}), place));
+    } else if (type == "hyperboloid") {
+      common(v, n, {"center", "axis", "radius", "slope", "sheets"});
+      double r = v["radius"].positive(), s = v.has("slope") ? v["slope"].positive() : 1.0;
+      int sheets = v.has("sheets") ? v["sheets"].integer(1, 2) : 1;
+      glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("center")) * frame_along(axis());
+      // One sheet: x^2 + y^2 <= r^2 + s^2 z^2. Two sheets: s^2 z^2 >= x^2 + y^2 + r^2.
+      Quadric q = sheets == 1 ? q_from({-1, -1, s * s, 0, 0, 0, 0, 0, 0, r * r}) : q_from({-1, -1, s * s, 0, 0, 0, 0, 0, 0, -r * r});
+      n = with(n, quadric_node(q, place));
+    } else if (type == "half_space") {
+      common(v, n, {"normal", "point"});
+      glm::dvec3 nn = v["normal"].direction();
+      glm::dvec3 p = at("point");
+      // Inside is the side the normal points away from: -(n.(x - p)) >= 0.
+      n = with(n, quadric_node(q_from({0, 0, 0, 0, 0, 0, -nn.x, -nn.y, -nn.z, glm::dot(nn, p)}), glm::dmat4(1.0)));
+    } else if (type == "quadric") {
+      common(v, n, {"coefficients", "inside"});
+      Value cv = v["coefficients"];
+      if (!cv.raw().is_array() || cv.size() != 10) cv.fail("expected 10 numbers: xx yy zz xy xz yz x y z c");
+      std::array<double, 10> c;
+      for (size_t i = 0; i < 10; ++i) c[i] = cv.at(i).number();
+      Quadric q = q_from(c);
+      if (inside_negative(v)) q = q.negated();
+      n = with(n, quadric_node(q, glm::dmat4(1.0)));
+    } else {
+      v["type"].fail("unknown object type \"" + type + "\"");
+    }
+    return n;
+  }
+
+  static bool inside_negative(const Value& v) {
+    if (!v.has("inside")) return false;
+    std::string s = v["inside"].string();
+    if (s == "positive") return false;
+    if (s == "negative") return true;
+    v["inside"].fail("expected \"positive\" or \"negative\"");
+  }
+
+  // Node `shape` placed under the user's transform/material/id carried by `outer`.
+  static Node with(const Node& outer, Node shape) {
+    shape.to_parent = outer.to_parent * shape.to_parent;
+    shape.material = outer.material;
+    shape.id = outer.id;
+    shape.where = outer.where;
+    return shape;
+  }
+  static Node capped(Node a, Node b) {
+    Node n;
+    n.kind = NodeKind::Intersection;
+    n.children = {std::move(a), std::move(b)};
+    return n;
+  }
+
+  // Quadric-valued node for the base and supports of freeforms: any quadric primitive, flattened to
+  // one quadric in the freeform's frame.
+  Quadric quadric_of(const Value& v) {
+    Node n = object(v);
+    if (n.kind != NodeKind::Quadric) v.fail("expected a single quadric (sphere, ellipsoid, cylinder, paraboloid, hyperboloid, half_space, quadric)");
+    return n.quadric.mapped(glm::inverse(n.to_parent));
+  }
+
+  Node object(const Value& v) {
+    if (!v.raw().is_object()) v.fail("expected an object");
+    std::string type = v["type"].string();
+    Node n;
+    auto children = [&](size_t min) {
+      Value c = v["children"];
+      c.array(min);
+      for (size_t i = 0; i < c.size(); ++i) n.children.push_back(object(c.at(i)));
+    };
+    if (type == "union" || type == "group" || type == "intersection") {
+      common(v, n, {"children"});
+      n.kind = type == "intersection" ? NodeKind::Intersection : NodeKind::Union;
+      children(1);
+    } else if (type == "difference") {
+      common(v, n, {"children"});
+      n.kind = NodeKind::Difference;
+      children(2);
+    } else if (type == "complement") {
+      common(v, n, {"child"});
+      n.kind = NodeKind::Complement;
+      n.children.push_back(object(v["child"]));
+    } else if (type == "r_union" || type == "r_intersection" || type == "r_difference") {
+      common(v, n, {"children", "alpha"});
+      n.kind = type == "r_union" ? NodeKind::RUnion : type == "r_intersection" ? NodeKind::RIntersection : NodeKind::RDifference;
+      n.alpha = v.has("alpha") ? v["alpha"].in_range(-0.999, 1.0) : 0.0;
+      children(2);
+    } else if (type == "blend_union") {
+      common(v, n, {"children", "a0", "a1", "a2"});
+      n.kind = NodeKind::BlendUnion;
+      n.a0 = v["a0"].number();
+      n.a1 = v["a1"].positive();
+      n.a2 = v["a2"].positive();
+      children(2);
+    } else if (type == "freeform") {
+      common(v, n, {"base", "perturbations"});
+      n.kind = NodeKind::Freeform;
+      n.freeform.base = quadric_of(v["base"]);
+      Value ps = v["perturbations"];
+      ps.array();
+      for (size_t i = 0; i < ps.size(); ++i) {
+        Value p = ps.at(i);
+        p.expect_object({"weight", "support"});
+        n.freeform.perturbations.push_back({p["weight"].number(), quadric_of(p["support"])});
+      }
+    } else if (type == "polynomial") {
+      common(v, n, {"terms", "inside"});
+      Value ts = v["terms"];
+      ts.array(1);
+      std::vector<Monomial> terms;
+      for (size_t i = 0; i < ts.size(); ++i) {
+        Value t = ts.at(i);
+        if (!t.raw().is_array() || t.size() != 4) t.fail("expected [coefficient, i, j, k] for coefficient * x^i y^j z^k");
+        terms.push_back({t.at(0).number(), t.at(1).integer(0, 24), t.at(2).integer(0, 24), t.at(3).integer(0, 24)});
+        if (terms.back().i + terms.back().j + terms.back().k > Polynomial::kMaxDegree)
+          t.fail("degree above " + std::to_string(Polynomial::kMaxDegree));
+      }
+      n.kind = NodeKind::Polynomial;
+      n.polynomial = Polynomial::from_terms(terms);
+      if (inside_negative(v)) n.polynomial = n.polynomial.negated();
+    } else {
+      return primitive(v, type);
+    }
+    return n;
+  }
+};
+
+Camera parse_camera(const Value& v) {
+  v.expect_object({"type", "position", "look_at", "up", "fov", "focal", "aperture", "height", "near", "far"});
+  Camera c;
+  std::string type = v.has("type") ? v["type"].string() : "perspective";
+  if (type == "perspective") {
+    c.type = Camera::Type::Perspective;
+    if (v.has("height")) v["height"].fail("\"height\" is for orthographic cameras");
+  } else if (type == "orthographic") {
+    c.type = Camera::Type::Orthographic;
+    if (v.has("fov") || v.has("focal")) v.fail("orthographic cameras take \"height\", not fov/focal");
+    c.height = v.has("height") ? v["height"].positive() : 2.0;
+  } else {
+    v["type"].fail("expected \"perspective\" or \"orthographic\"");
+  }
+  if (v.has("position")) c.position = v["position"].vec3();
+  if (v.has("look_at")) c.look_at = v["look_at"].vec3();
+  if (v.has("up")) c.up = v["up"].direction();
+  if (glm::length(c.look_at - c.position) == 0) v["look_at"].fail("must differ from position");
+  if (glm::length(glm::cross(glm::normalize(c.look_at - c.position), c.up)) < 1e-9) v["up"].fail("is parallel to the view direction");
+  if (v.has("fov") && v.has("focal")) v.fail("give either \"fov\" or \"focal\" (+ \"aperture\"), not both");
+  if (v.has("fov")) c.fov_y = v["fov"].in_range(1e-3, 179);
+  if (v.has("focal")) {
+    double focal = v["focal"].positive();
+    double aperture = v.has("aperture") ? v["aperture"].positive() : 41.2136;
+    c.fov_y = -1 - aperture / focal;  // resolved against the aspect ratio once the image size is known
+  }
+  if (v.has("near")) c.near = c.type == Camera::Type::Perspective ? v["near"].positive() : v["near"].nonnegative();
+  if (v.has("far")) c.far = v["far"].positive();
+  if (!(c.far > c.near)) v.fail("\"far\" must be greater than \"near\"");
+  return c;
+}
+
+}  // namespace
+
+Scene parse_scene(const json& doc, const std::string& source) {
+  Value root(doc, "(root)", source);
+  root.expect_object({"barcast", "image", "tolerance", "background", "ambient_light", "camera", "materials", "lights", "objects", "description"});
+  Scene s;
+  if (root.has("barcast") && root["barcast"].integer(1, 1) != 1) root["barcast"].fail("unsupported format version");
+  if (root.has("image")) {
+    Value im = root["image"];
+    im.expect_object({"width", "height"});
+    if (im.has("width")) s.width = im["width"].integer(1, 1 << 15);
+    if (im.has("height")) s.height = im["height"].integer(1, 1 << 15);
+  }
+  if (root.has("tolerance")) s.tolerance = root["tolerance"].positive();
+  if (root.has("background")) s.background = root["background"].color();
+  if (root.has("ambient_light")) s.ambient_light = root["ambient_light"].color();
+  if (root.has("camera")) s.camera = parse_camera(root["camera"]);
+  if (s.camera.fov_y < 0) {  // focal + horizontal aperture
+    double ratio = -(s.camera.fov_y + 1);
+    double tan_x = ratio / 2, tan_y = tan_x * s.height / s.width;
+    s.camera.fov_y = glm::degrees(2 * std::atan(tan_y));
+  }
+  Parser p{source, {}};
+  s.materials.push_back(Material{"default"});
+  p.materials["default"] = 0;
+  if (root.has("materials")) {
+    Value ms = root["materials"];
+    if (!ms.raw().is_object()) ms.fail("expected an object of named materials");
+    for (auto it = ms.raw().begin(); it != ms.raw().end(); ++it) {
+      Value m(it.value(), ms.path() + "." + it.key(), source);
+      m.expect_object({"color", "ambient", "diffuse", "specular", "shininess", "opacity"});
+      Material mat{it.key()};
+      if (m.has("color")) mat.color = m["color"].color();
+      if (m.has("ambient")) mat.ambient = m["ambient"].nonnegative();
+      if (m.has("diffuse")) mat.diffuse = m["diffuse"].nonnegative();
+      if (m.has("specular")) mat.specular = m["specular"].nonnegative();
+      if (m.has("shininess")) mat.shininess = m["shininess"].positive();
+      if (m.has("opacity")) mat.opacity = m["opacity"].in_range(0, 1);
+      if (it.key() == "default") {
+        s.materials[0] = mat;
+      } else {
+        p.materials[it.key()] = int(s.materials.size());
+        s.materials.push_back(mat);
+      }
+    }
+  }
+  if (root.has("lights")) {
+    Value ls = root["lights"];
+    ls.array();
+    for (size_t i = 0; i < ls.size(); ++i) {
+      Value l = ls.at(i);
+      l.expect_object({"type", "direction", "position", "color", "intensity"});
+      Light light;
+      std::string type = l["type"].string();
+      if (type == "directional") {
+        light.type = Light::Type::Directional;
+        light.direction = l["direction"].direction();
+        if (l.has("position")) l["position"].fail("directional lights have a direction, not a position");
+      } else if (type == "point") {
+        light.type = Light::Type::Point;
+        light.position = l["position"].vec3();
+        if (l.has("direction")) l["direction"].fail("point lights have a position, not a direction");
+      } else {
+        l["type"].fail("expected \"directional\" or \"point\"");
+      }
+      if (l.has("color")) light.color = l["color"].color();
+      if (l.has("intensity")) light.intensity = l["intensity"].nonnegative();
+      s.lights.push_back(light);
+    }
+  } else {
+    s.lights.push_back(Light{});
+  }
+  Value objs = root["objects"];
+  objs.array(1);
+  s.root.kind = NodeKind::Union;
+  for (size_t i = 0; i < objs.size(); ++i) {
+    Node n = p.object(objs.at(i));
+    if (n.id == 0) n.id = int(i) + 1;
+    s.root.children.push_back(std::move(n));
+  }
+  return s;
+}
+
+Scene load_scene(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error(path + ": cannot open file");
+  json doc;
+  try {
+    doc = json::parse(in);
+  } catch (const json::parse_error& e) {
+    // nlohmann reports "[json.exception.parse_error.101] parse error at line 3, column 5: ..."
+    std::string what = e.what();
+    auto at = what.find("parse error");
+    throw Error(path + ": " + (at == std::string::npos ? what : what.substr(at)));
+  }
+  return parse_scene(doc, path);
+}
+
+}  // namespace barcast

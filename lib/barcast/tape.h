@@ -1,0 +1,55 @@
+#pragma once
+/// A scene flattened for evaluation: a postfix list of instructions over leaves (quadrics,
+/// polynomials, freeforms) and combinators (min/max, negation, R-functions, blend).
+///
+/// Like fidget's tapes, a tape is simplified per bar: a child decided over the bar's whole remaining
+/// column is dropped (or its node replaced by a constant), and the simplified tape is what every
+/// sub-bar evaluates. Each instruction says whether its consumer needs its value or only its sign;
+/// sign-only subtrees can be pruned much harder (a union with an inside child is inside).
+#include <cstdint>
+#include <vector>
+
+#include "interval.h"
+
+namespace barcast {
+
+enum class Op : uint8_t { Const, Quadric, Polynomial, Freeform, Max, Min, Neg, RUnion, RInter, Blend };
+
+struct Instr {
+  Op op = Op::Const;
+  bool value = false;  ///< the consumer needs the true value, not only the sign
+  uint32_t leaf = 0;   ///< leaves: index into the scene's leaf table
+  uint32_t a = 0;      ///< Max/Min/Freeform: first entry in args; Neg/binary: first child slot
+  uint32_t b = 0;      ///< Max/Min/Freeform: entry count; binary: second child slot
+  double p[3] = {0, 0, 0};  ///< Const: value; RUnion/RInter: alpha; Blend: a0, a1, a2
+};
+
+struct Tape {
+  std::vector<Instr> code;      ///< postfix: children before parents, root last
+  std::vector<uint32_t> args;   ///< Max/Min child slots; Freeform active perturbation indices
+  bool empty() const { return code.empty(); }
+  const Instr& root() const { return code.back(); }
+  void clear() { code.clear(), args.clear(); }
+};
+
+/// Results of evaluating a tape over one region: one interval per instruction, plus for each
+/// freeform perturbation (by args entry) whether it can be non-zero there.
+struct TapeRanges {
+  std::vector<Interval> slot;
+  std::vector<uint8_t> perturbation_active;
+};
+
+/// Builds `out` from `in` keeping only what can matter within the region `r` was computed over.
+/// Returns false when nothing changed, so callers can keep using `in` (then `out` is scratch).
+bool simplify(const Tape& in, const TapeRanges& r, Tape& out);
+
+/// Combinators on scalars and intervals: one definition shared by every evaluator.
+double r_union(double f1, double f2, double alpha);
+double r_intersection(double f1, double f2, double alpha);
+double blend_bump(double f1, double f2, const double p[3]);
+/// Both R-functions are non-decreasing in each argument (|alpha| <= 1), so bounds map directly.
+Interval r_union(Interval f1, Interval f2, double alpha);
+Interval r_intersection(Interval f1, Interval f2, double alpha);
+Interval blend_bump(Interval f1, Interval f2, const double p[3]);
+
+}  // namespace barcast

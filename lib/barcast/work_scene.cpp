@@ -1,0 +1,417 @@
+#include "work_scene.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include <glm/geometric.hpp>
+#include <glm/matrix.hpp>
+
+namespace barcast {
+
+namespace {
+Interval power(Interval x, int k) {  // x > 0
+  Interval r(1.0);
+  for (int i = 0; i < k; ++i) r = r * x;
+  return r;
+}
+}  // namespace
+
+WorkScene::WorkScene(const Node& root, const View& view) : m_to_world_(view.m_to_world()) {
+  for (int c = 0; c < 4; ++c) w_[c] = m_to_world_[c][3];
+  projective_ = !(w_[0] == 0 && w_[1] == 0 && w_[2] == 0 && w_[3] == 1);
+  compile(root, glm::dmat4(1.0), 0, 0, false);
+}
+
+uint32_t WorkScene::emit(Instr i) {
+  tape_.code.push_back(i);
+  return uint32_t(tape_.code.size() - 1);
+}
+
+uint32_t WorkScene::add_leaf(const Node& n, const glm::dmat4& to_world, int material, int id, bool value) {
+  Leaf l;
+  l.material = material;
+  l.id = id;
+  l.world_to_local = glm::inverse(to_world);
+  l.gradient_to_world = glm::transpose(glm::dmat3(l.world_to_local));
+  glm::dmat4 g = l.world_to_local * m_to_world_;
+  Instr ins;
+  ins.value = value;
+  ins.leaf = uint32_t(leaves_.size());
+  switch (n.kind) {
+    case NodeKind::Quadric:
+      l.kind = ins.op = Op::Quadric;
+      l.index = int(quadric_m_.size());
+      l.w_power = 2;
+      quadric_local_.push_back(n.quadric);
+      quadric_m_.push_back(n.quadric.mapped(g));
+      break;
+    case NodeKind::Polynomial:
+      l.kind = ins.op = Op::Polynomial;
+      l.index = int(poly_m_.size());
+      l.w_power = n.polynomial.degree();
+      poly_local_.push_back(n.polynomial);
+      poly_m_.push_back(n.polynomial.mapped(g));
+      break;
+    case NodeKind::Freeform:
+      l.kind = ins.op = Op::Freeform;
+      l.index = int(freeform_m_.size());
+      l.w_power = 2;
+      freeform_local_.push_back(n.freeform);
+      freeform_m_.push_back(n.freeform.mapped(g));
+      ins.a = uint32_t(tape_.args.size());
+      ins.b = uint32_t(n.freeform.perturbations.size());
+      for (uint32_t k = 0; k < ins.b; ++k) tape_.args.push_back(k);
+      break;
+    default:
+      throw std::logic_error("add_leaf: not a leaf");
+  }
+  leaves_.push_back(l);
+  return emit(ins);
+}
+
+uint32_t WorkScene::compile(const Node& n, const glm::dmat4& parent_to_world, int material, int id, bool value) {
+  glm::dmat4 to_world = parent_to_world * n.to_parent;
+  if (n.material >= 0) material = n.material;
+  if (n.id > 0) id = n.id;
+  auto child = [&](size_t i, bool v) { return compile(n.children[i], to_world, material, id, v); };
+  auto negate = [&](uint32_t s, bool v) {
+    Instr i;
+    i.op = Op::Neg;
+    i.value = v;
+    i.a = s;
+    return emit(i);
+  };
+  auto nary = [&](Op op, bool negate_rest) {
+    std::vector<uint32_t> slots;
+    for (size_t i = 0; i < n.children.size(); ++i) {
+      uint32_t s = child(i, value);
+      slots.push_back(negate_rest && i > 0 ? negate(s, value) : s);
+    }
+    if (slots.size() == 1) return slots[0];
+    Instr ins;
+    ins.op = op;
+    ins.value = value;
+    ins.a = uint32_t(tape_.args.size());
+    ins.b = uint32_t(slots.size());
+    tape_.args.insert(tape_.args.end(), slots.begin(), slots.end());
+    return emit(ins);
+  };
+  auto binary = [&](Op op, bool children_value, bool negate_rest) {
+    uint32_t acc = child(0, children_value);
+    for (size_t i = 1; i < n.children.size(); ++i) {
+      uint32_t s = child(i, children_value);
+      if (negate_rest) s = negate(s, children_value);
+      Instr ins;
+      ins.op = op;
+      ins.value = value;
+      ins.a = acc;
+      ins.b = s;
+      if (op == Op::Blend) {
+        ins.p[0] = n.a0, ins.p[1] = n.a1, ins.p[2] = n.a2;
+      } else {
+        ins.p[0] = n.alpha;
+      }
+      acc = emit(ins);
+      // A chain's inner links feed the next link, which needs their values when it is a blend.
+      if (i + 1 < n.children.size()) tape_.code[acc].value = children_value || value;
+    }
+    return acc;
+  };
+  switch (n.kind) {
+    case NodeKind::Quadric:
+    case NodeKind::Polynomial:
+    case NodeKind::Freeform:
+      return add_leaf(n, to_world, material, id, value);
+    case NodeKind::Union:
+      return nary(Op::Max, false);
+    case NodeKind::Intersection:
+      return nary(Op::Min, false);
+    case NodeKind::Difference:
+      return nary(Op::Min, true);
+    case NodeKind::Complement:
+      return negate(child(0, value), value);
+    case NodeKind::RUnion:
+      return binary(Op::RUnion, value, false);
+    case NodeKind::RIntersection:
+      return binary(Op::RInter, value, false);
+    case NodeKind::RDifference:
+      return binary(Op::RInter, value, true);
+    case NodeKind::BlendUnion:
+      return binary(Op::Blend, true, false);
+  }
+  throw std::logic_error("compile: unknown node kind");
+}
+
+void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
+  out.slot.resize(t.code.size());
+  out.perturbation_active.resize(t.args.size());
+  Interval inv_w(1.0);
+  if (projective_) {
+    Interval w = Interval(w_[3]) + w_[0] * box.axis(0) + w_[1] * box.axis(1) + w_[2] * box.axis(2);
+    inv_w = reciprocal(w);
+  }
+  for (size_t s = 0; s < t.code.size(); ++s) {
+    const Instr& ins = t.code[s];
+    Interval r;
+    switch (ins.op) {
+      case Op::Const:
+        r = Interval(ins.p[0]);
+        break;
+      case Op::Quadric:
+      case Op::Polynomial:
+      case Op::Freeform: {
+        const Leaf& l = leaves_[ins.leaf];
+        if (ins.op == Op::Quadric) {
+          r = quadric_m_[l.index].bound(box);
+        } else if (ins.op == Op::Polynomial) {
+          r = poly_m_[l.index].bound(box);
+        } else {
+          const Freeform& f = freeform_m_[l.index];
+          r = f.base.bound(box);
+          Interval sum(0.0);
+          for (uint32_t k = 0; k < ins.b; ++k) {
+            const Perturbation& p = f.perturbations[t.args[ins.a + k]];
+            Interval q = p.support.bound(box);
+            out.perturbation_active[ins.a + k] = q.hi > 0;
+            if (q.hi > 0) sum = sum + p.weight * perturbation_range(q);
+          }
+          r = r + (projective_ ? sum * power(inv_w, 4) : sum);
+        }
+        if (ins.value && projective_) r = r * power(inv_w, l.w_power);
+        break;
+      }
+      case Op::Max:
+      case Op::Min: {
+        r = out.slot[t.args[ins.a]];
+        for (uint32_t k = 1; k < ins.b; ++k) {
+          Interval c = out.slot[t.args[ins.a + k]];
+          r = ins.op == Op::Max ? max(r, c) : min(r, c);
+        }
+        break;
+      }
+      case Op::Neg:
+        r = -out.slot[ins.a];
+        break;
+      case Op::RUnion:
+        r = r_union(out.slot[ins.a], out.slot[ins.b], ins.p[0]);
+        break;
+      case Op::RInter:
+        r = r_intersection(out.slot[ins.a], out.slot[ins.b], ins.p[0]);
+        break;
+      case Op::Blend:
+        r = r_union(out.slot[ins.a], out.slot[ins.b], 0.0) + blend_bump(out.slot[ins.a], out.slot[ins.b], ins.p);
+        break;
+    }
+    out.slot[s] = r;
+  }
+}
+
+void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram& out) const {
+  out.tape_ = &t;
+  out.leaves_ = &leaves_;
+  out.projective_ = projective_;
+  out.w0_ = w_[3] + w_[0] * x + w_[1] * y;
+  out.w1_ = w_[2];
+  out.poly_.resize(t.code.size());
+  out.terms_at_.resize(t.code.size());
+  out.terms_.clear();
+  out.iv_.resize(t.code.size());
+  out.v_.resize(t.code.size());
+  for (size_t s = 0; s < t.code.size(); ++s) {
+    const Instr& ins = t.code[s];
+    if (ins.op == Op::Quadric) {
+      out.poly_[s] = quadric_m_[leaves_[ins.leaf].index].along_z(x, y);
+    } else if (ins.op == Op::Polynomial) {
+      out.poly_[s] = poly_m_[leaves_[ins.leaf].index].along_z(x, y);
+    } else if (ins.op == Op::Freeform) {
+      const Freeform& f = freeform_m_[leaves_[ins.leaf].index];
+      out.poly_[s] = f.base.along_z(x, y);
+      out.terms_at_[s] = uint32_t(out.terms_.size());
+      for (uint32_t k = 0; k < ins.b; ++k) {
+        const Perturbation& p = f.perturbations[t.args[ins.a + k]];
+        out.terms_.push_back({p.weight, p.support.along_z(x, y)});
+      }
+    }
+  }
+}
+
+Interval PixelProgram::bound(double za, double zb) const {
+  const Tape& t = *tape_;
+  Interval inv_w(1.0);
+  if (projective_) inv_w = reciprocal(Interval(w0_) + w1_ * Interval(za, zb));
+  for (size_t s = 0; s < t.code.size(); ++s) {
+    const Instr& ins = t.code[s];
+    Interval r;
+    switch (ins.op) {
+      case Op::Const:
+        r = Interval(ins.p[0]);
+        break;
+      case Op::Quadric:
+      case Op::Polynomial:
+      case Op::Freeform: {
+        r = poly_[s].bound(za, zb);
+        if (ins.op == Op::Freeform) {
+          Interval sum(0.0);
+          for (uint32_t k = 0; k < ins.b; ++k) {
+            const Term& term = terms_[terms_at_[s] + k];
+            Interval q = term.support.bound(za, zb);
+            if (q.hi > 0) sum = sum + term.weight * perturbation_range(q);
+          }
+          r = r + (projective_ ? sum * power(inv_w, 4) : sum);
+        }
+        if (ins.value && projective_) r = r * power(inv_w, (*leaves_)[ins.leaf].w_power);
+        break;
+      }
+      case Op::Max:
+      case Op::Min: {
+        r = iv_[t.args[ins.a]];
+        for (uint32_t k = 1; k < ins.b; ++k) {
+          Interval c = iv_[t.args[ins.a + k]];
+          r = ins.op == Op::Max ? max(r, c) : min(r, c);
+        }
+        break;
+      }
+      case Op::Neg:
+        r = -iv_[ins.a];
+        break;
+      case Op::RUnion:
+        r = r_union(iv_[ins.a], iv_[ins.b], ins.p[0]);
+        break;
+      case Op::RInter:
+        r = r_intersection(iv_[ins.a], iv_[ins.b], ins.p[0]);
+        break;
+      case Op::Blend:
+        r = r_union(iv_[ins.a], iv_[ins.b], 0.0) + blend_bump(iv_[ins.a], iv_[ins.b], ins.p);
+        break;
+    }
+    iv_[s] = r;
+  }
+  return iv_.back();
+}
+
+double PixelProgram::value(double z) const {
+  const Tape& t = *tape_;
+  double inv_w = projective_ ? 1.0 / (w0_ + w1_ * z) : 1.0;
+  for (size_t s = 0; s < t.code.size(); ++s) {
+    const Instr& ins = t.code[s];
+    double r = 0;
+    switch (ins.op) {
+      case Op::Const:
+        r = ins.p[0];
+        break;
+      case Op::Quadric:
+      case Op::Polynomial:
+      case Op::Freeform: {
+        r = poly_[s].eval(z);
+        if (ins.op == Op::Freeform) {
+          double sum = 0;
+          for (uint32_t k = 0; k < ins.b; ++k) {
+            const Term& term = terms_[terms_at_[s] + k];
+            double q = term.support.eval(z);
+            if (q > 0) sum += term.weight * q * q * q;
+          }
+          r += projective_ ? sum * std::pow(inv_w, 4) : sum;
+        }
+        if (ins.value && projective_) r *= std::pow(inv_w, (*leaves_)[ins.leaf].w_power);
+        break;
+      }
+      case Op::Max:
+      case Op::Min: {
+        r = v_[t.args[ins.a]];
+        for (uint32_t k = 1; k < ins.b; ++k) {
+          double c = v_[t.args[ins.a + k]];
+          r = ins.op == Op::Max ? std::max(r, c) : std::min(r, c);
+        }
+        break;
+      }
+      case Op::Neg:
+        r = -v_[ins.a];
+        break;
+      case Op::RUnion:
+        r = r_union(v_[ins.a], v_[ins.b], ins.p[0]);
+        break;
+      case Op::RInter:
+        r = r_intersection(v_[ins.a], v_[ins.b], ins.p[0]);
+        break;
+      case Op::Blend:
+        r = r_union(v_[ins.a], v_[ins.b], 0.0) + blend_bump(v_[ins.a], v_[ins.b], ins.p);
+        break;
+    }
+    v_[s] = r;
+  }
+  return v_.back();
+}
+
+WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& p) const {
+  thread_local std::vector<PointSample> v;
+  v.resize(t.code.size());
+  for (size_t s = 0; s < t.code.size(); ++s) {
+    const Instr& ins = t.code[s];
+    PointSample r{0, glm::dvec3(0), -1};
+    switch (ins.op) {
+      case Op::Const:
+        r.value = ins.p[0];
+        break;
+      case Op::Quadric:
+      case Op::Polynomial:
+      case Op::Freeform: {
+        const Leaf& l = leaves_[ins.leaf];
+        glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
+        glm::dvec3 g;
+        if (ins.op == Op::Quadric) {
+          r.value = quadric_local_[l.index].eval(x), g = quadric_local_[l.index].gradient(x);
+        } else if (ins.op == Op::Polynomial) {
+          r.value = poly_local_[l.index].eval(x), g = poly_local_[l.index].gradient(x);
+        } else {
+          r.value = freeform_local_[l.index].eval(x), g = freeform_local_[l.index].gradient(x);
+        }
+        r.gradient = l.gradient_to_world * g;
+        r.leaf = int(ins.leaf);
+        break;
+      }
+      case Op::Max:
+      case Op::Min: {
+        r = v[t.args[ins.a]];
+        for (uint32_t k = 1; k < ins.b; ++k) {
+          const PointSample& c = v[t.args[ins.a + k]];
+          if (ins.op == Op::Max ? c.value > r.value : c.value < r.value) r = c;
+        }
+        break;
+      }
+      case Op::Neg:
+        r = v[ins.a];
+        r.value = -r.value, r.gradient = -r.gradient;
+        break;
+      case Op::RUnion:
+      case Op::RInter:
+      case Op::Blend: {
+        const PointSample &f1 = v[ins.a], &f2 = v[ins.b];
+        bool is_union = ins.op != Op::RInter;
+        double a = ins.op == Op::Blend ? 0.0 : ins.p[0];
+        double sg = is_union ? 1 : -1;
+        double root = std::sqrt(std::max(0.0, f1.value * f1.value + f2.value * f2.value - 2 * a * f1.value * f2.value));
+        double d1, d2;
+        if (root > 0) {
+          d1 = (1 + sg * (f1.value - a * f2.value) / root) / (1 + a);
+          d2 = (1 + sg * (f2.value - a * f1.value) / root) / (1 + a);
+        } else {
+          d1 = d2 = 0.5;
+        }
+        r.value = (f1.value + f2.value + sg * root) / (1 + a);
+        if (ins.op == Op::Blend) {
+          double u = f1.value / ins.p[1], w = f2.value / ins.p[2], den = 1 + u * u + w * w;
+          r.value += ins.p[0] / den;
+          d1 -= ins.p[0] * 2 * u / ins.p[1] / (den * den);
+          d2 -= ins.p[0] * 2 * w / ins.p[2] / (den * den);
+        }
+        r.gradient = d1 * f1.gradient + d2 * f2.gradient;
+        r.leaf = (is_union ? f1.value >= f2.value : f1.value <= f2.value) ? f1.leaf : f2.leaf;
+        break;
+      }
+    }
+    v[s] = r;
+  }
+  return v.back();
+}
+
+}  // namespace barcast

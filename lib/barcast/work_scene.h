@@ -1,0 +1,98 @@
+#pragma once
+/// The scene mapped into work space M once per frame, with its evaluators.
+///
+/// Every leaf is stored twice: in its own local frame (for world-space values and normals at hits,
+/// where precision matters most) and mapped into M by G = world_to_local * (M -> world), so bar
+/// tests are axis-aligned boxes and pixel rays are lines (x, y) = const.
+///
+/// In M a leaf's raw function is its local function times W(m)^k (k = 2 for quadrics and freeforms,
+/// the degree for polynomials): same sign, different size. Sign-only instructions use the raw value;
+/// where a consumer needs the true value (blends) the evaluators multiply by W^-k.
+#include <vector>
+
+#include <glm/mat3x3.hpp>
+#include <glm/mat4x4.hpp>
+
+#include "box.h"
+#include "camera.h"
+#include "freeform.h"
+#include "node.h"
+#include "poly1.h"
+#include "polynomial.h"
+#include "quadric.h"
+#include "tape.h"
+
+namespace barcast {
+
+struct Leaf {
+  Op kind;                    ///< Quadric, Polynomial or Freeform
+  int index;                  ///< into the WorkScene array of that kind
+  int w_power;                ///< k: raw value in M = true value * W^k
+  int material;
+  int id;
+  glm::dmat4 world_to_local;  ///< affine
+  glm::dmat3 gradient_to_world;  ///< transpose of the linear part of world_to_local
+};
+
+/// One pixel's ray restricted from a tape: every leaf as a polynomial in z (freeforms as a base and
+/// perturbations), evaluated over depth spans and at depths.
+class PixelProgram {
+ public:
+  Interval bound(double za, double zb) const;
+  double value(double z) const;
+  const Tape& tape() const { return *tape_; }
+
+ private:
+  friend class WorkScene;
+  struct Term {
+    double weight;
+    Poly1 support;
+  };
+  const Tape* tape_ = nullptr;
+  std::vector<Poly1> poly_;        ///< per instruction (leaves only)
+  std::vector<uint32_t> terms_at_; ///< per instruction: first freeform term
+  std::vector<Term> terms_;
+  bool projective_ = false;
+  double w0_ = 1, w1_ = 0;         ///< W(z) = w0 + w1 z along the ray
+  const std::vector<Leaf>* leaves_ = nullptr;
+  mutable std::vector<Interval> iv_;
+  mutable std::vector<double> v_;
+};
+
+class WorkScene {
+ public:
+  WorkScene(const Node& root, const View& view);
+
+  const Tape& tape() const { return tape_; }
+  const Leaf& leaf(int i) const { return leaves_[i]; }
+  size_t leaf_count() const { return leaves_.size(); }
+
+  /// Conservative ranges of every instruction of `t` over `box`.
+  void bound(const Tape& t, const Box3& box, TapeRanges& out) const;
+  /// Restricts `t` to the pixel ray (x, y) = const.
+  void restrict_to_ray(const Tape& t, double x, double y, PixelProgram& out) const;
+
+  /// True value, world gradient and the leaf whose surface it is, at a world point.
+  struct PointSample {
+    double value;
+    glm::dvec3 gradient;
+    int leaf;
+  };
+  PointSample sample_world(const Tape& t, const glm::dvec3& p) const;
+
+ private:
+  uint32_t compile(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
+  uint32_t emit(Instr i);
+  uint32_t add_leaf(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
+
+  Tape tape_;
+  std::vector<Leaf> leaves_;
+  std::vector<Quadric> quadric_m_, quadric_local_;
+  std::vector<Polynomial> poly_m_, poly_local_;
+  std::vector<Freeform> freeform_m_, freeform_local_;
+  glm::dmat4 m_to_world_;
+  double w_[4];  ///< W(m) = w_[0] x + w_[1] y + w_[2] z + w_[3]
+  bool projective_;
+};
+
+}  // namespace barcast
