@@ -1,1 +1,37 @@
+find_package(GTest REQUIRED)
+set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
+find_package(CGAL REQUIRED)
+include(GoogleTest)
 
+# Exact references (CGAL rationals and algebraic numbers). CGAL adds -frounding-math to what links it,
+# so only test targets do.
+add_library(barcast_exact_reference STATIC exact/exact_reference.cpp)
+target_include_directories(barcast_exact_reference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/exact)
+target_link_libraries(barcast_exact_reference PUBLIC CGAL::CGAL)
+
+function(barcast_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE barcast::barcast GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE BARCAST_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+barcast_test(test_exact_reference exact/test_exact_reference.cpp)
+target_link_libraries(test_exact_reference PRIVATE barcast_exact_reference)
+
+barcast_test(test_image_output test_image_output.cpp)
+target_link_libraries(test_image_output PRIVATE OpenImageIO::OpenImageIO OpenColorIO::OpenColorIO)
+
+barcast_test(test_bounds_exact test_bounds_exact.cpp)
+target_link_libraries(test_bounds_exact PRIVATE barcast_exact_reference)
+
+barcast_test(test_depth_exact test_depth_exact.cpp)
+target_link_libraries(test_depth_exact PRIVATE barcast_exact_reference)
+
+barcast_test(test_scene_json test_scene_json.cpp)
+barcast_test(test_render test_render.cpp)
+
+# The command line end to end: exit codes, messages, nothing written on failure.
+add_test(NAME cli_end_to_end
+  COMMAND ${CMAKE_COMMAND} -E env BARCAST=$<TARGET_FILE:barcast_cli> DATA=${PROJECT_SOURCE_DIR}/data
+          bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh)

@@ -62,6 +62,15 @@ double View::distance(double x, double y, double z) const {
   return cam_.near + (z + 1) / 2 * (cam_.far - cam_.near);
 }
 
+double View::z_at_distance(double x, double y, double dist) const {
+  double n = cam_.near, f = cam_.far;
+  if (perspective()) {
+    double len = std::sqrt(1 + (x * tan_x_) * (x * tan_x_) + (y * tan_y_) * (y * tan_y_));
+    return ((f + n) - len * 2 * f * n / dist) / (f - n);
+  }
+  return 2 * (dist - n) / (f - n) - 1;
+}
+
 double View::distance_per_z(double x, double y, double z) const {
   if (perspective()) {
     double len = std::sqrt(1 + (x * tan_x_) * (x * tan_x_) + (y * tan_y_) * (y * tan_y_));

@@ -46,6 +46,8 @@ class View {
   /// camera plane for orthographic. `len` is the length of the ray's camera-space direction per unit of
   /// view depth (1 on the axis), see depth_scale.
   double distance(double x, double y, double z) const;
+  /// Inverse of distance(): the M depth at which the pixel ray (x, y) is `dist` away.
+  double z_at_distance(double x, double y, double dist) const;
   /// Derivative of distance() with respect to z in M at (x, y, z): converts world tolerances to M depth.
   double distance_per_z(double x, double y, double z) const;
 

@@ -15,6 +15,9 @@ namespace barcast {
 struct FrameBuffer {
   int width = 0, height = 0;
   std::vector<float> r, g, b, a, z, nx, ny, nz, px, py, pz, id;
+  /// Z in double precision (float Z cannot resolve a millimetre at 100 km); empty unless
+  /// RenderOptions::double_depth asked for it. +inf where nothing is hit.
+  std::vector<double> depth;
   /// Allocates every channel for a w x h frame and fills it with the no-hit values above,
   /// so a renderer only has to write the pixels it hits. Throws std::invalid_argument if
   /// w or h is negative (a programming error, not user input).

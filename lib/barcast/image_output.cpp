@@ -199,8 +199,11 @@ struct TemporaryFile {
 /// on the same filesystem so the rename is atomic, and ending in the real extension.
 fs::path temporary_name(const fs::path& target) {
   static std::atomic<unsigned long> counter{0};
-  const std::string name = "." + target.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
-                           std::to_string(counter.fetch_add(1)) + target.extension().string();
+  // Appended piecewise: GCC 12 gives a false -Wrestrict for "literal" + std::string at -O3.
+  std::string name = ".";
+  name += target.stem().string();
+  name += ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter.fetch_add(1));
+  name += target.extension().string();
   return target.parent_path() / name;
 }
 

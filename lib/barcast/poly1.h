@@ -12,7 +12,7 @@ namespace barcast {
 struct Poly1 {
   static constexpr int kMaxDegree = 24;
   int degree = 0;
-  std::array<double, kMaxDegree + 1> c{};  ///< ascending powers
+  std::array<double, kMaxDegree + 1> c;  ///< ascending powers; only [0, degree] is meaningful
   /// Bound on the error of the coefficients themselves (from forming them at a pixel), valid for
   /// |t| <= 1, which is all of work space M; added to every bound.
   double coefficient_error = 0;

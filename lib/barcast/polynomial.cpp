@@ -196,9 +196,9 @@ Interval Polynomial::bound(const Box3& box) const {
   return widen({lo, hi}, mag * ops * 0x1p-51);
 }
 
-Poly1 Polynomial::along_z(double x, double y) const {
-  Poly1 p;
+void Polynomial::along_z(double x, double y, Poly1& p) const {
   p.degree = degree_;
+  for (int e = 0; e <= degree_; ++e) p.c[e] = 0;
   double px[kMaxDegree + 1], py[kMaxDegree + 1];
   px[0] = py[0] = 1;
   for (int e = 1; e <= degree_; ++e) px[e] = px[e - 1] * x, py[e] = py[e - 1] * y;
@@ -209,7 +209,6 @@ Poly1 Polynomial::along_z(double x, double y) const {
     mag += std::fabs(v);
   }
   p.coefficient_error = mag * (2.0 * degree_ + 4) * 0x1p-52;
-  return p;
 }
 
 }  // namespace barcast

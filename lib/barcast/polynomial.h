@@ -46,7 +46,7 @@ class Polynomial {
   /// Conservative range over a box by the centred (Taylor) form; see Quadric::bound.
   Interval bound(const Box3& box) const;
   /// The restriction to the line (x, y) = const.
-  Poly1 along_z(double x, double y) const;
+  void along_z(double x, double y, Poly1& out) const;
 
  private:
   int index(int i, int j, int k) const { return i + n_ * (j + n_ * k); }

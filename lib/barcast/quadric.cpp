@@ -75,8 +75,7 @@ Interval Quadric::bound(const Box3& box) const {
   return widen({lo, hi}, mag * 0x1p-47);
 }
 
-Poly1 Quadric::along_z(double x, double y) const {
-  Poly1 p;
+void Quadric::along_z(double x, double y, Poly1& p) const {
   p.degree = 2;
   p.c[2] = a22;
   p.c[1] = 2 * (a02 * x + a12 * y + b2);
@@ -86,7 +85,6 @@ Poly1 Quadric::along_z(double x, double y) const {
               ay * (std::fabs(a11) * ay + 2 * std::fabs(b1)) + std::fabs(k);
   double m1 = 2 * (std::fabs(a02) * ax + std::fabs(a12) * ay + std::fabs(b2));
   p.coefficient_error = (m0 + m1) * 0x1p-49;
-  return p;
 }
 
 }  // namespace barcast

@@ -45,7 +45,7 @@ struct Quadric {
   Interval bound(const Box3& box) const;
 
   /// The restriction to the line (x, y) = const, a quadratic in z.
-  Poly1 along_z(double x, double y) const;
+  void along_z(double x, double y, Poly1& out) const;
 };
 
 }  // namespace barcast

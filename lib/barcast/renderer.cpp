@@ -26,6 +26,8 @@ struct Counters {
 // Bars at least this wide split into parallel tasks; smaller ones recurse serially in one task.
 constexpr int kParallelSize = 64;
 constexpr int kMaxDepth = 32;
+// Depth steps one pixel may take before its bounds are judged useless (see pixel()).
+constexpr int kPixelStepBudget = 4096;
 
 class BarCaster {
  public:
@@ -36,15 +38,22 @@ class BarCaster {
   void run() {
     int size = 1;
     while (size < std::max(view_.width(), view_.height())) size *= 2;
-    bar(0, 0, size, -1.0, ws_.tape(), 0);
+    bar(0, 0, size, -1.0, ws_.tape(), 0, worker());
   }
 
  private:
+  /// What one task needs: its thread's counters and scratch, looked up once per task, not per bar.
   struct ThreadScratch {
     TapeRanges ranges;
     PixelProgram pixel;
+    std::vector<WorkScene::PointSample> samples;
     Tape pool[kMaxDepth];
   };
+  struct Worker {
+    Counters& c;
+    ThreadScratch& s;
+  };
+  Worker worker() { return {counters_.local(), scratch_.local()}; }
 
   void decided(int x0, int y0, int size) {
     if (!progress_ || size < 16) return;
@@ -53,13 +62,13 @@ class BarCaster {
     progress_(double(done) / (double(view_.width()) * view_.height()));
   }
 
-  void bar(int x0, int y0, int size, double z0, const Tape& tape, int depth) {
+  void bar(int x0, int y0, int size, double z0, const Tape& tape, int depth, Worker w) {
     const int x1 = std::min(x0 + size, view_.width()), y1 = std::min(y0 + size, view_.height());
     if (x0 >= x1 || y0 >= y1) return;
-    Counters& c = counters_.local();
-    ThreadScratch& scratch = scratch_.local();
+    Counters& c = w.c;
+    ThreadScratch& scratch = w.s;
     if (size == 1) {
-      pixel(x0, y0, z0, tape, c, scratch);
+      pixel(x0, y0, z0, tape, c, scratch, w);
       return;
     }
     // Footprint: the hull of the pixel centres, which is all the rays this bar stands for.
@@ -67,18 +76,24 @@ class BarCaster {
     box.lo[0] = view_.pixel_x(x0), box.hi[0] = view_.pixel_x(x1 - 1);
     box.lo[1] = view_.pixel_y(y1 - 1), box.hi[1] = view_.pixel_y(y0);
     box.lo[2] = z0, box.hi[2] = 1;
-    ws_.bound(tape, box, scratch.ranges);
-    ++c.bar_tests, ++c.tape_bars, c.tape_instructions += tape.code.size();
-    if (scratch.ranges.slot.back().negative()) {
-      ++c.bars_culled;
-      decided(x0, y0, size);
-      return;
-    }
-    // Decisions over the whole column hold for every sub-bar: prune the tape once here.
+    // A lone leaf has nothing to prune: its column test is left to front(), which needs it only
+    // when the first slab is empty (a bar over the object's interior never pays for it).
+    const bool lone_leaf = tape.code.size() == 1;
     Tape local;
-    Tape& pruned = size >= kParallelSize ? local : scratch.pool[depth];
-    const Tape& t = simplify(tape, scratch.ranges, pruned) ? pruned : tape;
-    double z = front(box, z0, t, c, scratch);
+    const Tape* t = &tape;
+    if (!lone_leaf) {
+      ws_.bound(tape, box, scratch.ranges);
+      ++c.bar_tests, ++c.tape_bars, c.tape_instructions += tape.code.size();
+      if (scratch.ranges.slot.back().negative()) {
+        ++c.bars_culled;
+        decided(x0, y0, size);
+        return;
+      }
+      // Decisions over the whole column hold for every sub-bar: prune the tape once here.
+      Tape& pruned = size >= kParallelSize ? local : scratch.pool[depth];
+      if (simplify(tape, scratch.ranges, pruned)) t = &pruned;
+    }
+    double z = front(box, z0, *t, c, scratch, lone_leaf);
     if (z >= 1) {
       ++c.bars_culled;
       decided(x0, y0, size);
@@ -87,16 +102,16 @@ class BarCaster {
     const int h = size / 2;
     if (size >= kParallelSize) {
       tbb::task_group g;
-      g.run([&] { bar(x0, y0, h, z, t, depth + 1); });
-      g.run([&] { bar(x0 + h, y0, h, z, t, depth + 1); });
-      g.run([&] { bar(x0, y0 + h, h, z, t, depth + 1); });
-      bar(x0 + h, y0 + h, h, z, t, depth + 1);
+      g.run([&, t] { bar(x0, y0, h, z, *t, depth + 1, worker()); });
+      g.run([&, t] { bar(x0 + h, y0, h, z, *t, depth + 1, worker()); });
+      g.run([&, t] { bar(x0, y0 + h, h, z, *t, depth + 1, worker()); });
+      bar(x0 + h, y0 + h, h, z, *t, depth + 1, w);
       g.wait();
     } else {
-      bar(x0, y0, h, z, t, depth + 1);
-      bar(x0 + h, y0, h, z, t, depth + 1);
-      bar(x0, y0 + h, h, z, t, depth + 1);
-      bar(x0 + h, y0 + h, h, z, t, depth + 1);
+      bar(x0, y0, h, z, *t, depth + 1, w);
+      bar(x0 + h, y0, h, z, *t, depth + 1, w);
+      bar(x0, y0 + h, h, z, *t, depth + 1, w);
+      bar(x0 + h, y0 + h, h, z, *t, depth + 1, w);
       if (size == 16) decided(x0, y0, size);
     }
   }
@@ -104,18 +119,25 @@ class BarCaster {
   /// First depth z >= z0 such that the slab [z, z + dz] of the bar may hold the surface, where dz is
   /// about the bar's own world width; 1 if none. Gallops (doubling steps) through empty space, then
   /// halves back down, so a surface near z0 (the usual case: the parent found it) costs a few tests.
-  double front(Box3 box, double z, const Tape& t, Counters& c, ThreadScratch& s) const {
+  double front(Box3 box, double z, const Tape& t, Counters& c, ThreadScratch& s, bool column_untested) const {
     double xc = 0.5 * (box.lo[0] + box.hi[0]), yc = 0.5 * (box.lo[1] + box.hi[1]);
     double width = glm::length(view_.to_world(box.hi[0], yc, z) - view_.to_world(box.lo[0], yc, z));
     double dz = std::max(width, tol_) / view_.distance_per_z(xc, yc, z);
     double step = dz;
     bool shrinking = false;
     while (z < 1) {
-      box.lo[2] = z, box.hi[2] = std::min(1.0, z + step);
+      box.lo[2] = z, box.hi[2] = std::min(1.0, z + std::max(step, min_span(z)));
       ws_.bound(t, box, s.ranges);
       ++c.bar_tests, ++c.tape_bars, c.tape_instructions += t.code.size();
       if (s.ranges.slot.back().negative()) {
         z = box.hi[2];
+        if (column_untested && z < 1) {
+          column_untested = false;
+          box.lo[2] = z, box.hi[2] = 1;
+          ws_.bound(t, box, s.ranges);
+          ++c.bar_tests, ++c.tape_bars, c.tape_instructions += t.code.size();
+          if (s.ranges.slot.back().negative()) return 1;
+        }
         if (!shrinking) step *= 2;
         continue;
       }
@@ -126,64 +148,105 @@ class BarCaster {
     return 1;
   }
 
-  void pixel(int i, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
+  void pixel(int i, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s, Worker) {
     const double x = view_.pixel_x(i), y = view_.pixel_y(j);
     PixelProgram& p = s.pixel;
     ws_.restrict_to_ray(tape, x, y, p);
-    ++c.depth_steps;
-    if (p.bound(z0, 1).negative()) return;
+    bool column_untested = true;  // as in front(): tested only once the first slab is empty
+    bool unreachable = false;     // the tolerance is finer than M's depth resolution here
     double z = z0;
     double step = tol_ / view_.distance_per_z(x, y, z);
     bool shrinking = false;
-    while (z < 1) {
-      double zb = std::min(1.0, z + step);
-      if (zb <= z) {  // the tolerance is below the depth resolution of M here
-        ++c.unreachable;
-        zb = std::min(1.0, std::nextafter(z, 2.0) + std::fabs(z) * 0x1p-40);
+    for (int budget = kPixelStepBudget; z < 1; --budget) {
+      if (budget == 0) {
+        // The bounds cannot decide here (M's depth resolution is far coarser than the tolerance,
+        // which makes every slab "maybe"): finish with a point march and say so.
+        c.unreachable += 1;
+        double zi;
+        if (march(tape, z, x, y, zi, c, s)) hit(i, j, x, y, zi, p, c, s.samples);
+        return;
       }
+      double zb = std::min(1.0, z + std::max(step, min_span(z)));
       Interval r = p.bound(z, zb);
       ++c.depth_steps;
       if (r.negative()) {
         z = zb;
+        if (column_untested && z < 1) {
+          column_untested = false;
+          ++c.depth_steps;
+          if (p.bound(z, 1).negative()) break;
+        }
         if (!shrinking) step *= 2;
         continue;
       }
-      if (view_.distance(x, y, zb) - view_.distance(x, y, z) > tol_ && zb - z > std::fabs(z) * 0x1p-40) {
-        step = 0.5 * (zb - z);
-        shrinking = true;
-        continue;
+      if (view_.distance(x, y, zb) - view_.distance(x, y, z) > tol_) {
+        if (zb - z > 2 * min_span(z)) {
+          step = 0.5 * (zb - z);
+          shrinking = true;
+          continue;
+        }
+        unreachable = true;
       }
-      // A slab no thicker than the tolerance that may hold the first point inside.
-      if (r.nonnegative()) return hit(i, j, x, y, z, p, c);
-      double fb = p.value(zb);
-      ++c.point_evals;
-      if (fb >= 0) return hit(i, j, x, y, refine(p, z, zb, fb, c), p, c);
-      double zi;
-      if (thin_feature(p, z, zb, 6, zi, c)) return hit(i, j, x, y, zi, p, c);
+      // A slab no thicker than the tolerance (or than M can resolve) that may hold the first point inside.
+      double zi = z;
+      bool found = r.nonnegative();
+      if (!found) {
+        double fb = p.value(zb);
+        ++c.point_evals;
+        if (fb >= 0) {
+          zi = refine(p, z, zb, fb, c);
+          found = true;
+        } else {
+          found = thin_feature(p, z, zb, 6, zi, c);
+        }
+      }
+      if (found) {
+        c.unreachable += unreachable;
+        return hit(i, j, x, y, zi, p, c, s.samples);
+      }
       z = zb;
       shrinking = false;
       step = tol_ / view_.distance_per_z(x, y, z);
     }
+    c.unreachable += unreachable;
   }
 
-  /// Root of the 1-D program in [za, zb], where value(za) < 0 <= value(zb) = fb: false position.
+  /// Fallback search by world-space point values only (M's own values are as unresolved as its
+  /// bounds here): steps of 5% of the distance travelled, so nothing thicker than that is stepped
+  /// over, then bisection of the first sign change down to the tolerance or to what M can resolve.
+  bool march(const Tape& t, double z, double x, double y, double& zi, Counters& c, ThreadScratch& s) const {
+    auto value = [&](double zz) {
+      ++c.point_evals;
+      return ws_.sample_world(t, view_.to_world(x, y, zz), s.samples).value;
+    };
+    double dist = view_.distance(x, y, z);
+    while (z < 1) {
+      dist += std::max(tol_, 0.05 * dist);
+      double zb = std::min(1.0, std::max(view_.z_at_distance(x, y, dist), z + min_span(z)));
+      if (value(zb) >= 0) {
+        while (zb - z > 2 * min_span(z) && view_.distance(x, y, zb) - view_.distance(x, y, z) > tol_) {
+          double zm = 0.5 * (z + zb);
+          (value(zm) >= 0 ? zb : z) = zm;
+        }
+        zi = zb;
+        return true;
+      }
+      z = zb;
+    }
+    return false;
+  }
+
+  /// Smallest depth span worth testing at z: a few ulps, below which M cannot resolve depth.
+  static double min_span(double z) { return std::max(std::fabs(z), 0x1p-30) * 0x1p-50; }
+
+  /// Root of the 1-D program in [za, zb], where value(za) < 0 <= value(zb) = fb and zb - za is within
+  /// the tolerance: one false-position step, whose error is second order in the (already small) span.
   double refine(const PixelProgram& p, double za, double zb, double fb, Counters& c) const {
     double fa = p.value(za);
     ++c.point_evals;
-    for (int k = 0; k < 2; ++k) {
-      if (!(fa < 0)) return za;
-      double zr = za - fa * (zb - za) / (fb - fa);
-      if (!(zr > za && zr < zb)) zr = 0.5 * (za + zb);
-      if (k == 1) return zr;
-      double fr = p.value(zr);
-      ++c.point_evals;
-      if (fr >= 0) {
-        zb = zr, fb = fr;
-      } else {
-        za = zr, fa = fr;
-      }
-    }
-    return za;
+    if (!(fa < 0)) return za;
+    double zr = za - fa * (zb - za) / (fb - fa);
+    return zr > za && zr < zb ? zr : 0.5 * (za + zb);
   }
 
   /// A feature thinner than the tolerance inside [za, zb], whose end points are both outside: search
@@ -207,10 +270,11 @@ class BarCaster {
     return false;
   }
 
-  void hit(int i, int j, double x, double y, double z, const PixelProgram& p, Counters& c) {
+  void hit(int i, int j, double x, double y, double z, const PixelProgram& p, Counters& c,
+           std::vector<WorkScene::PointSample>& samples) {
     ++c.hit_pixels;
     glm::dvec3 pw = view_.to_world(x, y, z);
-    WorkScene::PointSample sample = ws_.sample_world(p.tape(), pw);
+    WorkScene::PointSample sample = ws_.sample_world(p.tape(), pw, samples);
     int leaf = sample.leaf >= 0 ? sample.leaf : 0;
     const Leaf& l = ws_.leaf(leaf);
     const Material& m = scene_.materials[size_t(l.material)];
@@ -224,7 +288,9 @@ class BarCaster {
     size_t k = fb_.index(i, j);
     double a = m.opacity;
     fb_.r[k] = float(col.r * a), fb_.g[k] = float(col.g * a), fb_.b[k] = float(col.b * a), fb_.a[k] = float(a);
-    fb_.z[k] = float(view_.distance(x, y, z));
+    double dist = view_.distance(x, y, z);
+    fb_.z[k] = float(dist);
+    if (!fb_.depth.empty()) fb_.depth[k] = dist;
     fb_.nx[k] = float(n.x), fb_.ny[k] = float(n.y), fb_.nz[k] = float(n.z);
     fb_.px[k] = float(pw.x), fb_.py[k] = float(pw.y), fb_.pz[k] = float(pw.z);
     fb_.id[k] = float(l.id);
@@ -252,6 +318,7 @@ FrameBuffer render(const Scene& scene, const RenderOptions& opt, RenderStats* st
   WorkScene ws(scene.root, view);
   FrameBuffer fb;
   fb.resize(scene.width, scene.height);
+  if (opt.double_depth) fb.depth.assign(fb.r.size(), std::numeric_limits<double>::infinity());
   tbb::enumerable_thread_specific<Counters> counters;
   BarCaster(scene, view, ws, tol, fb, counters, opt.progress).run();
   auto t1 = std::chrono::steady_clock::now();

@@ -18,6 +18,7 @@ namespace barcast {
 struct RenderOptions {
   int threads = 0;            ///< 0: all cores
   double tolerance = -1;      ///< world units along the ray; < 0: the scene's
+  bool double_depth = false;  ///< also fill FrameBuffer::depth
   /// Called now and then from a worker thread with the fraction of pixels decided so far.
   std::function<void(double)> progress;
 };

@@ -24,7 +24,8 @@ glm::dvec3 shade_phong(const Scene& scene, const Material& m, const glm::dvec3& 
     double ndl = glm::dot(n, to_light);
     if (ndl <= 0) continue;
     glm::dvec3 refl = 2 * ndl * n - to_light;
-    double spec = std::pow(std::max(0.0, glm::dot(refl, to_eye)), m.shininess);
+    double rv = glm::dot(refl, to_eye);
+    double spec = rv > 0 ? std::pow(rv, m.shininess) : 0.0;
     c += power * l.color * (m.diffuse * ndl * m.color + m.specular * spec);
   }
   return c;

@@ -220,16 +220,18 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
   for (size_t s = 0; s < t.code.size(); ++s) {
     const Instr& ins = t.code[s];
     if (ins.op == Op::Quadric) {
-      out.poly_[s] = quadric_m_[leaves_[ins.leaf].index].along_z(x, y);
+      quadric_m_[leaves_[ins.leaf].index].along_z(x, y, out.poly_[s]);
     } else if (ins.op == Op::Polynomial) {
-      out.poly_[s] = poly_m_[leaves_[ins.leaf].index].along_z(x, y);
+      poly_m_[leaves_[ins.leaf].index].along_z(x, y, out.poly_[s]);
     } else if (ins.op == Op::Freeform) {
       const Freeform& f = freeform_m_[leaves_[ins.leaf].index];
-      out.poly_[s] = f.base.along_z(x, y);
+      f.base.along_z(x, y, out.poly_[s]);
       out.terms_at_[s] = uint32_t(out.terms_.size());
       for (uint32_t k = 0; k < ins.b; ++k) {
         const Perturbation& p = f.perturbations[t.args[ins.a + k]];
-        out.terms_.push_back({p.weight, p.support.along_z(x, y)});
+        out.terms_.emplace_back();
+        out.terms_.back().weight = p.weight;
+        p.support.along_z(x, y, out.terms_.back().support);
       }
     }
   }
@@ -342,8 +344,8 @@ double PixelProgram::value(double z) const {
   return v_.back();
 }
 
-WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& p) const {
-  thread_local std::vector<PointSample> v;
+WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& p,
+                                               std::vector<PointSample>& v) const {
   v.resize(t.code.size());
   for (size_t s = 0; s < t.code.size(); ++s) {
     const Instr& ins = t.code[s];

@@ -78,7 +78,7 @@ class WorkScene {
     glm::dvec3 gradient;
     int leaf;
   };
-  PointSample sample_world(const Tape& t, const glm::dvec3& p) const;
+  PointSample sample_world(const Tape& t, const glm::dvec3& p, std::vector<PointSample>& scratch) const;
 
  private:
   uint32_t compile(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);

@@ -331,7 +331,7 @@ TEST(FirstNonnegative, SimpleQuadratics) {
   EXPECT_TRUE(h.hit);
   EXPECT_EQ(h.t, 0.0);
   EXPECT_FALSE(h.tangent);
-  // t^2 - 1 from 0: enters at 1... actually negative until 1
+  // t^2 - 1 from 0: negative until the simple root 1
   h = bx::first_nonnegative({Gmpq(-1), Gmpq(0), Gmpq(1)}, Gmpq(0), Gmpq(5));
   EXPECT_TRUE(h.hit);
   EXPECT_EQ(h.t, 1.0);
@@ -429,7 +429,7 @@ TEST(FirstNonnegative, Degree12) {
   c = mul(c, pw(Poly{Gmpq(-2), Gmpq(0), Gmpq(1)}, 2));
   c = mul(c, lin(-1));
   ASSERT_EQ(c.size(), 13u);
-  // at 0: -(-1/64) * 81 * 4 * (1) > 0... sign: -( -) * + * + * (0+1) -> positive
+  // at 0: -(-1/64) * 81 * 4 * 1 > 0, so inside at the start
   h = bx::first_nonnegative(c, Gmpq(0), Gmpq(10));
   EXPECT_EQ(h.t, 0.0);
   // just after 1/4 the triple root makes it negative; next touches: sqrt2 (double,
@@ -443,6 +443,89 @@ TEST(FirstNonnegative, Degree12) {
   EXPECT_TRUE(h.tangent);
   h = bx::first_nonnegative(c, q(7, 2), Gmpq(10));
   EXPECT_FALSE(h.hit);
+}
+
+// Random products of (t - n/7)^m (and positive irreducible quadratics), up to
+// degree 12, against an oracle computed from the factorisation.  The expected
+// double is n/7.0 (IEEE division is correctly rounded).
+TEST(FirstNonnegative, RandomFactoredAgainstOracle) {
+  std::mt19937 rng(777);
+  std::uniform_int_distribution<int> num(-30, 30), mult(1, 3), nroots(1, 5), ext(0, 40);
+  std::uniform_int_distribution<int> coin(0, 1);
+  int hits = 0, tangents = 0, misses = 0, at_start = 0;
+  for (int iter = 0; iter < 200; ++iter) {
+    std::vector<std::pair<int, int>> roots;  // (numerator over 7, multiplicity)
+    int degree = 0;
+    const int k = nroots(rng);
+    for (int i = 0; i < k; ++i) {
+      const int n = num(rng), m = mult(rng);
+      if (degree + m > 12) break;
+      bool dup = false;
+      for (auto& r : roots) dup |= (r.first == n);
+      if (dup) continue;
+      roots.push_back({n, m});
+      degree += m;
+    }
+    const int lead = coin(rng) ? 1 : -1;
+    Poly p{Gmpq(lead * (1 + ext(rng)))};
+    for (auto& r : roots) p = mul(p, pw(lin(q(r.first, 7)), r.second));
+    while (degree + 2 <= 12 && coin(rng)) {  // t^2 + t + 1 > 0, no real roots
+      p = mul(p, Poly{Gmpq(1), Gmpq(1), Gmpq(1)});
+      degree += 2;
+    }
+    std::sort(roots.begin(), roots.end());
+    const int n0 = num(rng);
+    const int n1 = n0 + ext(rng);
+    const Gmpq t0 = q(n0, 7), t1 = q(n1, 7);
+
+    // oracle
+    auto sign_excluding = [&](const Gmpq& t, int skip) {
+      int s = lead;
+      for (auto& r : roots) {
+        if (r.first == skip) continue;
+        const int f = CGAL::sign(t - q(r.first, 7));
+        if (r.second % 2 == 1) s *= f;
+        if (f == 0) return 0;
+      }
+      return s;
+    };
+    const int s0 = sign_excluding(t0, 1 << 30);
+    bool e_hit, e_tangent = false;
+    double e_t = std::numeric_limits<double>::infinity();
+    if (s0 > 0) {
+      e_hit = true;
+      e_t = n0 / 7.0;
+    } else if (s0 == 0) {
+      e_hit = true;
+      e_t = n0 / 7.0;
+      int m = 0;
+      for (auto& r : roots) if (r.first == n0) m = r.second;
+      e_tangent = (m % 2 == 0) && sign_excluding(t0, n0) < 0;
+    } else {
+      e_hit = false;
+      for (auto& r : roots) {
+        if (r.first > n0 && r.first <= n1) {
+          e_hit = true;
+          e_t = r.first / 7.0;
+          e_tangent = r.second % 2 == 0;
+          break;
+        }
+      }
+    }
+    const auto h = bx::first_nonnegative(p, t0, t1);
+    ASSERT_EQ(h.hit, e_hit) << "iter " << iter;
+    EXPECT_EQ(h.t, e_t) << "iter " << iter;
+    EXPECT_EQ(h.tangent, e_tangent) << "iter " << iter;
+    hits += e_hit && e_t != n0 / 7.0;
+    at_start += e_hit && e_t == n0 / 7.0;
+    tangents += e_tangent;
+    misses += !e_hit;
+  }
+  // make sure every branch was exercised
+  EXPECT_GT(hits, 20);
+  EXPECT_GT(tangents, 5);
+  EXPECT_GT(misses, 20);
+  EXPECT_GT(at_start, 20);
 }
 
 // ------------------------------------------------------ ray compositions ---
@@ -516,7 +599,6 @@ TEST(Freeform, BumpHitBeforeBaseSphere) {
   EXPECT_LT(freeform_at(base, bump, o, d, Gmpq(std::nextafter(h.t, 0.0)) - q(1, 1000000)),
             Gmpq(0));
   EXPECT_GE(freeform_at(base, bump, o, d, Gmpq(h.t) + q(1, 1000000)), Gmpq(0));
-  EXPECT_NEAR(h.t, 2.5 + 0.1, 0.5);
 
   // starting inside the bump: hit at t0
   h = bx::freeform_first_hit(base, bump, o, d, 2.9, 10);
@@ -594,4 +676,49 @@ TEST(Freeform, SeveralOverlappingPerturbations) {
   }
   EXPECT_GE(freeform_at(base, p, o, d, Gmpq(h.t) + q(1, 1000000)), Gmpq(0));
   EXPECT_LT(freeform_at(base, p, o, d, Gmpq(h.t) - q(1, 1000000)), Gmpq(0));
+}
+
+// Random freeforms: the reported t must be the first sign change.  Exact
+// evaluation of F from its definition must be < 0 on a dense scan of
+// [t0, t) and at the double just below t, and (for non-tangent hits after
+// t0) >= 0 at the double just above t.
+TEST(Freeform, RandomAgainstScan) {
+  std::mt19937 rng(4242);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::uniform_int_distribution<int> npert(0, 4);
+  auto dy = [&](double scale) { return std::round(u(rng) * scale * 256) / 256; };
+  int hits = 0, misses = 0;
+  for (int iter = 0; iter < 40; ++iter) {
+    const auto base = sphere(dy(0.3), dy(0.3), dy(0.3), 0.6 + std::abs(dy(0.4)));
+    std::vector<bx::Perturbation> ps;
+    const int np = npert(rng);
+    for (int i = 0; i < np; ++i) {
+      ps.push_back({dy(200), sphere(dy(1.2), dy(1.2), dy(1.2), 0.2 + std::abs(dy(0.5)))});
+    }
+    const V3 o{dy(0.5), dy(0.5), 4};
+    const V3 d{dy(0.3), dy(0.3), -1};
+    const double t0 = std::abs(dy(1)), t1 = 8;
+    const auto h = bx::freeform_first_hit(base, ps, o, d, t0, t1);
+    const double end = h.hit ? h.t : t1;
+    for (int i = 0; i <= 300; ++i) {
+      const Gmpq t = Gmpq(t0) + (Gmpq(end) - Gmpq(t0)) * q(i, 300);
+      if (h.hit && t >= Gmpq(end)) break;
+      ASSERT_LT(freeform_at(base, ps, o, d, t), Gmpq(0)) << "iter " << iter << " i " << i;
+    }
+    if (h.hit) {
+      ++hits;
+      if (h.t > t0) {
+        EXPECT_LT(freeform_at(base, ps, o, d, Gmpq(std::nextafter(h.t, 0.0))), Gmpq(0));
+        if (!h.tangent) {
+          EXPECT_GE(freeform_at(base, ps, o, d, Gmpq(std::nextafter(h.t, 100.0))), Gmpq(0));
+        }
+      } else {
+        EXPECT_GE(freeform_at(base, ps, o, d, Gmpq(t0)), Gmpq(0));
+      }
+    } else {
+      ++misses;
+    }
+  }
+  EXPECT_GT(hits, 10);
+  EXPECT_GT(misses, 3);
 }

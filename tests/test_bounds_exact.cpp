@@ -1,0 +1,234 @@
+// Bar test soundness against exact arithmetic: the bounds the renderer computes over boxes must
+// contain the exact range of the function over the box, so "outside" (hi < 0) and "inside" (lo >= 0)
+// are never wrong. Exact ranges of quadrics come from CGAL by face enumeration.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "barcast/freeform.h"
+#include "barcast/polynomial.h"
+#include "barcast/quadric.h"
+#include "exact_reference.h"
+
+namespace ex = barcast::exact;
+using barcast::Box3;
+using barcast::Interval;
+using barcast::Quadric;
+using CGAL::Gmpq;
+
+namespace {
+
+ex::QuadricCoeffs to_exact(const std::array<double, 10>& c) {
+  return {c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]};
+}
+
+// Coefficients of r^2 - |P (x - c)|^2 style quadrics, built in double; the exact check uses these
+// doubles as given, so construction rounding does not matter.
+std::array<double, 10> from_matrix(const double A[3][3], const double b[3], double k) {
+  return {A[0][0], A[1][1], A[2][2], 2 * A[0][1], 2 * A[0][2], 2 * A[1][2], 2 * b[0], 2 * b[1], 2 * b[2], k};
+}
+
+struct Generator {
+  std::mt19937_64 rng{20261212};
+  double uniform(double a, double b) { return std::uniform_real_distribution<double>(a, b)(rng); }
+  double log_uniform(double lo_exp, double hi_exp) { return std::pow(10.0, uniform(lo_exp, hi_exp)); }
+  std::array<double, 3> unit() {
+    std::array<double, 3> v;
+    double n;
+    do {
+      v = {uniform(-1, 1), uniform(-1, 1), uniform(-1, 1)};
+      n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    } while (n < 0.1 || n > 1);
+    for (double& x : v) x /= n;
+    return v;
+  }
+
+  // One of several families, each stressing a different part of the bound.
+  std::array<double, 10> quadric(int family, const Box3& box) {
+    std::array<double, 3> c;
+    for (int i = 0; i < 3; ++i) c[i] = uniform(box.lo[i], box.hi[i]);  // features inside the box
+    switch (family) {
+      case 0: {  // general
+        std::array<double, 10> q;
+        for (double& v : q) v = uniform(-1, 1);
+        return q;
+      }
+      case 1: {  // plane through the box
+        auto n = unit();
+        return {0, 0, 0, 0, 0, 0, n[0], n[1], n[2], -(n[0] * c[0] + n[1] * c[1] + n[2] * c[2])};
+      }
+      case 2:    // cylinder around a random axis through the box
+      case 3: {  // cone with its apex in the box
+        auto a = unit();
+        double A[3][3], b[3], k;
+        double r = family == 2 ? log_uniform(-3, 0) : 0;
+        double t2 = family == 3 ? std::pow(std::tan(uniform(0.05, 1.4)), 2) : 0;
+        // q = r^2 - |d|^2 + (1 + t2) (a.d)^2 with d = x - c: cylinder (t2 = 0) or cone (r = 0).
+        for (int i = 0; i < 3; ++i)
+          for (int j = 0; j < 3; ++j) A[i][j] = (i == j ? -1.0 : 0.0) + (family == 2 ? 1.0 : 1 + t2) * a[i] * a[j];
+        for (int i = 0; i < 3; ++i) b[i] = -(A[i][0] * c[0] + A[i][1] * c[1] + A[i][2] * c[2]);
+        k = r * r + (c[0] * -b[0] + c[1] * -b[1] + c[2] * -b[2]);
+        return from_matrix(A, b, k);
+      }
+      case 4: {  // near-degenerate: a sphere barely bigger than a point, or a nearly flat ellipsoid
+        double r = log_uniform(-7, -3);
+        double s[3] = {1, 1, log_uniform(-8, -5)};
+        return {-s[0], -s[1], -s[2], 0, 0, 0, 2 * s[0] * c[0], 2 * s[1] * c[1], 2 * s[2] * c[2],
+                r * r - s[0] * c[0] * c[0] - s[1] * c[1] * c[1] - s[2] * c[2] * c[2]};
+      }
+      default: {  // badly scaled: every coefficient on its own scale in 1e-6 .. 1e6
+        std::array<double, 10> q;
+        for (double& v : q) v = (uniform(0, 1) < 0.5 ? -1 : 1) * log_uniform(-6, 6);
+        return q;
+      }
+    }
+  }
+
+  Box3 box() {
+    Box3 b;
+    for (int i = 0; i < 3; ++i) {
+      double c = uniform(-1, 1), h = log_uniform(-5, 0);
+      b.lo[i] = c - h, b.hi[i] = c + h;
+    }
+    // One-pixel bars and rays are degenerate boxes.
+    double kind = uniform(0, 1);
+    if (kind < 0.1) b.lo[0] = b.hi[0], b.lo[1] = b.hi[1];
+    else if (kind < 0.15) b.lo[2] = b.hi[2];
+    return b;
+  }
+};
+
+std::array<double, 3> lo_of(const Box3& b) { return {b.lo[0], b.lo[1], b.lo[2]}; }
+std::array<double, 3> hi_of(const Box3& b) { return {b.hi[0], b.hi[1], b.hi[2]}; }
+
+}  // namespace
+
+TEST(BarTestExact, QuadricBoundsEncloseExactRange) {
+  Generator g;
+  const int kCases = 24000;
+  int decided_outside = 0, decided_inside = 0;
+  std::vector<double> tightness[6];
+  for (int n = 0; n < kCases; ++n) {
+    Box3 box = g.box();
+    int family = n % 6;
+    auto c = g.quadric(family, box);
+    Quadric q = Quadric::from_coefficients(c);
+    Interval b = q.bound(box);
+    ex::ExactRange r = ex::quadric_range(to_exact(c), lo_of(box), hi_of(box));
+    // Soundness of the three answers, and the enclosure they follow from.
+    if (r.max >= 0) ASSERT_FALSE(b.negative()) << "case " << n << " family " << family << ": culled a box holding F >= 0";
+    if (r.min < 0) ASSERT_FALSE(b.nonnegative()) << "case " << n << " family " << family << ": called inside a box with F < 0";
+    ASSERT_LE(Gmpq(b.lo), r.min) << "case " << n << " family " << family;
+    ASSERT_GE(Gmpq(b.hi), r.max) << "case " << n << " family " << family;
+    decided_outside += b.negative();
+    decided_inside += b.nonnegative();
+    double exact_width = CGAL::to_double(r.max - r.min);
+    if (exact_width > 0) tightness[family].push_back((b.hi - b.lo) / exact_width);
+  }
+  const char* names[6] = {"general", "plane", "cylinder", "cone at apex", "near-degenerate", "badly scaled"};
+  for (int f = 0; f < 6; ++f) {
+    auto& t = tightness[f];
+    std::sort(t.begin(), t.end());
+    double mean = 0;
+    for (double v : t) mean += v;
+    mean /= double(t.size());
+    std::printf("bound width / exact range, %-16s median %.4f  mean %.4f  p95 %.4f  (n=%zu)\n", names[f],
+                t[t.size() / 2], mean, t[t.size() * 95 / 100], t.size());
+    EXPECT_GE(t.front(), 1.0 - 1e-9);  // a bound narrower than the exact range would be unsound
+  }
+  std::printf("decided outside %d, inside %d of %d\n", decided_outside, decided_inside, kCases);
+  // Not vacuous: the cases must exercise both decisions, not only "boundary".
+  EXPECT_GT(decided_outside, kCases / 20);
+  EXPECT_GT(decided_inside, kCases / 50);
+}
+
+TEST(BarTestExact, RayRestrictionEnclosesExactRange) {
+  // The one-pixel test: the quadric restricted to the line (x, y) = const, bounded over [z0, z1],
+  // against the exact range over the degenerate box.
+  Generator g;
+  for (int n = 0; n < 6000; ++n) {
+    Box3 box = g.box();
+    box.lo[0] = box.hi[0], box.lo[1] = box.hi[1];
+    auto c = g.quadric(n % 6, box);
+    barcast::Poly1 p;
+    Quadric::from_coefficients(c).along_z(box.lo[0], box.lo[1], p);
+    Interval b = p.bound(box.lo[2], box.hi[2]);
+    ex::ExactRange r = ex::quadric_range(to_exact(c), lo_of(box), hi_of(box));
+    ASSERT_LE(Gmpq(b.lo), r.min) << "case " << n;
+    ASSERT_GE(Gmpq(b.hi), r.max) << "case " << n;
+  }
+}
+
+TEST(BarTestExact, PolynomialBoundsEncloseExactSamples) {
+  // Tanglecube (the benchmark's algebraic surface) and random quartics: no exact value at any of a
+  // dense grid of points in the box may fall outside the bound.
+  Generator g;
+  std::vector<barcast::Monomial> tangle = {{410.0625, 4, 0, 0}, {-101.25, 2, 0, 0}, {410.0625, 0, 4, 0},
+                                           {-101.25, 0, 2, 0},  {410.0625, 0, 0, 4}, {-101.25, 0, 0, 2},
+                                           {10, 0, 0, 0}};
+  for (int n = 0; n < 600; ++n) {
+    std::vector<barcast::Monomial> terms = tangle;
+    if (n % 2) {
+      terms.clear();
+      for (int i = 0; i <= 4; ++i)
+        for (int j = 0; i + j <= 4; ++j)
+          for (int k = 0; i + j + k <= 4; ++k)
+            if (g.uniform(0, 1) < 0.5) terms.push_back({g.uniform(-1, 1) * g.log_uniform(-3, 3), i, j, k});
+      if (terms.empty()) terms.push_back({1, 1, 1, 1});
+    }
+    barcast::Polynomial p = barcast::Polynomial::from_terms(terms);
+    Box3 box = g.box();
+    Interval b = p.bound(box);
+    std::vector<ex::Term> et;
+    for (auto& t : terms) et.push_back({t.coef, t.i, t.j, t.k});
+    const int m = 6;
+    for (int a = 0; a <= m; ++a)
+      for (int bb = 0; bb <= m; ++bb)
+        for (int cc = 0; cc <= m; ++cc) {
+          std::array<Gmpq, 3> x;
+          int idx[3] = {a, bb, cc};
+          for (int i = 0; i < 3; ++i) x[i] = Gmpq(box.lo[i]) + (Gmpq(box.hi[i]) - Gmpq(box.lo[i])) * Gmpq(idx[i], m);
+          Gmpq v = ex::polynomial_value(et, x);
+          ASSERT_LE(Gmpq(b.lo), v) << "case " << n;
+          ASSERT_GE(Gmpq(b.hi), v) << "case " << n;
+        }
+  }
+}
+
+TEST(BarTestExact, FreeformBoundsEncloseExactSamples) {
+  Generator g;
+  for (int n = 0; n < 300; ++n) {
+    Box3 box = g.box();
+    auto base = g.quadric(0, box);
+    std::vector<ex::Perturbation> ep;
+    barcast::Freeform f{Quadric::from_coefficients(base), {}};
+    for (int k = 0; k < 3; ++k) {
+      double r = g.log_uniform(-2, 0), w = g.uniform(-1, 1) / std::pow(r, 6);
+      double cx = g.uniform(-1, 1), cy = g.uniform(-1, 1), cz = g.uniform(-1, 1);
+      std::array<double, 10> s = {-1, -1, -1, 0, 0, 0, 2 * cx, 2 * cy, 2 * cz, r * r - cx * cx - cy * cy - cz * cz};
+      f.perturbations.push_back({w, Quadric::from_coefficients(s)});
+      ep.push_back({w, to_exact(s)});
+    }
+    // The renderer's freeform bound, as WorkScene computes it in orthographic views.
+    Interval b = f.base.bound(box);
+    for (auto& p : f.perturbations) {
+      Interval q = p.support.bound(box);
+      if (q.hi > 0) b = b + p.weight * barcast::perturbation_range(q);
+    }
+    const int m = 5;
+    for (int a = 0; a <= m; ++a)
+      for (int bb = 0; bb <= m; ++bb)
+        for (int cc = 0; cc <= m; ++cc) {
+          std::array<Gmpq, 3> x;
+          int idx[3] = {a, bb, cc};
+          for (int i = 0; i < 3; ++i) x[i] = Gmpq(box.lo[i]) + (Gmpq(box.hi[i]) - Gmpq(box.lo[i])) * Gmpq(idx[i], m);
+          Gmpq v = ex::freeform_value(to_exact(base), ep, x);
+          ASSERT_LE(Gmpq(b.lo), v) << "case " << n;
+          ASSERT_GE(Gmpq(b.hi), v) << "case " << n;
+        }
+  }
+}

@@ -1,0 +1,271 @@
+// Depth against exact answers: every pixel's Z from the renderer against the exact first point
+// inside on that pixel's ray, computed with CGAL (quadrics by exact quadratics, polynomials and
+// freeforms by algebraic root isolation). Within tolerance, no missed and no extra hits; the only
+// disagreements allowed are grazing rays, where inflating the surface by the tolerance flips the answer.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <limits>
+#include <variant>
+
+#include <glm/geometric.hpp>
+#include <nlohmann/json.hpp>
+
+#include "barcast/camera.h"
+#include "barcast/renderer.h"
+#include "barcast/scene_json.h"
+#include "exact_reference.h"
+
+namespace ex = barcast::exact;
+using CGAL::Gmpq;
+using nlohmann::json;
+
+namespace {
+
+/// One exact world-space leaf of a union, and how much its value changes per world unit of offset
+/// near the surface (|grad F| bound), used to inflate it by the tolerance for the grazing test.
+struct ExactLeaf {
+  std::variant<ex::QuadricCoeffs, std::vector<ex::Term>, std::pair<ex::QuadricCoeffs, std::vector<ex::Perturbation>>> f;
+  double gradient_bound;
+};
+
+ex::QuadricCoeffs sphere(double cx, double cy, double cz, double r) {
+  return {-1, -1, -1, 0, 0, 0, 2 * cx, 2 * cy, 2 * cz, r * r - cx * cx - cy * cy - cz * cz};
+}
+
+/// First hit of the union of `leaves` on the ray, with every leaf offset by `delta` x its gradient bound.
+ex::FirstHit first_hit(const std::vector<ExactLeaf>& leaves, const std::array<double, 3>& o,
+                       const std::array<double, 3>& d, double t0, double t1, double delta) {
+  ex::FirstHit best{false, std::numeric_limits<double>::infinity(), false};
+  for (const ExactLeaf& l : leaves) {
+    ex::FirstHit h;
+    double off = delta * l.gradient_bound;
+    if (auto* q = std::get_if<ex::QuadricCoeffs>(&l.f)) {
+      ex::QuadricCoeffs qq = *q;
+      qq.c += off;
+      h = ex::first_nonnegative(ex::quadric_along_ray(qq, o, d), Gmpq(t0), Gmpq(t1));
+    } else if (auto* p = std::get_if<std::vector<ex::Term>>(&l.f)) {
+      std::vector<ex::Term> pp = *p;
+      pp.push_back({off, 0, 0, 0});
+      h = ex::first_nonnegative(ex::polynomial_along_ray(pp, o, d), Gmpq(t0), Gmpq(t1));
+    } else {
+      auto ff = std::get<2>(l.f);
+      ff.first.c += off;
+      h = ex::freeform_first_hit(ff.first, ff.second, o, d, t0, t1);
+    }
+    if (h.hit && !h.tangent && h.t < best.t) best = h;
+  }
+  return best;
+}
+
+struct Report {
+  int hits = 0, misses = 0, grazing = 0;
+  double max_error = 0;
+};
+
+/// Renders `doc` and checks the pixels where `(i + j) % stride == 0`.
+Report check_scene(const json& doc, const std::vector<ExactLeaf>& leaves, int stride = 1) {
+  barcast::Scene scene = barcast::parse_scene(doc, "test");
+  barcast::RenderOptions opt;
+  opt.double_depth = true;
+  opt.threads = 2;
+  barcast::RenderStats st;
+  barcast::FrameBuffer fb = barcast::render(scene, opt, &st);
+  barcast::View view(scene.camera, scene.width, scene.height);
+  const double tol = scene.tolerance;
+  glm::dvec3 fwd = glm::normalize(scene.camera.look_at - scene.camera.position);
+  Report rep;
+  for (int j = 0; j < scene.height; ++j)
+    for (int i = 0; i < scene.width; ++i) {
+      if ((i + j) % stride) continue;
+      glm::dvec3 og, dg;
+      view.pixel_ray(i, j, og, dg);
+      std::array<double, 3> o = {og.x, og.y, og.z}, d = {dg.x, dg.y, dg.z};
+      // The visible span of the ray is between the near and far planes.
+      double c = glm::dot(dg, fwd);
+      double t0 = view.perspective() ? scene.camera.near / c : 0.0;
+      double t1 = view.perspective() ? scene.camera.far / c : scene.camera.far - scene.camera.near;
+      ex::FirstHit h = first_hit(leaves, o, d, t0, t1, 0);
+      double z = fb.depth[fb.index(i, j)];
+      bool got = std::isfinite(z);
+      // Z is measured from the eye (perspective) or the camera plane (orthographic).
+      double z_exact = view.perspective() ? h.t * glm::length(dg) : scene.camera.near + h.t;
+      if (got == h.hit && got) {
+        double e = std::fabs(z - z_exact);
+        rep.max_error = std::max(rep.max_error, e);
+        EXPECT_LE(e, tol * (1 + 1e-9)) << "pixel " << i << "," << j << ": Z " << z << " exact " << z_exact;
+        ++rep.hits;
+        continue;
+      }
+      if (got == h.hit) {
+        ++rep.misses;
+        continue;
+      }
+      // Disagreement: allowed only where the tolerance decides it.
+      bool in = first_hit(leaves, o, d, t0, t1, +tol).hit, out = first_hit(leaves, o, d, t0, t1, -tol).hit;
+      EXPECT_TRUE(in != out) << "pixel " << i << "," << j << (got ? ": extra hit at Z " : ": missed hit at Z ")
+                             << (got ? z : z_exact);
+      if (got) {  // an accepted extra hit must still lie on the inflated surface's span
+        ex::FirstHit hi = first_hit(leaves, o, d, t0, t1, +tol);
+        double zi = view.perspective() ? hi.t * glm::length(dg) : scene.camera.near + hi.t;
+        EXPECT_LE(std::fabs(z - zi), 2 * tol + std::sqrt(tol)) << "pixel " << i << "," << j;
+      }
+      ++rep.grazing;
+    }
+  std::printf("hits %d, misses %d, grazing %d, max |Z error| %.3g (tolerance %.3g), unreachable %llu\n", rep.hits,
+              rep.misses, rep.grazing, rep.max_error, tol, (unsigned long long)st.unreachable_tolerance);
+  EXPECT_LE(rep.grazing, (rep.hits + rep.misses) / 100 + 4);
+  return rep;
+}
+
+json ortho_camera() {
+  return {{"type", "orthographic"}, {"position", {0, 0, 1}}, {"look_at", {0, 0, 0}}, {"height", 2}, {"near", 0}, {"far", 2}};
+}
+
+json quadric_scene_objects() {
+  return json::array({
+      {{"type", "sphere"}, {"center", {-0.375, 0.25, 0}}, {"radius", 0.5}},
+      {{"type", "sphere"}, {"center", {0.5, 0.5, 0.25}}, {"radius", 0.25}},
+      {{"type", "ellipsoid"}, {"center", {0.25, -0.5, -0.125}}, {"radii", {0.5, 0.25, 0.375}}},
+      {{"type", "cylinder"}, {"center", {-0.75, 0, -0.5}}, {"axis", {0, 1, 0}}, {"radius", 0.125}},
+  });
+}
+
+std::vector<ExactLeaf> quadric_scene_leaves() {
+  // Ellipsoid: 1 - x'^2/a^2 - ...; cylinder along y: r^2 - x'^2 - z'^2. Values chosen dyadic so the
+  // doubles here are the exact coefficients of what the scene describes.
+  double ex0 = 0.25, ey0 = -0.5, ez0 = -0.125, a = 4, b = 16, cc = 1.0 / (0.375 * 0.375);
+  ex::QuadricCoeffs ell = {-a, -b, -cc, 0, 0, 0, 2 * a * ex0, 2 * b * ey0, 2 * cc * ez0,
+                           1 - a * ex0 * ex0 - b * ey0 * ey0 - cc * ez0 * ez0};
+  ex::QuadricCoeffs cyl = {-1, 0, -1, 0, 0, 0, 2 * -0.75, 0, 2 * -0.5, 0.125 * 0.125 - 0.5625 - 0.25};
+  return {{sphere(-0.375, 0.25, 0, 0.5), 1.0}, {sphere(0.5, 0.5, 0.25, 0.25), 0.5}, {ell, 2 * 16 * 0.25}, {cyl, 0.25}};
+}
+
+}  // namespace
+
+TEST(DepthExact, QuadricsOrthographic) {
+  json doc = {{"image", {{"width", 128}, {"height", 128}}}, {"tolerance", 1e-3}, {"camera", ortho_camera()},
+              {"objects", quadric_scene_objects()}};
+  Report r = check_scene(doc, quadric_scene_leaves());
+  EXPECT_GT(r.hits, 4000);
+  EXPECT_GT(r.misses, 2000);
+}
+
+TEST(DepthExact, QuadricsPerspective) {
+  json cam = {{"type", "perspective"}, {"position", {0.3, 0.4, 4}}, {"look_at", {0, 0, 0}}, {"fov", 40}, {"near", 0.5}, {"far", 20}};
+  json doc = {{"image", {{"width", 120}, {"height", 80}}}, {"tolerance", 1e-4}, {"camera", cam}, {"objects", quadric_scene_objects()}};
+  Report r = check_scene(doc, quadric_scene_leaves());
+  EXPECT_GT(r.hits, 1000);
+}
+
+TEST(DepthExact, TanglecubeAlongEveryRay) {
+  // X^4 - 5X^2 + ... + 10 <= 0 with X = 4.5x, written directly in x so the coefficients are exact.
+  const double c4 = 410.0625, c2 = -101.25;
+  json terms = json::array({{c4, 4, 0, 0}, {c2, 2, 0, 0}, {c4, 0, 4, 0}, {c2, 0, 2, 0}, {c4, 0, 0, 4}, {c2, 0, 0, 2}, {10, 0, 0, 0}});
+  json doc = {{"image", {{"width", 128}, {"height", 128}}}, {"tolerance", 2.0 / 1024}, {"camera", ortho_camera()},
+              {"objects", json::array({{{"type", "polynomial"}, {"inside", "negative"}, {"terms", terms}}})}};
+  std::vector<ex::Term> t;
+  for (auto& v : terms) t.push_back({-v[0].get<double>(), v[1].get<int>(), v[2].get<int>(), v[3].get<int>()});
+  // |grad| of the negated quartic over the region where it is near zero: at most 4*410*0.6^3 + 2*101*0.6 per axis.
+  Report r = check_scene(doc, {{t, std::sqrt(3.0) * (4 * c4 * 0.216 + 2 * 101.25 * 0.6)}});
+  EXPECT_GT(r.hits, 2000);
+}
+
+TEST(DepthExact, TanglecubePerspectiveSampled) {
+  const double c4 = 410.0625, c2 = -101.25;
+  json terms = json::array({{c4, 4, 0, 0}, {c2, 2, 0, 0}, {c4, 0, 4, 0}, {c2, 0, 2, 0}, {c4, 0, 0, 4}, {c2, 0, 0, 2}, {10, 0, 0, 0}});
+  json cam = {{"type", "perspective"}, {"position", {1.2, 0.9, 1.6}}, {"look_at", {0, 0, 0}}, {"fov", 45}, {"near", 0.1}, {"far", 10}};
+  json doc = {{"image", {{"width", 96}, {"height", 96}}}, {"tolerance", 1e-3}, {"camera", cam},
+              {"objects", json::array({{{"type", "polynomial"}, {"inside", "negative"}, {"terms", terms}}})}};
+  std::vector<ex::Term> t;
+  for (auto& v : terms) t.push_back({-v[0].get<double>(), v[1].get<int>(), v[2].get<int>(), v[3].get<int>()});
+  Report r = check_scene(doc, {{t, std::sqrt(3.0) * (4 * c4 * 0.216 + 2 * 101.25 * 0.6)}}, 2);
+  EXPECT_GT(r.hits, 1000);
+}
+
+TEST(DepthExact, FreeformAlongSampledRays) {
+  // Sphere r = 0.5 with two bumps and a dent; supports are spheres of radius 0.25 and 0.375.
+  json base = {{"type", "sphere"}, {"radius", 0.5}};
+  auto support = [](double x, double y, double z, double r) {
+    return json{{"type", "sphere"}, {"center", {x, y, z}}, {"radius", r}};
+  };
+  double w1 = 4096, w2 = 2048, w3 = -1024;  // 0.25^6 * 4096 = 1: a bump of about the base's size
+  json ff = {{"type", "freeform"}, {"base", base},
+             {"perturbations", json::array({{{"weight", w1}, {"support", support(0.5, 0.25, 0.25, 0.25)}},
+                                            {{"weight", w2}, {"support", support(-0.25, -0.5, 0.25, 0.25)}},
+                                            {{"weight", w3}, {"support", support(0, 0, 0.5, 0.375)}}})}};
+  json doc = {{"image", {{"width", 128}, {"height", 128}}}, {"tolerance", 1e-3}, {"camera", ortho_camera()},
+              {"objects", json::array({ff})}};
+  std::vector<ex::Perturbation> p = {{w1, sphere(0.5, 0.25, 0.25, 0.25)}, {w2, sphere(-0.25, -0.5, 0.25, 0.25)},
+                                     {w3, sphere(0, 0, 0.5, 0.375)}};
+  // |grad F| near the surface: base 2|x| <= 2, bumps 3 w Q^2 |grad Q| <= 3 * 4096 * 0.0039 * 0.5.
+  Report r = check_scene(doc, {{std::make_pair(sphere(0, 0, 0, 0.5), p), 40.0}}, 3);
+  EXPECT_GT(r.hits, 1000);
+}
+
+// ---- numerical stress ----
+
+TEST(DepthStress, NearFarRatio1e7) {
+  json cam = {{"type", "perspective"}, {"position", {0, 0, 10}}, {"look_at", {0, 0, 0}}, {"fov", 20}, {"near", 1e-3}, {"far", 1e4}};
+  json doc = {{"image", {{"width", 64}, {"height", 64}}}, {"tolerance", 1e-4}, {"camera", cam},
+              {"objects", json::array({{{"type", "sphere"}, {"radius", 1}}})}};
+  Report r = check_scene(doc, {{sphere(0, 0, 0, 1), 2.0}});
+  EXPECT_GT(r.hits, 1000);
+}
+
+TEST(DepthStress, FarFromOrigin) {
+  // A unit sphere 1e5 units out on every axis, seen from 5 units away: translations must cancel
+  // before anything is squared, or the quadric's constant term (3e10) swamps the radius.
+  const double c = 131072;  // 2^17: exact, and about 1.3e5
+  json cam = {{"type", "perspective"}, {"position", {c + 1, c + 1.5, c + 5}}, {"look_at", {c, c, c}}, {"fov", 30}, {"near", 0.5}, {"far", 50}};
+  json doc = {{"image", {{"width", 64}, {"height", 64}}}, {"tolerance", 1e-4}, {"camera", cam},
+              {"objects", json::array({{{"type", "sphere"}, {"center", {c, c, c}}, {"radius", 1}}})}};
+  Report r = check_scene(doc, {{sphere(c, c, c, 1), 2.0}});
+  EXPECT_GT(r.hits, 500);
+}
+
+TEST(DepthStress, GrazingPlane) {
+  // Ground plane y <= 0 seen from 0.05 above it, looking almost along it: depth derivative is huge.
+  json cam = {{"type", "perspective"}, {"position", {0, 0.05, 0}}, {"look_at", {0, 0.0, -10}}, {"fov", 30}, {"near", 0.01}, {"far", 100}};
+  json doc = {{"image", {{"width", 64}, {"height", 64}}}, {"tolerance", 1e-3}, {"camera", cam},
+              {"objects", json::array({{{"type", "half_space"}, {"normal", {0, 1, 0}}, {"point", {0, 0, 0}}}})}};
+  Report r = check_scene(doc, {{ex::QuadricCoeffs{0, 0, 0, 0, 0, 0, 0, -1, 0, 0}, 1.0}});
+  EXPECT_GT(r.hits, 1000);
+}
+
+TEST(DepthStress, TinyAndHugeScales) {
+  for (double s : {1.0 / 16384, 16384.0}) {
+    json cam = {{"type", "perspective"}, {"position", {0, 0, 5 * s}}, {"look_at", {0, 0, 0}}, {"fov", 30}, {"near", 0.5 * s}, {"far", 20 * s}};
+    json doc = {{"image", {{"width", 48}, {"height", 48}}}, {"tolerance", 1e-4 * s}, {"camera", cam},
+                {"objects", json::array({{{"type", "sphere"}, {"radius", s}}})}};
+    Report r = check_scene(doc, {{sphere(0, 0, 0, s), 2.0}});
+    EXPECT_GT(r.hits, 300);
+  }
+}
+
+TEST(DepthStress, SubPixelSpheres) {
+  // Spheres far smaller than a pixel: any hit reported must be real (or grazing), nothing crashes.
+  json objs = json::array();
+  std::vector<ExactLeaf> leaves;
+  for (int k = 0; k < 20; ++k) {
+    double x = -0.9 + 0.09 * k, y = 0.05 * k - 0.5, r = 1.0 / 4096;  // a pixel is 2/64
+    objs.push_back({{"type", "sphere"}, {"center", {x, y, 0}}, {"radius", r}});
+    leaves.push_back({sphere(x, y, 0, r), 2 * r});
+  }
+  json doc = {{"image", {{"width", 64}, {"height", 64}}}, {"tolerance", 1e-3}, {"camera", ortho_camera()}, {"objects", objs}};
+  check_scene(doc, leaves);
+}
+
+TEST(DepthStress, UnreachableToleranceIsReported) {
+  // Near 1e-6 and far 1e9: at 1e8 units the depth resolution of M is far coarser than 1e-6.
+  json cam = {{"type", "perspective"}, {"position", {0, 0, 1e8}}, {"look_at", {0, 0, 0}}, {"fov", 10}, {"near", 1e-6}, {"far", 1e9}};
+  json doc = {{"image", {{"width", 16}, {"height", 16}}}, {"tolerance", 1e-6}, {"camera", cam},
+              {"objects", json::array({{{"type", "sphere"}, {"radius", 5e6}}})}};
+  barcast::Scene scene = barcast::parse_scene(doc, "test");
+  barcast::RenderStats st;
+  barcast::render(scene, {}, &st);
+  EXPECT_GT(st.hit_pixels, 50u);
+  EXPECT_GT(st.unreachable_tolerance, 0u);
+}

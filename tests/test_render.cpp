@@ -1,0 +1,144 @@
+// Renderer behaviour that is not about exact depth: determinism across thread counts, culling,
+// CSG semantics, normals, ids and materials, and the perspective/orthographic paths agreeing.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+
+#include <glm/geometric.hpp>
+#include <nlohmann/json.hpp>
+
+#include "barcast/renderer.h"
+#include "barcast/scene_json.h"
+
+using nlohmann::json;
+
+namespace {
+
+json ortho() {
+  return {{"type", "orthographic"}, {"position", {0, 0, 1}}, {"look_at", {0, 0, 0}}, {"height", 2}, {"near", 0}, {"far", 2}};
+}
+
+barcast::FrameBuffer render(const json& doc, int threads = 2, barcast::RenderStats* st = nullptr) {
+  barcast::RenderOptions o;
+  o.threads = threads;
+  return barcast::render(barcast::parse_scene(doc, "test"), o, st);
+}
+
+bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+}  // namespace
+
+TEST(Render, IdenticalForAnyThreadCount) {
+  std::ifstream in(std::string(BARCAST_SOURCE_DATA_DIR) + "/scenes/spheres1000.json");
+  json doc = json::parse(in);
+  doc["image"] = {{"width", 256}, {"height", 192}};
+  barcast::FrameBuffer a = render(doc, 1), b = render(doc, 2), c = render(doc, 8);
+  for (auto ch : {&barcast::FrameBuffer::r, &barcast::FrameBuffer::a, &barcast::FrameBuffer::z, &barcast::FrameBuffer::nx,
+                  &barcast::FrameBuffer::px, &barcast::FrameBuffer::id}) {
+    EXPECT_TRUE(same_bits(a.*ch, b.*ch));
+    EXPECT_TRUE(same_bits(a.*ch, c.*ch));
+  }
+}
+
+TEST(Render, DifferenceCutsAHole) {
+  // A sphere minus a cylinder along the view axis: the centre pixel sees the far background, pixels
+  // just outside the cylinder see the sphere.
+  json doc = {{"image", {{"width", 64}, {"height", 64}}}, {"camera", ortho()},
+              {"objects", json::array({{{"type", "difference"}, {"children", json::array({
+                  {{"type", "sphere"}, {"radius", 0.8}},
+                  {{"type", "cylinder"}, {"axis", {0, 0, 1}}, {"radius", 0.25}}})}}})}};
+  barcast::FrameBuffer fb = render(doc);
+  EXPECT_EQ(fb.a[fb.index(32, 32)], 0.f);
+  EXPECT_FALSE(std::isfinite(fb.z[fb.index(32, 32)]));
+  size_t ring = fb.index(32 + 12, 32);  // x = 0.39: outside the hole, inside the sphere's disc
+  EXPECT_EQ(fb.a[ring], 1.f);
+  EXPECT_NEAR(fb.z[ring], 1 - std::sqrt(0.64 - 0.390625 * 0.390625), 2e-3);
+}
+
+TEST(Render, IntersectionAndComplement) {
+  // Intersection of two spheres is a lens: only the overlap is hit, at the far sphere's front.
+  json doc = {{"image", {{"width", 64}, {"height", 64}}}, {"camera", ortho()},
+              {"objects", json::array({{{"type", "intersection"}, {"children", json::array({
+                  {{"type", "sphere"}, {"radius", 0.5}, {"center", {-0.25, 0, 0}}},
+                  {{"type", "sphere"}, {"radius", 0.5}, {"center", {0.25, 0, 0}}}})}}})}};
+  barcast::FrameBuffer fb = render(doc);
+  EXPECT_EQ(fb.a[fb.index(32, 32)], 1.f);
+  EXPECT_EQ(fb.a[fb.index(4, 32)], 0.f);   // x = -0.86: in neither overlap
+  EXPECT_EQ(fb.a[fb.index(20, 32)], 0.f);  // x = -0.36: in the left sphere only
+  // The complement of a small sphere inside a big one is a shell seen from outside: the big sphere.
+  json doc2 = {{"image", {{"width", 32}, {"height", 32}}}, {"camera", ortho()},
+               {"objects", json::array({{{"type", "intersection"}, {"children", json::array({
+                   {{"type", "sphere"}, {"radius", 0.9}},
+                   {{"type", "complement"}, {"child", {{"type", "sphere"}, {"radius", 0.3}}}}})}}})}};
+  barcast::FrameBuffer fb2 = render(doc2);
+  EXPECT_NEAR(fb2.z[fb2.index(16, 16)], 1 - std::sqrt(0.81 - 2 * (1 / 32.0) * (1 / 32.0)), 2e-3);
+}
+
+TEST(Render, NormalsIdsAndMaterials) {
+  json doc = {{"image", {{"width", 64}, {"height", 64}}}, {"camera", ortho()},
+              {"materials", {{"red", {{"color", {1, 0, 0}}, {"specular", 0}, {"ambient", 0}}}}},
+              {"lights", json::array({{{"type", "directional"}, {"direction", {0, 0, -1}}}})},
+              {"objects", json::array({{{"type", "sphere"}, {"radius", 0.5}, {"center", {-0.5, 0, 0}}, {"material", "red"}},
+                                        {{"type", "sphere"}, {"radius", 0.4}, {"center", {0.5, 0, 0}}, {"id", 9}}})}};
+  barcast::FrameBuffer fb = render(doc);
+  size_t l = fb.index(16, 32), r = fb.index(48, 32);
+  EXPECT_EQ(fb.id[l], 1.f);
+  EXPECT_EQ(fb.id[r], 9.f);
+  EXPECT_EQ(fb.id[fb.index(0, 0)], 0.f);
+  EXPECT_GT(fb.r[l], 0.5f);
+  EXPECT_EQ(fb.g[l], 0.f);
+  // The normal of a sphere is (P - c) / r, outward.
+  glm::dvec3 p(fb.px[l], fb.py[l], fb.pz[l]), n(fb.nx[l], fb.ny[l], fb.nz[l]);
+  glm::dvec3 expect = (p - glm::dvec3(-0.5, 0, 0)) / 0.5;
+  EXPECT_NEAR(glm::length(n - expect), 0, 1e-3);
+  // Lambert with the light along the view axis: brightness is n.z.
+  EXPECT_NEAR(fb.r[l], 0.8 * n.z, 1e-3);
+}
+
+TEST(Render, BlendAndRFunctionsJoinShapes) {
+  // Two spheres that do not touch: a plain union leaves a gap between them, a blend fills it.
+  json kids = json::array({{{"type", "sphere"}, {"radius", 0.3}, {"center", {-0.35, 0, 0}}},
+                           {{"type", "sphere"}, {"radius", 0.3}, {"center", {0.35, 0, 0}}}});
+  auto centre_alpha = [&](json node) {
+    json doc = {{"image", {{"width", 65}, {"height", 65}}}, {"camera", ortho()}, {"objects", json::array({node})}};
+    barcast::FrameBuffer fb = render(doc);
+    return fb.a[fb.index(32, 32)];
+  };
+  EXPECT_EQ(centre_alpha({{"type", "union"}, {"children", kids}}), 0.f);
+  EXPECT_EQ(centre_alpha({{"type", "blend_union"}, {"children", kids}, {"a0", 0.5}, {"a1", 0.5}, {"a2", 0.5}}), 1.f);
+  EXPECT_EQ(centre_alpha({{"type", "r_union"}, {"children", kids}, {"alpha", 0.0}}), 0.f);
+}
+
+TEST(Render, PerspectiveMatchesOrthographicOnTheAxis) {
+  // The centre pixel of a perspective view sees the same depth as an orthographic one.
+  json objs = json::array({{{"type", "sphere"}, {"radius", 1}}});
+  json p = {{"image", {{"width", 33}, {"height", 33}}}, {"tolerance", 1e-5},
+            {"camera", {{"position", {0, 0, 5}}, {"fov", 30}, {"near", 1}, {"far", 10}}}, {"objects", objs}};
+  barcast::FrameBuffer fb = render(p);
+  EXPECT_NEAR(fb.z[fb.index(16, 16)], 4.0, 1e-5);
+}
+
+TEST(Render, CullingSkipsEmptySpace) {
+  // One small sphere in a big frame: nearly every bar is culled high in the tree, so the bar tests
+  // per pixel are far below one.
+  json doc = {{"image", {{"width", 512}, {"height", 512}}}, {"camera", ortho()},
+              {"objects", json::array({{{"type", "sphere"}, {"radius", 0.05}}})}};
+  barcast::RenderStats st;
+  render(doc, 2, &st);
+  EXPECT_GT(st.hit_pixels, 400u);  // pi (0.05 * 256)^2 = 515
+  EXPECT_LT(double(st.bar_tests) / double(st.pixels), 0.05);
+}
+
+TEST(Render, TapePruningKeepsTapesShort) {
+  std::ifstream in(std::string(BARCAST_SOURCE_DATA_DIR) + "/scenes/spheres1000.json");
+  json doc = json::parse(in);
+  doc["image"] = {{"width", 256}, {"height", 256}};
+  barcast::RenderStats st;
+  render(doc, 2, &st);
+  // The root tape has 1001 instructions; pruned per bar the mean must be tiny.
+  EXPECT_LT(double(st.tape_instructions) / double(st.tape_bars), 20.0);
+}
