@@ -1,1 +1,26 @@
+# Benchmarks (not part of the test suite): bench_render (timings, exact depth errors, tolerance sweep,
+# scaling curve; see bench/README.md and bench/run.sh) and bench_bounds (Google Benchmark micro
+# benchmarks of the bar-test bounds).
+find_package(benchmark REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
+find_package(CGAL REQUIRED)
 
+# The exact references live with the tests; reuse that target when the tests are configured too.
+if(NOT TARGET barcast_exact_reference)
+  add_library(barcast_bench_exact_reference STATIC ${PROJECT_SOURCE_DIR}/tests/exact/exact_reference.cpp)
+  target_include_directories(barcast_bench_exact_reference PUBLIC ${PROJECT_SOURCE_DIR}/tests/exact)
+  target_link_libraries(barcast_bench_exact_reference PUBLIC CGAL::CGAL)
+  set(BARCAST_BENCH_EXACT barcast_bench_exact_reference)
+else()
+  set(BARCAST_BENCH_EXACT barcast_exact_reference)
+endif()
+
+add_executable(bench_render bench_render.cpp)
+target_link_libraries(bench_render PRIVATE barcast::barcast ${BARCAST_BENCH_EXACT} CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_render PRIVATE BARCAST_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+target_compile_options(bench_render PRIVATE -Wall -Wextra)
+
+add_executable(bench_bounds bench_bounds.cpp)
+target_link_libraries(bench_bounds PRIVATE barcast::barcast benchmark::benchmark)
+target_compile_options(bench_bounds PRIVATE -Wall -Wextra)

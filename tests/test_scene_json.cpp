@@ -6,6 +6,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include <glm/geometric.hpp>
+
+#include "barcast/camera.h"
 #include "barcast/error.h"
 #include "barcast/scene_json.h"
 
@@ -52,6 +55,8 @@ TEST(SceneJson, NestedPathsAndUnknownFields) {
   EXPECT_EQ(error_of(d), "scene.json: (root).objects[0].children: expected at least 2 elements");
   d = json::parse(R"({"camera": {"type": "perspective", "near": 5, "far": 1}, "objects": [{"type": "sphere", "radius": 1}]})");
   EXPECT_EQ(error_of(d), "scene.json: (root).camera: \"far\" must be greater than \"near\"");
+  d = json::parse(R"({"barcast": 2, "objects": [{"type": "sphere", "radius": 1}]})");
+  EXPECT_EQ(error_of(d), "scene.json: (root).barcast: unsupported format version 2 (this barcast reads 1)");
   d = json::parse(R"({"objects": []})");
   EXPECT_EQ(error_of(d), "scene.json: (root).objects: expected at least 1 elements");
   d = json::parse(R"({"objects": [{"type": "polynomial", "terms": [[1, 2, 0]]}]})");
@@ -96,7 +101,16 @@ TEST(SceneJson, FocalAndAperture) {
   json d = json::parse(R"({"image": {"width": 300, "height": 200},
     "camera": {"focal": 50, "aperture": 36}, "objects": [{"type": "sphere", "radius": 1}]})");
   barcast::Scene s = barcast::parse_scene(d, "x");
-  EXPECT_NEAR(s.camera.fov_y, 2 * std::atan(12.0 / 50) * 180 / M_PI, 1e-9);
+  barcast::View v(s.camera, s.width, s.height);
+  // The top edge of the frame is 12 mm above the axis on a 50 mm lens.
+  glm::dvec3 top = v.to_world(0, 1, -1) - s.camera.position, centre = v.to_world(0, 0, -1) - s.camera.position;
+  EXPECT_NEAR(std::atan2(glm::length(glm::cross(top, centre)), glm::dot(top, centre)), std::atan(12.0 / 50), 1e-9);
+  // Rendered at another aspect (--res), the horizontal aperture still spans the width.
+  barcast::View wide(s.camera, 400, 100);
+  glm::dvec3 right = wide.to_world(1, 0, -1) - s.camera.position;
+  EXPECT_NEAR(std::atan2(glm::length(glm::cross(right, centre)), glm::dot(right, centre)), std::atan(18.0 / 50), 1e-9);
+  d["camera"].erase("focal");
+  EXPECT_NE(error_of(d).find("(root).camera.aperture: needs \"focal\""), std::string::npos) << error_of(d);
 }
 
 TEST(SceneJson, ShippedScenesLoad) {

@@ -82,6 +82,7 @@ struct RenderArgs {
 
 int run_render(const RenderArgs& a) {
   auto t0 = std::chrono::steady_clock::now();
+  barcast::check_image_path(a.output);
   barcast::Scene scene = barcast::load_scene(a.scene);
   if (!a.res.empty()) {
     int w = 0, h = 0;

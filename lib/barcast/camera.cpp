@@ -19,8 +19,13 @@ View::View(const Camera& cam, int width, int height) : cam_(cam), width_(width),
   double n = cam.near, f = cam.far;
   glm::dmat4 hc(0.0);  // M -> camera space, columns are the images of x, y, z, 1
   if (perspective()) {
-    tan_y_ = std::tan(glm::radians(cam.fov_y) / 2);
-    tan_x_ = tan_y_ * aspect;
+    if (cam.focal > 0) {
+      tan_x_ = cam.aperture / (2 * cam.focal);
+      tan_y_ = tan_x_ / aspect;
+    } else {
+      tan_y_ = std::tan(glm::radians(cam.fov_y) / 2);
+      tan_x_ = tan_y_ * aspect;
+    }
     // Camera point (x tan_x, y tan_y, -1) * d with 1/d = W = ((f+n) - z (f-n)) / (2 f n): the inverse
     // of the usual perspective depth map, which sends d = n to z = -1 and d = f to z = +1.
     hc[0] = {tan_x_, 0, 0, 0};

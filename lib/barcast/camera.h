@@ -15,6 +15,9 @@ struct Camera {
   glm::dvec3 look_at{0, 0, 0};
   glm::dvec3 up{0, 1, 0};
   double fov_y = 40;   ///< perspective: vertical field of view, degrees
+  /// Perspective alternative to fov_y, as in Houdini: focal length and horizontal aperture (film
+  /// width) in mm; used when focal > 0, against the aspect ratio of the image actually rendered.
+  double focal = 0, aperture = 41.4214;
   double height = 2;   ///< orthographic: height of the view in world units (width follows the aspect)
   double near = 0.1;   ///< distance of the near plane along the view direction
   double far = 100;    ///< distance of the far plane along the view direction

@@ -219,6 +219,14 @@ void write_with_oiio(const std::string& path, const fs::path& tmp, const char* p
 
 std::string resolve_ocio_config(const ImageWriteOptions& opt) { return choose_ocio_config(opt).path; }
 
+void check_image_path(const std::string& path) {
+  format_for(path);
+  fs::path dir = fs::path(path).parent_path();
+  if (dir.empty()) dir = ".";
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw Error(path + ": directory " + dir.string() + " does not exist");
+}
+
 void write_image(const FrameBuffer& fb, const std::string& path, const ImageWriteOptions& opt) {
   const Format format = format_for(path);
   check_frame(fb, path);

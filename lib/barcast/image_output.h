@@ -26,6 +26,9 @@ struct ImageWriteOptions {
 /// thrown naming `path` and the reason. Safe to call concurrently for different paths.
 void write_image(const FrameBuffer& fb, const std::string& path, const ImageWriteOptions& opt);
 
+/// Throws the Error write_image would for an unsupported extension or a missing directory, so a
+/// caller can refuse a bad output path before spending time on a render.
+void check_image_path(const std::string& path);
 /// The OCIO config path that write_image would use for `opt` (for --help / diagnostics):
 /// opt.ocio_config, else $OCIO, else the first existing of $BARCAST_DATA_DIR/ocio/config.ocio,
 /// <install data dir>/ocio/config.ocio, <source data dir>/ocio/config.ocio. Throws Error listing

@@ -32,7 +32,7 @@ struct Node {
   Polynomial polynomial;
   Freeform freeform;
   std::vector<Node> children;
-  double alpha = 1, a0 = 0, a1 = 1, a2 = 1;
+  double alpha = 0, a0 = 0, a1 = 1, a2 = 1;  ///< R-function parameter; blend a0, a1, a2
   glm::dmat4 to_parent{1.0};  ///< affine map of this node's frame into its parent's
   int material = -1;          ///< index into Scene::materials; -1 inherits from the parent
   int id = 0;                 ///< object id written to the id AOV; 0 inherits from the parent

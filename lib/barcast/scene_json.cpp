@@ -295,7 +295,10 @@ struct Parser {
   // one quadric in the freeform's frame.
   Quadric quadric_of(const Value& v) {
     Node n = object(v);
-    if (n.kind != NodeKind::Quadric) v.fail("expected a single quadric (sphere, ellipsoid, cylinder, paraboloid, hyperboloid, half_space, quadric)");
+    if (n.kind != NodeKind::Quadric)
+      v.fail("expected a single quadric (sphere, ellipsoid, uncapped cylinder or cone, paraboloid, hyperboloid, half_space, quadric)");
+    for (const char* key : {"material", "id"})
+      if (v.has(key)) v[key].fail("has no effect here: a freeform's base and supports are parts of one surface");
     return n.quadric.mapped(glm::inverse(n.to_parent));
   }
 
@@ -382,14 +385,15 @@ Camera parse_camera(const Value& v) {
   if (v.has("position")) c.position = v["position"].vec3();
   if (v.has("look_at")) c.look_at = v["look_at"].vec3();
   if (v.has("up")) c.up = v["up"].direction();
-  if (glm::length(c.look_at - c.position) == 0) v["look_at"].fail("must differ from position");
-  if (glm::length(glm::cross(glm::normalize(c.look_at - c.position), c.up)) < 1e-9) v["up"].fail("is parallel to the view direction");
+  if (glm::length(c.look_at - c.position) == 0) v.fail("\"look_at\" must differ from \"position\"");
+  if (glm::length(glm::cross(glm::normalize(c.look_at - c.position), c.up)) < 1e-9)
+    v.fail("\"up\" is parallel to the view direction");
   if (v.has("fov") && v.has("focal")) v.fail("give either \"fov\" or \"focal\" (+ \"aperture\"), not both");
+  if (v.has("aperture") && !v.has("focal")) v["aperture"].fail("needs \"focal\" (aperture is the film width)");
   if (v.has("fov")) c.fov_y = v["fov"].in_range(1e-3, 179);
   if (v.has("focal")) {
-    double focal = v["focal"].positive();
-    double aperture = v.has("aperture") ? v["aperture"].positive() : 41.2136;
-    c.fov_y = -1 - aperture / focal;  // resolved against the aspect ratio once the image size is known
+    c.focal = v["focal"].positive();
+    if (v.has("aperture")) c.aperture = v["aperture"].positive();
   }
   if (v.has("near")) c.near = c.type == Camera::Type::Perspective ? v["near"].positive() : v["near"].nonnegative();
   if (v.has("far")) c.far = v["far"].positive();
@@ -403,7 +407,10 @@ Scene parse_scene(const json& doc, const std::string& source) {
   Value root(doc, "(root)", source);
   root.expect_object({"barcast", "image", "tolerance", "background", "ambient_light", "camera", "materials", "lights", "objects", "description"});
   Scene s;
-  if (root.has("barcast") && root["barcast"].integer(1, 1) != 1) root["barcast"].fail("unsupported format version");
+  if (root.has("barcast")) {
+    int version = root["barcast"].integer(0, 1 << 20);
+    if (version != 1) root["barcast"].fail("unsupported format version " + std::to_string(version) + " (this barcast reads 1)");
+  }
   if (root.has("image")) {
     Value im = root["image"];
     im.expect_object({"width", "height"});
@@ -414,11 +421,6 @@ Scene parse_scene(const json& doc, const std::string& source) {
   if (root.has("background")) s.background = root["background"].color();
   if (root.has("ambient_light")) s.ambient_light = root["ambient_light"].color();
   if (root.has("camera")) s.camera = parse_camera(root["camera"]);
-  if (s.camera.fov_y < 0) {  // focal + horizontal aperture
-    double ratio = -(s.camera.fov_y + 1);
-    double tan_x = ratio / 2, tan_y = tan_x * s.height / s.width;
-    s.camera.fov_y = glm::degrees(2 * std::atan(tan_y));
-  }
   Parser p{source, {}};
   s.materials.push_back(Material{"default"});
   p.materials["default"] = 0;

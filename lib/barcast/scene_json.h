@@ -2,7 +2,7 @@
 /// Reading scenes from JSON (format: docs/scene-format.md).
 ///
 /// Every error is a barcast::Error naming the file and the JSON path of the offending value, e.g.
-/// "scene.json: objects[3].radius: expected a positive number". Unknown fields are errors too, so a
+/// "scene.json: (root).objects[3].radius: expected a positive number". Unknown fields are errors too, so a
 /// typo never silently falls back to a default.
 #include <string>
 
