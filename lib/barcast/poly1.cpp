@@ -17,7 +17,8 @@ Interval Poly1::bound(double a, double b) const {
     return widen({c0 + lo, c0 + hi}, mag * 0x1p-48 + coefficient_error);
   }
   // Taylor shift to the centre (synthetic division, O(n^2)).
-  std::array<double, kMaxDegree + 1> t = c;
+  double t[kMaxDegree + 1];
+  for (int i = 0; i <= degree; ++i) t[i] = c[i];
   for (int i = 0; i < degree; ++i)
     for (int j = degree - 1; j >= i; --j) t[j] += s.c * t[j + 1];
   double lo, hi;

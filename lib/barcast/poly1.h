@@ -35,16 +35,14 @@ struct Poly1 {
 
 /// Exact range of g*d + q*d^2 over d in [-h, h]: the linear-plus-quadratic part of a centred form.
 inline void linear_quadratic_range(double g, double q, double h, double& lo, double& hi) {
-  double vp = (q * h + g) * h, vm = (q * h - g) * h;
-  lo = std::min(vp, vm);
-  hi = std::max(vp, vm);
-  if (q != 0) {
-    double d = -g / (2 * q);
-    if (std::fabs(d) < h) {
-      double v = -g * g / (4 * q);
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
-    }
+  const double qh = q * h * h, gh = std::fabs(g) * h;
+  lo = qh - gh;
+  hi = qh + gh;
+  // The vertex d = -g / 2q lies strictly inside when |g| < 2 |q| h; only then divide.
+  if (std::fabs(g) < 2 * std::fabs(q) * h) {
+    double v = -g * g / (4 * q);
+    if (q > 0) lo = v;
+    else hi = v;
   }
 }
 

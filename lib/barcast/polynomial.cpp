@@ -62,6 +62,18 @@ void Polynomial::prepare() {
         }
       }
   }
+  separable_ = true;
+  for (int v = 0; v < 3; ++v) {
+    axis_[v].degree = degree_;
+    for (int e = 0; e <= degree_; ++e) axis_[v].c[e] = 0;
+    axis_[v].coefficient_error = 0;
+  }
+  for (const auto& t : nonzero_) {
+    int e[3] = {t.i, t.j, t.k}, axes = (t.i > 0) + (t.j > 0) + (t.k > 0);
+    if (axes > 1) separable_ = false;
+    int v = t.j > 0 ? 1 : t.k > 0 ? 2 : 0;
+    if (axes <= 1) axis_[v].c[e[v]] += c_[t.index];
+  }
   for (int v = 0; v < 3; ++v) linear_[v] = square_[v] = -1;
   for (int k = 0; k <= degree_; ++k)
     for (int j = 0; j + k <= degree_; ++j)
@@ -152,6 +164,9 @@ Polynomial Polynomial::scaled(double s) const {
 Polynomial Polynomial::negated() const { return scaled(-1.0); }
 
 Interval Polynomial::bound(const Box3& box) const {
+  if (separable_)
+    return axis_[0].bound(box.lo[0], box.hi[0]) + axis_[1].bound(box.lo[1], box.hi[1]) +
+           axis_[2].bound(box.lo[2], box.hi[2]);
   CentredBox cb(box);
   thread_local std::vector<double> t;
   if (t.size() < c_.size()) t.resize(c_.size());

@@ -69,6 +69,10 @@ class Polynomial {
   std::vector<Line> shift_[3];      ///< lines shifted per variable
   std::vector<Term> shifted_;       ///< non-constant terms of the shifted form, except pure d and d^2
   int linear_[3] = {-1, -1, -1}, square_[3] = {-1, -1, -1};
+  /// A sum of univariate polynomials (no mixed terms: the tanglecube in an orthographic view) is
+  /// bounded axis by axis, exactly as tight and far cheaper than the 3-D Taylor form.
+  bool separable_ = false;
+  Poly1 axis_[3];
 };
 
 }  // namespace barcast

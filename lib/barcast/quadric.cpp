@@ -48,31 +48,26 @@ Quadric Quadric::negated() const {
 
 Interval Quadric::bound(const Box3& box) const {
   CentredBox cb(box);
-  const double* c = cb.c;
-  const double* h = cb.h;
+  const double c0 = cb.c[0], c1 = cb.c[1], c2 = cb.c[2], h0 = cb.h[0], h1 = cb.h[1], h2 = cb.h[2];
   // Half-gradient at the centre, per row of [A b].
-  double r0 = a00 * c[0] + a01 * c[1] + a02 * c[2] + b0;
-  double r1 = a01 * c[0] + a11 * c[1] + a12 * c[2] + b1;
-  double r2 = a02 * c[0] + a12 * c[1] + a22 * c[2] + b2;
-  double qc = c[0] * (r0 + b0) + c[1] * (r1 + b1) + c[2] * (r2 + b2) + k;
-  double lo = qc, hi = qc;
-  double l, u;
-  linear_quadratic_range(2 * r0, a00, h[0], l, u), lo += l, hi += u;
-  linear_quadratic_range(2 * r1, a11, h[1], l, u), lo += l, hi += u;
-  linear_quadratic_range(2 * r2, a22, h[2], l, u), lo += l, hi += u;
-  double cross = 2 * (std::fabs(a01) * h[0] * h[1] + std::fabs(a02) * h[0] * h[2] + std::fabs(a12) * h[1] * h[2]);
-  lo -= cross;
-  hi += cross;
-  // Rounding: every step above is bounded by the same expression on absolute values; about twenty
-  // operations deep, so 2^-47 of that magnitude encloses the accumulated error with a wide margin.
-  double ac[3] = {std::fabs(c[0]), std::fabs(c[1]), std::fabs(c[2])};
-  double s0 = std::fabs(a00) * ac[0] + std::fabs(a01) * ac[1] + std::fabs(a02) * ac[2] + std::fabs(b0);
-  double s1 = std::fabs(a01) * ac[0] + std::fabs(a11) * ac[1] + std::fabs(a12) * ac[2] + std::fabs(b1);
-  double s2 = std::fabs(a02) * ac[0] + std::fabs(a12) * ac[1] + std::fabs(a22) * ac[2] + std::fabs(b2);
-  double mag = ac[0] * (s0 + std::fabs(b0)) + ac[1] * (s1 + std::fabs(b1)) + ac[2] * (s2 + std::fabs(b2)) +
-               std::fabs(k) + 2 * (s0 * h[0] + s1 * h[1] + s2 * h[2]) + std::fabs(a00) * h[0] * h[0] +
-               std::fabs(a11) * h[1] * h[1] + std::fabs(a22) * h[2] * h[2] + cross;
-  return widen({lo, hi}, mag * 0x1p-47);
+  const double r0 = a00 * c0 + a01 * c1 + a02 * c2 + b0;
+  const double r1 = a01 * c0 + a11 * c1 + a12 * c2 + b1;
+  const double r2 = a02 * c0 + a12 * c1 + a22 * c2 + b2;
+  const double qc = c0 * (r0 + b0) + c1 * (r1 + b1) + c2 * (r2 + b2) + k;
+  double lo = qc, hi = qc, l, u;
+  linear_quadratic_range(2 * r0, a00, h0, l, u), lo += l, hi += u;
+  linear_quadratic_range(2 * r1, a11, h1, l, u), lo += l, hi += u;
+  linear_quadratic_range(2 * r2, a22, h2, l, u), lo += l, hi += u;
+  const double e01 = std::fabs(a01) * h0 * h1, e02 = std::fabs(a02) * h0 * h2, e12 = std::fabs(a12) * h1 * h2;
+  const double cross = 2 * (e01 + e02 + e12);
+  // Rounding: every quantity above is bounded by the terms of the quadric with absolute
+  // coefficients at |c| + h; about twenty operations deep, so 2^-47 of that magnitude encloses the
+  // accumulated error with a wide margin.
+  const double t0 = std::fabs(c0) + h0, t1 = std::fabs(c1) + h1, t2 = std::fabs(c2) + h2;
+  const double mag = t0 * (std::fabs(a00) * t0 + 2 * (std::fabs(a01) * t1 + std::fabs(a02) * t2 + std::fabs(b0))) +
+                     t1 * (std::fabs(a11) * t1 + 2 * (std::fabs(a12) * t2 + std::fabs(b1))) +
+                     t2 * (std::fabs(a22) * t2 + 2 * std::fabs(b2)) + std::fabs(k);
+  return widen({lo - cross, hi + cross}, mag * 0x1p-47);
 }
 
 void Quadric::along_z(double x, double y, Poly1& p) const {

@@ -26,6 +26,10 @@ struct Counters {
 // Bars at least this wide split into parallel tasks; smaller ones recurse serially in one task.
 constexpr int kParallelSize = 64;
 constexpr int kMaxDepth = 32;
+// Empty slabs a bar steps over evenly before it starts to gallop (see front()).
+constexpr int kEvenSteps = 2;
+// Bars at most this wide over a lone quadric go straight to their pixels (see bar()).
+constexpr int kLoneQuadricBlock = 8;
 // Depth steps one pixel may take before its bounds are judged useless (see pixel()).
 constexpr int kPixelStepBudget = 4096;
 
@@ -33,7 +37,8 @@ class BarCaster {
  public:
   BarCaster(const Scene& s, const View& v, const WorkScene& ws, double tol, FrameBuffer& fb,
             tbb::enumerable_thread_specific<Counters>& counters, const std::function<void(double)>& progress)
-      : scene_(s), view_(v), ws_(ws), tol_(tol), fb_(fb), counters_(counters), progress_(progress) {}
+      : scene_(s), view_(v), ws_(ws), shader_(s), tol_(tol), fb_(fb), counters_(counters), progress_(progress),
+        ortho_to_eye_(glm::normalize(v.camera().position - v.camera().look_at)) {}
 
   void run() {
     int size = 1;
@@ -69,6 +74,13 @@ class BarCaster {
     ThreadScratch& scratch = w.s;
     if (size == 1) {
       pixel(x0, y0, z0, tape, c, scratch, w);
+      return;
+    }
+    if (size <= kLoneQuadricBlock && tape.code.size() == 1 && tape.code[0].op == Op::Quadric) {
+      // A lone quadric's pixels solve their own ray exactly; below this size the bar tests that
+      // would narrow their start cost more than they save.
+      for (int j = y0; j < y1; ++j)
+        for (int i = x0; i < x1; ++i) pixel(i, j, z0, tape, c, scratch, w);
       return;
     }
     // Footprint: the hull of the pixel centres, which is all the rays this bar stands for.
@@ -125,12 +137,15 @@ class BarCaster {
     double dz = std::max(width, tol_) / view_.distance_per_z(xc, yc, z);
     double step = dz;
     bool shrinking = false;
-    while (z < 1) {
+    // The parent's front slab held its surface, so the child's is usually within two of its own
+    // slabs: step evenly twice before galloping or paying for the column test.
+    for (int empty = 0; z < 1;) {
       box.lo[2] = z, box.hi[2] = std::min(1.0, z + std::max(step, min_span(z)));
       ws_.bound(t, box, s.ranges);
       ++c.bar_tests, ++c.tape_bars, c.tape_instructions += t.code.size();
       if (s.ranges.slot.back().negative()) {
         z = box.hi[2];
+        if (++empty < kEvenSteps) continue;
         if (column_untested && z < 1) {
           column_untested = false;
           box.lo[2] = z, box.hi[2] = 1;
@@ -150,6 +165,7 @@ class BarCaster {
 
   void pixel(int i, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s, Worker) {
     const double x = view_.pixel_x(i), y = view_.pixel_y(j);
+    if (tape.code.size() == 1 && tape.code[0].op == Op::Quadric && lone_quadric(i, j, x, y, z0, tape, c, s)) return;
     PixelProgram& p = s.pixel;
     ws_.restrict_to_ray(tape, x, y, p);
     bool column_untested = true;  // as in front(): tested only once the first slab is empty
@@ -163,7 +179,7 @@ class BarCaster {
         // which makes every slab "maybe"): finish with a point march and say so.
         c.unreachable += 1;
         double zi;
-        if (march(tape, z, x, y, zi, c, s)) hit(i, j, x, y, zi, p, c, s.samples);
+        if (march(tape, z, x, y, zi, c, s)) hit(i, j, x, y, zi, tape, c, s.samples);
         return;
       }
       double zb = std::min(1.0, z + std::max(step, min_span(z)));
@@ -202,13 +218,59 @@ class BarCaster {
       }
       if (found) {
         c.unreachable += unreachable;
-        return hit(i, j, x, y, zi, p, c, s.samples);
+        return hit(i, j, x, y, zi, tape, c, s.samples);
       }
       z = zb;
       shrinking = false;
       step = tol_ / view_.distance_per_z(x, y, z);
     }
     c.unreachable += unreachable;
+  }
+
+  /// A ray whose tape is one quadric: its 1-D restriction is a quadratic, whose first root after z0
+  /// is solved in closed form and then certified: the span [z0, root - d] must bound negative and
+  /// the root + d must be inside (d: the tolerance in M depth). Returns false when the certificate
+  /// fails (rounding too large for the closed form), leaving the pixel to the subdivision search.
+  bool lone_quadric(int i, int j, double x, double y, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
+    Poly1 q;
+    ws_.quadric_in_m(tape.code[0]).along_z(x, y, q);
+    const double a = q.c[2], b = q.c[1], k = q.c[0];
+    ++c.point_evals;
+    if (q.eval(z0) >= 0) return false;
+    // Roots of a z^2 + b z + k by the cancellation-free pair of formulas.
+    double disc = b * b - 4 * a * k;
+    double root;
+    if (a == 0) {
+      if (b == 0) return miss_certified(q, z0, c);
+      root = -k / b;
+      if (b < 0) return miss_certified(q, z0, c);  // decreasing: never inside after z0
+    } else {
+      if (disc < 0) return a < 0 ? miss_certified(q, z0, c) : false;
+      double sq = std::sqrt(disc), t = -0.5 * (b + std::copysign(sq, b));
+      double r1 = t / a, r2 = t != 0 ? k / t : r1;
+      if (r1 > r2) std::swap(r1, r2);
+      // Concave (a < 0): inside on [r1, r2], so from an outside z0 the entry is r1.
+      // Convex (a > 0): inside outside (r1, r2), so from z0 within it the entry is r2.
+      root = a < 0 ? r1 : r2;
+      if (a < 0 && root < z0) return miss_certified(q, z0, c);
+    }
+    if (root > 1) return miss_certified(q, z0, c);
+    const double d = std::max(tol_ / view_.distance_per_z(x, y, root), min_span(root));
+    const double before = root - d, after = std::min(1.0, root + d);
+    ++c.point_evals;
+    if (q.eval(after) < 0) return false;
+    if (before > z0) {
+      ++c.depth_steps;
+      if (!q.bound(z0, before).negative()) return false;
+    }
+    hit(i, j, x, y, std::clamp(root, z0, 1.0), tape, c, s.samples);
+    return true;
+  }
+
+  /// A miss of the closed form, certified by bounding the whole remaining ray.
+  bool miss_certified(const Poly1& q, double z0, Counters& c) const {
+    ++c.depth_steps;
+    return q.bound(z0, 1).negative();
   }
 
   /// Fallback search by world-space point values only (M's own values are as unresolved as its
@@ -270,21 +332,19 @@ class BarCaster {
     return false;
   }
 
-  void hit(int i, int j, double x, double y, double z, const PixelProgram& p, Counters& c,
+  void hit(int i, int j, double x, double y, double z, const Tape& tape, Counters& c,
            std::vector<WorkScene::PointSample>& samples) {
     ++c.hit_pixels;
     glm::dvec3 pw = view_.to_world(x, y, z);
-    WorkScene::PointSample sample = ws_.sample_world(p.tape(), pw, samples);
+    WorkScene::PointSample sample = ws_.sample_world(tape, pw, samples);
     int leaf = sample.leaf >= 0 ? sample.leaf : 0;
     const Leaf& l = ws_.leaf(leaf);
     const Material& m = scene_.materials[size_t(l.material)];
-    glm::dvec3 to_eye = view_.perspective()
-                            ? glm::normalize(view_.camera().position - pw)
-                            : glm::normalize(view_.camera().position - view_.camera().look_at);
+    glm::dvec3 to_eye = view_.perspective() ? glm::normalize(view_.camera().position - pw) : ortho_to_eye_;
     double gl = glm::length(sample.gradient);
     glm::dvec3 n = gl > 0 ? -sample.gradient / gl : to_eye;
     glm::dvec3 facing = glm::dot(n, to_eye) < 0 ? -n : n;
-    glm::dvec3 col = shade_phong(scene_, m, pw, facing, to_eye);
+    glm::dvec3 col = shader_.shade(m, pw, facing, to_eye);
     size_t k = fb_.index(i, j);
     double a = m.opacity;
     fb_.r[k] = float(col.r * a), fb_.g[k] = float(col.g * a), fb_.b[k] = float(col.b * a), fb_.a[k] = float(a);
@@ -299,12 +359,14 @@ class BarCaster {
   const Scene& scene_;
   const View& view_;
   const WorkScene& ws_;
+  const PhongShader shader_;
   const double tol_;
   FrameBuffer& fb_;
   tbb::enumerable_thread_specific<Counters>& counters_;
   mutable tbb::enumerable_thread_specific<ThreadScratch> scratch_;
   const std::function<void(double)>& progress_;
   std::atomic<uint64_t> done_{0};
+  const glm::dvec3 ortho_to_eye_;
 };
 
 }  // namespace

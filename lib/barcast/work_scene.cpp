@@ -344,8 +344,26 @@ double PixelProgram::value(double z) const {
   return v_.back();
 }
 
+WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3& p) const {
+  const Leaf& l = leaves_[ins.leaf];
+  glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
+  PointSample r;
+  glm::dvec3 g;
+  if (ins.op == Op::Quadric) {
+    r.value = quadric_local_[l.index].eval(x), g = quadric_local_[l.index].gradient(x);
+  } else if (ins.op == Op::Polynomial) {
+    r.value = poly_local_[l.index].eval(x), g = poly_local_[l.index].gradient(x);
+  } else {
+    r.value = freeform_local_[l.index].eval(x), g = freeform_local_[l.index].gradient(x);
+  }
+  r.gradient = l.gradient_to_world * g;
+  r.leaf = int(ins.leaf);
+  return r;
+}
+
 WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& p,
                                                std::vector<PointSample>& v) const {
+  if (t.code.size() == 1 && t.code[0].op != Op::Const) return sample_leaf(t.code[0], p);
   v.resize(t.code.size());
   for (size_t s = 0; s < t.code.size(); ++s) {
     const Instr& ins = t.code[s];
@@ -356,21 +374,9 @@ WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& 
         break;
       case Op::Quadric:
       case Op::Polynomial:
-      case Op::Freeform: {
-        const Leaf& l = leaves_[ins.leaf];
-        glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
-        glm::dvec3 g;
-        if (ins.op == Op::Quadric) {
-          r.value = quadric_local_[l.index].eval(x), g = quadric_local_[l.index].gradient(x);
-        } else if (ins.op == Op::Polynomial) {
-          r.value = poly_local_[l.index].eval(x), g = poly_local_[l.index].gradient(x);
-        } else {
-          r.value = freeform_local_[l.index].eval(x), g = freeform_local_[l.index].gradient(x);
-        }
-        r.gradient = l.gradient_to_world * g;
-        r.leaf = int(ins.leaf);
+      case Op::Freeform:
+        r = sample_leaf(ins, p);
         break;
-      }
       case Op::Max:
       case Op::Min: {
         r = v[t.args[ins.a]];

@@ -65,6 +65,8 @@ class WorkScene {
 
   const Tape& tape() const { return tape_; }
   const Leaf& leaf(int i) const { return leaves_[i]; }
+  /// A quadric leaf as mapped into M (raw: the local quadric times W^2).
+  const Quadric& quadric_in_m(const Instr& leaf) const { return quadric_m_[leaves_[leaf.leaf].index]; }
   size_t leaf_count() const { return leaves_.size(); }
 
   /// Conservative ranges of every instruction of `t` over `box`.
@@ -81,6 +83,7 @@ class WorkScene {
   PointSample sample_world(const Tape& t, const glm::dvec3& p, std::vector<PointSample>& scratch) const;
 
  private:
+  PointSample sample_leaf(const Instr& leaf, const glm::dvec3& p) const;
   uint32_t compile(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
   uint32_t emit(Instr i);
   uint32_t add_leaf(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
