@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 
@@ -139,6 +140,15 @@ TEST(Render, TapePruningKeepsTapesShort) {
   doc["image"] = {{"width", 256}, {"height", 256}};
   barcast::RenderStats st;
   render(doc, 2, &st);
-  // The root tape has 1001 instructions; pruned per bar the mean must be tiny.
-  EXPECT_LT(double(st.tape_instructions) / double(st.tape_bars), 20.0);
+  // The root tape has 1001 instructions: the root bar tests all of it, and pruning shrinks it level
+  // by level to a handful at the smallest bars tested.
+  ASSERT_TRUE(st.tape_length_by_bar_size.count(256));
+  EXPECT_EQ(st.tape_length_by_bar_size.at(256), 1001.0);
+  double previous = 1001;
+  for (auto [size, length] : st.tape_length_by_bar_size) std::printf("bar size %4d: mean tape length %.1f\n", size, length);
+  for (auto it = st.tape_length_by_bar_size.rbegin(); it != st.tape_length_by_bar_size.rend(); ++it) {
+    EXPECT_LE(it->second, previous) << "bar size " << it->first;
+    previous = it->second;
+  }
+  EXPECT_LT(st.tape_length_by_bar_size.begin()->second, 20.0);  // 2% of the root tape
 }

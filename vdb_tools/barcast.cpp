@@ -111,6 +111,8 @@ int run_render(const RenderArgs& a) {
               << " pixels could not reach the tolerance " << st.tolerance
               << ": the depth resolution of the view there is coarser (raise near or lower far)\n";
   if (!a.stats.empty()) {
+    nlohmann::json tape_lengths = nlohmann::json::object();
+    for (auto [size, length] : st.tape_length_by_bar_size) tape_lengths[std::to_string(size)] = length;
     nlohmann::json j = {{"scene", a.scene},
                         {"output", a.output},
                         {"width", scene.width},
@@ -126,6 +128,7 @@ int run_render(const RenderArgs& a) {
                         {"bars_culled", st.bars_culled},
                         {"mean_tape_length", st.tape_bars ? double(st.tape_instructions) / st.tape_bars : 0.0},
                         {"unreachable_tolerance_pixels", st.unreachable_tolerance},
+                        {"mean_tape_length_by_bar_size", tape_lengths},
                         {"threads", st.threads}};
     write_text_atomically(a.stats, j.dump(2) + "\n");
   }

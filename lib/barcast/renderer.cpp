@@ -1,6 +1,7 @@
 #include "renderer.h"
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -9,6 +10,7 @@
 #include <oneapi/tbb/enumerable_thread_specific.h>
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/task_group.h>
 
 #include "shading.h"
@@ -18,9 +20,16 @@ namespace barcast {
 
 namespace {
 
+constexpr int kLevels = 16;
+
 struct Counters {
   uint64_t hit_pixels = 0, bar_tests = 0, depth_steps = 0, point_evals = 0, bars_culled = 0;
   uint64_t tape_instructions = 0, tape_bars = 0, unreachable = 0;
+  uint64_t level_instructions[kLevels] = {}, level_tests[kLevels] = {};  ///< by log2 of the bar size
+  void tested(const Tape& t, int level) {
+    ++bar_tests, ++tape_bars, tape_instructions += t.code.size();
+    ++level_tests[level], level_instructions[level] += t.code.size();
+  }
 };
 
 // Bars at least this wide split into parallel tasks; smaller ones recurse serially in one task.
@@ -28,8 +37,8 @@ constexpr int kParallelSize = 64;
 constexpr int kMaxDepth = 32;
 // Empty slabs a bar steps over evenly before it starts to gallop (see front()).
 constexpr int kEvenSteps = 2;
-// Bars at most this wide over a lone quadric go straight to their pixels (see bar()).
-constexpr int kLoneQuadricBlock = 8;
+// Bars at most this wide over quadrics go straight to their pixels (see bar()).
+constexpr int kQuadricBlock = 8;
 // Depth steps one pixel may take before its bounds are judged useless (see pixel()).
 constexpr int kPixelStepBudget = 4096;
 
@@ -60,6 +69,8 @@ class BarCaster {
   };
   Worker worker() { return {counters_.local(), scratch_.local()}; }
 
+  static int level_of(int size) { return std::min(kLevels - 1, std::countr_zero(unsigned(size))); }
+
   void decided(int x0, int y0, int size) {
     if (!progress_ || size < 16) return;
     int w = std::min(x0 + size, view_.width()) - x0, h = std::min(y0 + size, view_.height()) - y0;
@@ -76,13 +87,6 @@ class BarCaster {
       pixel(x0, y0, z0, tape, c, scratch, w);
       return;
     }
-    if (size <= kLoneQuadricBlock && tape.code.size() == 1 && tape.code[0].op == Op::Quadric) {
-      // A lone quadric's pixels solve their own ray exactly; below this size the bar tests that
-      // would narrow their start cost more than they save.
-      for (int j = y0; j < y1; ++j)
-        for (int i = x0; i < x1; ++i) pixel(i, j, z0, tape, c, scratch, w);
-      return;
-    }
     // Footprint: the hull of the pixel centres, which is all the rays this bar stands for.
     Box3 box;
     box.lo[0] = view_.pixel_x(x0), box.hi[0] = view_.pixel_x(x1 - 1);
@@ -95,7 +99,7 @@ class BarCaster {
     const Tape* t = &tape;
     if (!lone_leaf) {
       ws_.bound(tape, box, scratch.ranges);
-      ++c.bar_tests, ++c.tape_bars, c.tape_instructions += tape.code.size();
+      c.tested(tape, level_of(size));
       if (scratch.ranges.slot.back().negative()) {
         ++c.bars_culled;
         decided(x0, y0, size);
@@ -105,7 +109,14 @@ class BarCaster {
       Tape& pruned = size >= kParallelSize ? local : scratch.pool[depth];
       if (simplify(tape, scratch.ranges, pruned)) t = &pruned;
     }
-    double z = front(box, z0, *t, c, scratch, lone_leaf);
+    if (size <= kQuadricBlock && quadric_union(*t)) {
+      // Pixels over quadrics solve their own rays exactly; below this size the slab tests that
+      // would narrow their start cost more than they save.
+      for (int j = y0; j < y1; ++j)
+        for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch, w);
+      return;
+    }
+    double z = front(box, z0, *t, c, scratch, lone_leaf, level_of(size));
     if (z >= 1) {
       ++c.bars_culled;
       decided(x0, y0, size);
@@ -131,7 +142,7 @@ class BarCaster {
   /// First depth z >= z0 such that the slab [z, z + dz] of the bar may hold the surface, where dz is
   /// about the bar's own world width; 1 if none. Gallops (doubling steps) through empty space, then
   /// halves back down, so a surface near z0 (the usual case: the parent found it) costs a few tests.
-  double front(Box3 box, double z, const Tape& t, Counters& c, ThreadScratch& s, bool column_untested) const {
+  double front(Box3 box, double z, const Tape& t, Counters& c, ThreadScratch& s, bool column_untested, int level) const {
     double xc = 0.5 * (box.lo[0] + box.hi[0]), yc = 0.5 * (box.lo[1] + box.hi[1]);
     double width = glm::length(view_.to_world(box.hi[0], yc, z) - view_.to_world(box.lo[0], yc, z));
     double dz = std::max(width, tol_) / view_.distance_per_z(xc, yc, z);
@@ -142,7 +153,7 @@ class BarCaster {
     for (int empty = 0; z < 1;) {
       box.lo[2] = z, box.hi[2] = std::min(1.0, z + std::max(step, min_span(z)));
       ws_.bound(t, box, s.ranges);
-      ++c.bar_tests, ++c.tape_bars, c.tape_instructions += t.code.size();
+      c.tested(t, level);
       if (s.ranges.slot.back().negative()) {
         z = box.hi[2];
         if (++empty < kEvenSteps) continue;
@@ -150,7 +161,7 @@ class BarCaster {
           column_untested = false;
           box.lo[2] = z, box.hi[2] = 1;
           ws_.bound(t, box, s.ranges);
-          ++c.bar_tests, ++c.tape_bars, c.tape_instructions += t.code.size();
+          c.tested(t, level);
           if (s.ranges.slot.back().negative()) return 1;
         }
         if (!shrinking) step *= 2;
@@ -165,7 +176,7 @@ class BarCaster {
 
   void pixel(int i, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s, Worker) {
     const double x = view_.pixel_x(i), y = view_.pixel_y(j);
-    if (tape.code.size() == 1 && tape.code[0].op == Op::Quadric && lone_quadric(i, j, x, y, z0, tape, c, s)) return;
+    if (quadric_union(tape) && quadrics(i, j, x, y, z0, tape, c, s)) return;
     PixelProgram& p = s.pixel;
     ws_.restrict_to_ray(tape, x, y, p);
     bool column_untested = true;  // as in front(): tested only once the first slab is empty
@@ -227,50 +238,74 @@ class BarCaster {
     c.unreachable += unreachable;
   }
 
-  /// A ray whose tape is one quadric: its 1-D restriction is a quadratic, whose first root after z0
-  /// is solved in closed form and then certified: the span [z0, root - d] must bound negative and
-  /// the root + d must be inside (d: the tolerance in M depth). Returns false when the certificate
-  /// fails (rounding too large for the closed form), leaving the pixel to the subdivision search.
-  bool lone_quadric(int i, int j, double x, double y, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
-    Poly1 q;
-    ws_.quadric_in_m(tape.code[0]).along_z(x, y, q);
+  /// Whether a tape is one quadric, or a sign-only union of quadrics: then every ray's first hit is
+  /// the nearest of its quadrics' first hits, each a quadratic solved in closed form.
+  static bool quadric_union(const Tape& t) {
+    const Instr& r = t.root();
+    if (r.op == Op::Quadric) return t.code.size() == 1;
+    if (r.op != Op::Max || r.value) return false;
+    for (uint32_t k = 0; k < r.b; ++k)
+      if (t.code[t.args[r.a + k]].op != Op::Quadric) return false;
+    return true;
+  }
+
+  enum class Solve { Root, None, Uncertain };
+
+  /// First z in [z0, zmax] where the quadratic q becomes >= 0, in closed form (the cancellation-free
+  /// pair of root formulas), certified: the span before the root minus d must bound negative and the
+  /// root plus d must be inside (d: the tolerance in M depth); "None" is certified by bounding the
+  /// whole span. Uncertain when rounding defeats the certificate.
+  Solve solve_quadratic(const Poly1& q, double x, double y, double z0, double zmax, double& root, Counters& c) const {
+    auto none = [&] {
+      ++c.depth_steps;
+      return q.bound(z0, zmax).negative() ? Solve::None : Solve::Uncertain;
+    };
     const double a = q.c[2], b = q.c[1], k = q.c[0];
-    ++c.point_evals;
-    if (q.eval(z0) >= 0) return false;
-    // Roots of a z^2 + b z + k by the cancellation-free pair of formulas.
-    double disc = b * b - 4 * a * k;
-    double root;
     if (a == 0) {
-      if (b == 0) return miss_certified(q, z0, c);
+      if (b <= 0) return none();  // constant or decreasing: never inside after an outside z0
       root = -k / b;
-      if (b < 0) return miss_certified(q, z0, c);  // decreasing: never inside after z0
     } else {
-      if (disc < 0) return a < 0 ? miss_certified(q, z0, c) : false;
+      double disc = b * b - 4 * a * k;
+      if (disc < 0) return a < 0 ? none() : Solve::Uncertain;
       double sq = std::sqrt(disc), t = -0.5 * (b + std::copysign(sq, b));
       double r1 = t / a, r2 = t != 0 ? k / t : r1;
       if (r1 > r2) std::swap(r1, r2);
       // Concave (a < 0): inside on [r1, r2], so from an outside z0 the entry is r1.
       // Convex (a > 0): inside outside (r1, r2), so from z0 within it the entry is r2.
       root = a < 0 ? r1 : r2;
-      if (a < 0 && root < z0) return miss_certified(q, z0, c);
+      if (a < 0 && root < z0) return none();
     }
-    if (root > 1) return miss_certified(q, z0, c);
+    if (root > zmax) return none();
+    root = std::max(root, z0);
     const double d = std::max(tol_ / view_.distance_per_z(x, y, root), min_span(root));
-    const double before = root - d, after = std::min(1.0, root + d);
     ++c.point_evals;
-    if (q.eval(after) < 0) return false;
-    if (before > z0) {
+    if (q.eval(std::min(1.0, root + d)) < 0) return Solve::Uncertain;
+    if (root - d > z0) {
       ++c.depth_steps;
-      if (!q.bound(z0, before).negative()) return false;
+      if (!q.bound(z0, root - d).negative()) return Solve::Uncertain;
     }
-    hit(i, j, x, y, std::clamp(root, z0, 1.0), tape, c, s.samples);
-    return true;
+    return Solve::Root;
   }
 
-  /// A miss of the closed form, certified by bounding the whole remaining ray.
-  bool miss_certified(const Poly1& q, double z0, Counters& c) const {
-    ++c.depth_steps;
-    return q.bound(z0, 1).negative();
+  /// The pixel's hit on a quadric union (see quadric_union); false leaves it to the subdivision.
+  bool quadrics(int i, int j, double x, double y, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
+    const Instr& r = tape.root();
+    const uint32_t n = r.op == Op::Quadric ? 1 : r.b;
+    double best = 1;
+    bool found = false;
+    for (uint32_t k = 0; k < n; ++k) {
+      const Instr& leaf = r.op == Op::Quadric ? r : tape.code[tape.args[r.a + k]];
+      Poly1 q;
+      ws_.quadric_in_m(leaf).along_z(x, y, q);
+      ++c.point_evals;
+      if (q.eval(z0) >= 0) return false;
+      double root;
+      Solve res = solve_quadratic(q, x, y, z0, best, root, c);
+      if (res == Solve::Uncertain) return false;
+      if (res == Solve::Root && root <= best) best = root, found = true;
+    }
+    if (found) hit(i, j, x, y, best, tape, c, s.samples);
+    return true;
   }
 
   /// Fallback search by world-space point values only (M's own values are as unresolved as its
@@ -372,15 +407,39 @@ class BarCaster {
 }  // namespace
 
 FrameBuffer render(const Scene& scene, const RenderOptions& opt, RenderStats* stats) {
+  FrameBuffer fb;
+  render(scene, opt, fb, stats);
+  return fb;
+}
+
+namespace {
+/// Every channel back to its no-hit value, rows in parallel.
+void clear(FrameBuffer& fb, bool double_depth) {
+  const size_t n = size_t(fb.width) * size_t(fb.height);
+  for (std::vector<float>* c : {&fb.r, &fb.g, &fb.b, &fb.a, &fb.z, &fb.nx, &fb.ny, &fb.nz, &fb.px, &fb.py, &fb.pz, &fb.id})
+    c->resize(n);
+  if (double_depth) fb.depth.resize(n);
+  else fb.depth.clear();
+  const float inf = std::numeric_limits<float>::infinity();
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 14), [&](const tbb::blocked_range<size_t>& r) {
+    for (std::vector<float>* c : {&fb.r, &fb.g, &fb.b, &fb.a, &fb.nx, &fb.ny, &fb.nz, &fb.px, &fb.py, &fb.pz, &fb.id})
+      std::fill(c->begin() + long(r.begin()), c->begin() + long(r.end()), 0.0f);
+    std::fill(fb.z.begin() + long(r.begin()), fb.z.begin() + long(r.end()), inf);
+    if (!fb.depth.empty())
+      std::fill(fb.depth.begin() + long(r.begin()), fb.depth.begin() + long(r.end()), double(inf));
+  });
+}
+}  // namespace
+
+void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, RenderStats* stats) {
   auto t0 = std::chrono::steady_clock::now();
   int threads = opt.threads > 0 ? opt.threads : tbb::info::default_concurrency();
   tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
   double tol = opt.tolerance > 0 ? opt.tolerance : scene.tolerance;
   View view(scene.camera, scene.width, scene.height);
   WorkScene ws(scene.root, view);
-  FrameBuffer fb;
-  fb.resize(scene.width, scene.height);
-  if (opt.double_depth) fb.depth.assign(fb.r.size(), std::numeric_limits<double>::infinity());
+  fb.width = scene.width, fb.height = scene.height;
+  clear(fb, opt.double_depth);
   tbb::enumerable_thread_specific<Counters> counters;
   BarCaster(scene, view, ws, tol, fb, counters, opt.progress).run();
   auto t1 = std::chrono::steady_clock::now();
@@ -393,11 +452,15 @@ FrameBuffer render(const Scene& scene, const RenderOptions& opt, RenderStats* st
       s.point_evals += c.point_evals, s.bars_culled += c.bars_culled;
       s.tape_instructions += c.tape_instructions, s.tape_bars += c.tape_bars, s.unreachable_tolerance += c.unreachable;
     }
+    for (int l = 0; l < kLevels; ++l) {
+      uint64_t tests = 0, instr = 0;
+      for (const Counters& c : counters) tests += c.level_tests[l], instr += c.level_instructions[l];
+      if (tests) s.tape_length_by_bar_size[1 << l] = double(instr) / double(tests);
+    }
     s.threads = threads;
     s.tolerance = tol;
     *stats = s;
   }
-  return fb;
 }
 
 }  // namespace barcast

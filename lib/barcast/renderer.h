@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <map>
 
 #include "frame_buffer.h"
 #include "scene.h"
@@ -31,11 +32,16 @@ struct RenderStats {
   uint64_t point_evals = 0;   ///< point values along rays
   uint64_t bars_culled = 0;   ///< bars dropped with all their pixels
   uint64_t tape_instructions = 0, tape_bars = 0;  ///< sum of tape lengths over bar tests, and their count
+  std::map<int, double> tape_length_by_bar_size;  ///< mean tape length of the bar tests at each bar size
   uint64_t unreachable_tolerance = 0;  ///< pixels whose depth resolution in M is coarser than the tolerance
   int threads = 0;
   double tolerance = 0;
 };
 
 FrameBuffer render(const Scene& scene, const RenderOptions& opt, RenderStats* stats = nullptr);
+/// Renders into `fb`, reusing its memory when it already has the scene's size (frame sequences,
+/// benchmarks): then no page is newly allocated, and clearing it runs in parallel with the render's
+/// threads. render_seconds includes that clearing.
+void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, RenderStats* stats = nullptr);
 
 }  // namespace barcast

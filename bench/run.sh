@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# The one bench command, from anywhere (it works from the repo root): builds bench_render and
+# bench_bounds if needed, runs them into bench/results/, then plots. About 2 minutes on 2 cores.
+#
+#   bench/run.sh                  # results into bench/results/
+#   bench/run.sh --update-readme  # also regenerate the Results section of bench/README.md
+#
+# BUILD_DIR (default: build) picks the CMake build directory; extra bench_render options can be
+# given in BENCH_RENDER_ARGS (e.g. "--runs 11").
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+update_readme=0
+for arg in "$@"; do
+  case "$arg" in
+    --update-readme) update_readme=1 ;;
+    -h|--help) sed -n '2,10p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    *) echo "bench/run.sh: unknown argument '$arg' (try --help)" >&2; exit 2 ;;
+  esac
+done
+
+build=${BUILD_DIR:-build}
+results=bench/results
+mkdir -p "$results"
+
+# Configure when there is no build yet, or when it was configured without the benchmarks.
+if [ ! -f "$build/build.ninja" ] || ! grep -q '^BARCAST_BUILD_BENCH:BOOL=ON' "$build/CMakeCache.txt" 2>/dev/null; then
+  cmake -S . -B "$build" -G Ninja -DBARCAST_BUILD_BENCH=ON
+fi
+ninja -C "$build" bench_render bench_bounds
+
+uptime_before=$(uptime)
+echo "load before: $uptime_before"
+
+"$build/bench/bench_render" --json "$results/bench_render.json" --sweep-csv "$results/sweep.csv" \
+  --scaling-csv "$results/scaling.csv" ${BENCH_RENDER_ARGS:-} | tee "$results/bench_render.txt"
+
+"$build/bench/bench_bounds" --benchmark_min_time=0.2 --benchmark_out="$results/bench_bounds.json" \
+  --benchmark_out_format=json | tee "$results/bench_bounds.txt"
+
+uptime_after=$(uptime)
+echo "load after: $uptime_after"
+
+commit=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
+dirty=false
+[ -n "$(git status --porcelain 2>/dev/null)" ] && dirty=true
+cat > "$results/run_info.json" <<JSON
+{"date": "$(date -u +%Y-%m-%dT%H:%M:%SZ)", "commit": "$commit", "dirty": $dirty,
+ "uptime_before": "$(echo $uptime_before)", "uptime_after": "$(echo $uptime_after)"}
+JSON
+
+readme_arg=()
+[ "$update_readme" = 1 ] && readme_arg=(--readme bench/README.md)
+/usr/bin/python3 bench/plot.py "${readme_arg[@]}"
