@@ -84,14 +84,21 @@ double median_of(std::vector<double> v) {
 }
 
 /// One warm-up render, then `runs` timed ones (RenderStats::render_seconds), without double depth.
-Timing time_render(const barcast::Scene& scene, double tol, int threads, int runs) {
+/// `reuse`: every render goes into the same FrameBuffer (the library's API for frame sequences and
+/// benchmarks: no new pages, clearing in parallel); otherwise each render returns a fresh one.
+Timing time_render(const barcast::Scene& scene, double tol, int threads, int runs, bool reuse = true) {
   barcast::RenderOptions opt;
   opt.threads = threads;
   opt.tolerance = tol;
   Timing t;
-  barcast::render(scene, opt, &t.stats);
+  barcast::FrameBuffer fb;
+  auto once = [&] {
+    if (reuse) barcast::render(scene, opt, fb, &t.stats);
+    else barcast::render(scene, opt, &t.stats);
+  };
+  once();
   for (int r = 0; r < runs; ++r) {
-    barcast::render(scene, opt, &t.stats);
+    once();
     t.ms.push_back(t.stats.render_seconds * 1e3);
   }
   t.median = median_of(t.ms);
@@ -425,11 +432,18 @@ json to_json(const DepthError& d) {
           {"grazing_missed", d.grazing_missed}, {"grazing_extra", d.grazing_extra}, {"within_tolerance", d.within}};
 }
 
+json by_size(const barcast::RenderStats& s) {
+  json j = json::object();
+  for (const auto& [size, length] : s.tape_length_by_bar_size) j[std::to_string(size)] = length;
+  return j;
+}
+
 json to_json(const barcast::RenderStats& s) {
   return {{"render_seconds", s.render_seconds}, {"pixels", s.pixels}, {"hit_pixels", s.hit_pixels},
           {"bar_tests", s.bar_tests}, {"depth_steps", s.depth_steps}, {"point_evals", s.point_evals},
           {"bars_culled", s.bars_culled}, {"tape_instructions", s.tape_instructions}, {"tape_bars", s.tape_bars},
-          {"unreachable_tolerance", s.unreachable_tolerance}, {"threads", s.threads}, {"tolerance", s.tolerance}};
+          {"unreachable_tolerance", s.unreachable_tolerance}, {"threads", s.threads}, {"tolerance", s.tolerance},
+          {"tape_length_by_bar_size", by_size(s)}};
 }
 
 // ------------------------------------------------------------------------------- scenes ---
@@ -501,7 +515,8 @@ std::string fmt(const char* f, double v) {
 
 struct SceneResult {
   std::string name;
-  Timing timing;
+  Timing timing;        ///< into a reused frame buffer
+  Timing fresh;         ///< a new frame buffer per render
   DepthError error;
   ExactDepth* exact = nullptr;
 };
@@ -565,17 +580,21 @@ int main(int argc, char** argv) {
       scene.width = 1024, scene.height = 1024;
       SceneResult r;
       r.name = sp.name;
-      r.timing = time_render(scene, kBenchTolerance, threads, runs);
+      r.timing = time_render(scene, kBenchTolerance, threads, runs, true);
+      r.fresh = time_render(scene, kBenchTolerance, threads, runs, false);
       std::vector<double> depth = render_depth(scene, kBenchTolerance, threads);
       uint64_t sphere_tests = 0;
       exacts.push_back(std::make_unique<ExactDepth>(exact_for(sp.name, doc, scene, stride, &sphere_tests)));
       r.exact = exacts.back().get();
       r.error = measure(depth, *r.exact, kBenchTolerance);
       const auto& st = r.timing.stats;
-      std::printf("  %-23s median %7.2f ms (min %.2f, max %.2f); exact reference: %llu pixels in %.1f s\n", sp.name.c_str(),
-                  r.timing.median, r.timing.min, r.timing.max, (unsigned long long)r.error.sample, r.exact->seconds);
+      std::printf("  %-23s median %7.2f ms (min %.2f, max %.2f), fresh frame buffer %.2f ms; exact reference: %llu pixels in %.1f s\n",
+                  sp.name.c_str(), r.timing.median, r.timing.min, r.timing.max, r.fresh.median,
+                  (unsigned long long)r.error.sample, r.exact->seconds);
       json j = {{"name", sp.name}, {"file", sp.file}, {"camera", doc["camera"]},
                 {"times_ms", r.timing.ms}, {"median_ms", r.timing.median}, {"min_ms", r.timing.min}, {"max_ms", r.timing.max},
+                {"fresh_frame_buffer", {{"times_ms", r.fresh.ms}, {"median_ms", r.fresh.median}, {"min_ms", r.fresh.min},
+                                        {"max_ms", r.fresh.max}}},
                 {"throughput_mpix_per_s", double(st.pixels) / (r.timing.median * 1e-3) / 1e6},
                 {"bar_tests_per_pixel", double(st.bar_tests) / double(st.pixels)},
                 {"depth_steps_per_pixel", double(st.depth_steps) / double(st.pixels)},

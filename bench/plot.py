@@ -11,6 +11,7 @@ Needs only the standard library and matplotlib (Debian: python3-matplotlib).
 import argparse
 import csv
 import json
+import math
 import os
 import sys
 
@@ -48,18 +49,28 @@ def plot_sweep(rows, out):
                       for r in rows if r["scene"] == scene), reverse=True)
         xs = [max(e, ERROR_FLOOR) for _, e, _, _ in pts]
         ys = [m for _, _, m, _ in pts]
-        (line,) = ax.plot(xs, ys, marker="o", label=scene)
+        (line,) = ax.plot(xs, ys, marker="o", label=scene + ": max error")
+        ax.plot([t for t, _, _, _ in pts], ys, marker="x", linestyle=":", alpha=0.45, color=line.get_color(),
+                label=scene + ": tolerance asked")
+        # Points with the same error (e.g. closed-form roots) share one label.
+        groups = []
         for (tol, _, _, within), x, y in zip(pts, xs, ys):
-            text = "tol " + tol_label(tol) + ("" if within == "true" else " (NOT within)")
-            ax.annotate(text, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color=line.get_color())
+            text = tol_label(tol) + ("" if within == "true" else " (NOT within)")
+            if groups and abs(math.log10(x) - math.log10(groups[-1][1])) < 0.05:
+                groups[-1][0].append(text)
+            else:
+                groups.append([[text], x, y])
+        for texts, x, y in groups:
+            ax.annotate("tol " + ", ".join(texts), (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7,
+                        color=line.get_color())
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("max |Z - Z_exact| over hit pixels (world units)")
+    ax.set_xlabel("depth error: max |Z - Z_exact| over hit pixels (world units); dotted: the tolerance")
     ax.set_ylabel("median render time (ms)")
     ax.set_title("barcast: time vs depth error, 1024x1024 orthographic\n(one point per tolerance; errors <= %g drawn at %g)"
                  % (ERROR_FLOOR, ERROR_FLOOR), fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)

@@ -1,9 +1,15 @@
-# Dependencies of the library and tools: all Debian 12 packages (see README).
+# Dependencies of the library and tools: all Debian 12 packages (see README). Also installed with
+# the package config, so consumers of find_package(barcast) resolve them the same way.
 
 # Some of Debian's package configs list include directories that do not exist (OpenImageIO names
 # OpenCV's; OpenColorIO's config, installed one level too shallow, computes "/include"). CMake
 # refuses those, so keep the existing ones and add the real directory where needed.
 function(barcast_fix_includes target)
+  get_target_property(_done ${target} BARCAST_INCLUDES_FIXED)
+  if(_done)
+    return()
+  endif()
+  set_target_properties(${target} PROPERTIES BARCAST_INCLUDES_FIXED TRUE)
   get_target_property(_inc ${target} INTERFACE_INCLUDE_DIRECTORIES)
   set(_kept ${ARGN})
   foreach(_dir IN LISTS _inc)

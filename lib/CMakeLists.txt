@@ -35,4 +35,5 @@ configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/barcastConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/barcastConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/barcast)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/barcastConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/barcastConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/barcastConfigVersion.cmake
+  ${PROJECT_SOURCE_DIR}/cmake/BarcastDependencies.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/barcast)
