@@ -613,22 +613,27 @@ int main(int argc, char** argv) {
     {
       json doc = read_json(data + "/scenes/sphere.json");
       doc["objects"] = json::array({{{"type", "sphere"}, {"center", {10, 0, 0}}, {"radius", 0.5}}});
-      Timing t = time_render(barcast::parse_scene(doc, "empty"), kBenchTolerance, threads, runs);
+      barcast::Scene empty = barcast::parse_scene(doc, "empty");
+      Timing t = time_render(empty, kBenchTolerance, threads, runs, true);
+      Timing f = time_render(empty, kBenchTolerance, threads, runs, false);
       out["empty_frame"] = {{"median_ms", t.median}, {"min_ms", t.min}, {"max_ms", t.max},
+                            {"fresh_frame_buffer", {{"median_ms", f.median}, {"min_ms", f.min}, {"max_ms", f.max}}},
                             {"note", "1024x1024, one sphere out of view: frame buffer set-up and the top bar tests"}};
-      std::printf("  %-23s median %7.2f ms (min %.2f, max %.2f)\n", "empty frame", t.median, t.min, t.max);
+      std::printf("  %-23s median %7.2f ms (min %.2f, max %.2f), fresh frame buffer %.2f ms\n", "empty frame", t.median, t.min,
+                  t.max, f.median);
     }
 
     // ---- table ----
     std::printf("\n1024x1024, tolerance 2/1024 = %.9g (1024 depth levels over the view depth of 2), %d threads\n", kBenchTolerance, threads);
-    std::printf("\n%-23s %9s %9s %9s %8s %9s %9s %8s %9s %9s %9s %6s %6s %8s %8s %7s\n", "scene", "median ms", "min ms", "max ms",
-                "Mpix/s", "bars/px", "steps/px", "hit px", "mean err", "p99 err", "max err", "missed", "extra", "grazing",
+    std::printf("(times into a reused frame buffer; \"fresh ms\": median with a new frame buffer per render)\n");
+    std::printf("\n%-23s %9s %9s %9s %9s %8s %9s %9s %8s %9s %9s %9s %6s %6s %8s %8s %7s\n", "scene", "median ms", "min ms",
+                "max ms", "fresh ms", "Mpix/s", "bars/px", "steps/px", "hit px", "mean err", "p99 err", "max err", "missed", "extra", "grazing",
                 "sample", "within");
     for (const SceneResult& r : results) {
       const auto& st = r.timing.stats;
       const auto& e = r.error;
-      std::printf("%-23s %9.2f %9.2f %9.2f %8.1f %9.3f %9.3f %8llu %9.2e %9.2e %9.2e %6llu %6llu %8llu %8llu %7s\n",
-                  r.name.c_str(), r.timing.median, r.timing.min, r.timing.max,
+      std::printf("%-23s %9.2f %9.2f %9.2f %9.2f %8.1f %9.3f %9.3f %8llu %9.2e %9.2e %9.2e %6llu %6llu %8llu %8llu %7s\n",
+                  r.name.c_str(), r.timing.median, r.timing.min, r.timing.max, r.fresh.median,
                   double(st.pixels) / (r.timing.median * 1e-3) / 1e6, double(st.bar_tests) / double(st.pixels),
                   double(st.depth_steps) / double(st.pixels), (unsigned long long)st.hit_pixels, e.mean, e.p99, e.max,
                   (unsigned long long)e.missed, (unsigned long long)e.extra,
@@ -663,15 +668,17 @@ int main(int argc, char** argv) {
                                  {"fidget 0.5.1 VM", 100, nan},
                                  {"naive quadtree+interval+bisection", 26, 18},
                                  {"target", 8, 10}};
-    auto ms_of = [&](const char* n) {
+    auto ms_of = [&](const char* n, bool fresh = false) {
       for (const auto& r : results)
-        if (r.name == n) return r.timing.median;
+        if (r.name == n) return fresh ? r.fresh.median : r.timing.median;
       return nan;
     };
     std::printf("\nside by side, ms at 1024x1024 (1024^3), 2-core machine of this kind; peers are quoted from the issue, not run here:\n");
     std::printf("  %-58s %10s %10s\n", "", "sphere", "tanglecube");
-    std::printf("  %-58s %10s %10s\n", "barcast (measured here, median)", fmt("%.2f", ms_of("sphere")).c_str(),
+    std::printf("  %-58s %10s %10s\n", "barcast (measured here, median, reused frame buffer)", fmt("%.2f", ms_of("sphere")).c_str(),
                 fmt("%.2f", ms_of("tanglecube")).c_str());
+    std::printf("  %-58s %10s %10s\n", "barcast (measured here, median, new frame buffer per render)",
+                fmt("%.2f", ms_of("sphere", true)).c_str(), fmt("%.2f", ms_of("tanglecube", true)).c_str());
     json jpeers = json::array();
     for (const Quoted& q : peers) {
       std::string label = std::string(q.who) + (std::string(q.who) == "target" ? " (<=, from the issue)" : " (quoted from the issue)");

@@ -109,27 +109,30 @@ def summary(run, bounds, info):
     out = []
     m = run.get("machine", {})
     out.append("Run: %s, commit %s%s. Machine: %s, %s hardware threads; bench_render used %d threads, "
-               "median of %d timed renders after one warm-up. Load average (1, 5, 15 min) before the run: %s; "
-               "after: %s. Other processes may have been running; times on a loaded 2-core machine vary by tens of per cent."
+               "median of %d timed renders after one warm-up. `uptime` before the run: `%s`; "
+               "after: `%s`. Other processes may have been running; times on a loaded 2-core machine vary by tens of per cent."
                % (info.get("date", "?"), info.get("commit", "?"), " (with uncommitted changes)" if info.get("dirty") else "",
                   m.get("cpu", "?"), m.get("hardware_threads", "?"), run["settings"]["threads"], run["settings"]["runs"],
                   info.get("uptime_before", m.get("loadavg_before", "?")), info.get("uptime_after", m.get("loadavg_after", "?"))))
     out.append("")
     out.append("### Benchmark scenes (1024x1024, tolerance 2/1024)")
     out.append("")
-    out.append("| scene | median ms | min ms | max ms | Mpix/s | bar tests/px | depth steps/px | hit px | mean err | p99 err | max err | missed | extra | grazing | sample | within tol |")
-    out.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|")
+    out.append("Times are into a reused frame buffer (`render(scene, opt, fb, stats)`); *fresh ms* is the median with a new "
+               "frame buffer per render (`render(scene, opt, stats)`).")
+    out.append("")
+    out.append("| scene | median ms | min ms | max ms | fresh ms | Mpix/s | bar tests/px | depth steps/px | hit px | mean err | p99 err | max err | missed | extra | grazing | sample | within tol |")
+    out.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|")
     for s in run["scenes"]:
         e = s["depth_error"]
-        out.append("| %s | %.2f | %.2f | %.2f | %.1f | %.3f | %.3f | %d | %s | %s | %s | %d | %d | %d | %d | %s |" % (
-            s["name"], s["median_ms"], s["min_ms"], s["max_ms"], s["throughput_mpix_per_s"], s["bar_tests_per_pixel"],
+        out.append("| %s | %.2f | %.2f | %.2f | %.2f | %.1f | %.3f | %.3f | %d | %s | %s | %s | %d | %d | %d | %d | %s |" % (
+            s["name"], s["median_ms"], s["min_ms"], s["max_ms"], s["fresh_frame_buffer"]["median_ms"], s["throughput_mpix_per_s"], s["bar_tests_per_pixel"],
             s["depth_steps_per_pixel"], s["stats"]["hit_pixels"], fmt_e(e["mean"]), fmt_e(e["p99"]), fmt_e(e["max"]),
             e["missed"], e["extra"], e["grazing_missed"] + e["grazing_extra"], e["sample_pixels"],
             "yes" if e["within_tolerance"] else "**NO**"))
     ef = run.get("empty_frame")
     if ef:
-        out.append("| (empty frame: one sphere out of view) | %.2f | %.2f | %.2f | | | | | | | | | | | | |"
-                   % (ef["median_ms"], ef["min_ms"], ef["max_ms"]))
+        out.append("| (empty frame: one sphere out of view) | %.2f | %.2f | %.2f | %.2f | | | | | | | | | | | | |"
+                   % (ef["median_ms"], ef["min_ms"], ef["max_ms"], ef["fresh_frame_buffer"]["median_ms"]))
     out.append("")
     out.append("Exact references:")
     out.append("")
@@ -150,7 +153,10 @@ def summary(run, bounds, info):
     out.append("")
     out.append("| | sphere | tanglecube |")
     out.append("|---|---:|---:|")
-    out.append("| **barcast, measured here (median)** | **%.2f** | **%.2f** |" % (ms["sphere"], ms["tanglecube"]))
+    fresh = {s["name"]: s["fresh_frame_buffer"]["median_ms"] for s in run["scenes"]}
+    out.append("| **barcast, measured here (median, reused frame buffer)** | **%.2f** | **%.2f** |" % (ms["sphere"], ms["tanglecube"]))
+    out.append("| barcast, measured here (median, new frame buffer per render) | %.2f | %.2f |"
+               % (fresh["sphere"], fresh["tanglecube"]))
     for p in run.get("peers_quoted", []):
         def v(x):
             return "-" if x is None else "%g" % x

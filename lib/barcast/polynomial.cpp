@@ -1,6 +1,7 @@
 #include "polynomial.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <stdexcept>
 
@@ -26,6 +27,9 @@ std::vector<Monomial> Polynomial::terms() const {
 }
 
 void Polynomial::prepare() {
+  // Identifies these coefficients for caches (never reused, unlike an address).
+  static std::atomic<uint64_t> next_serial{1};
+  serial_ = next_serial++;
   nonzero_.clear();
   fill_.clear();
   shifted_.clear();
@@ -164,9 +168,20 @@ Polynomial Polynomial::scaled(double s) const {
 Polynomial Polynomial::negated() const { return scaled(-1.0); }
 
 Interval Polynomial::bound(const Box3& box) const {
-  if (separable_)
-    return axis_[0].bound(box.lo[0], box.hi[0]) + axis_[1].bound(box.lo[1], box.hi[1]) +
-           axis_[2].bound(box.lo[2], box.hi[2]);
+  if (separable_) {
+    // A bar's depth search bounds many slabs of one footprint: the x and y parts are remembered.
+    thread_local struct {
+      uint64_t serial = 0;
+      double x0, x1, y0, y1;
+      Interval xy;
+    } last;
+    if (last.serial != serial_ || last.x0 != box.lo[0] || last.x1 != box.hi[0] || last.y0 != box.lo[1] ||
+        last.y1 != box.hi[1]) {
+      last.serial = serial_, last.x0 = box.lo[0], last.x1 = box.hi[0], last.y0 = box.lo[1], last.y1 = box.hi[1];
+      last.xy = axis_[0].bound(box.lo[0], box.hi[0]) + axis_[1].bound(box.lo[1], box.hi[1]);
+    }
+    return last.xy + axis_[2].bound(box.lo[2], box.hi[2]);
+  }
   CentredBox cb(box);
   thread_local std::vector<double> t;
   if (t.size() < c_.size()) t.resize(c_.size());
@@ -212,6 +227,15 @@ Interval Polynomial::bound(const Box3& box) const {
 }
 
 void Polynomial::along_z(double x, double y, Poly1& p) const {
+  if (separable_) {
+    p = axis_[2];
+    double vx = axis_[0].eval(x), vy = axis_[1].eval(y);
+    p.c[0] += vx + vy;
+    double mag = 0, ax = std::fabs(x), ay = std::fabs(y);
+    for (int e = degree_; e >= 0; --e) mag = mag * std::max(ax, ay) + std::fabs(axis_[0].c[e]) + std::fabs(axis_[1].c[e]);
+    p.coefficient_error = (mag + std::fabs(axis_[2].c[0])) * (2.0 * degree_ + 4) * 0x1p-52;
+    return;
+  }
   p.degree = degree_;
   for (int e = 0; e <= degree_; ++e) p.c[e] = 0;
   double px[kMaxDegree + 1], py[kMaxDegree + 1];

@@ -72,6 +72,7 @@ class Polynomial {
   /// A sum of univariate polynomials (no mixed terms: the tanglecube in an orthographic view) is
   /// bounded axis by axis, exactly as tight and far cheaper than the 3-D Taylor form.
   bool separable_ = false;
+  uint64_t serial_ = 0;
   Poly1 axis_[3];
 };
 
