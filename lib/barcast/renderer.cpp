@@ -292,7 +292,7 @@ class BarCaster {
     const Instr& r = tape.root();
     const uint32_t n = r.op == Op::Quadric ? 1 : r.b;
     double best = 1;
-    bool found = false;
+    const Instr* surface = nullptr;
     for (uint32_t k = 0; k < n; ++k) {
       const Instr& leaf = r.op == Op::Quadric ? r : tape.code[tape.args[r.a + k]];
       Poly1 q;
@@ -302,9 +302,9 @@ class BarCaster {
       double root;
       Solve res = solve_quadratic(q, x, y, z0, best, root, c);
       if (res == Solve::Uncertain) return false;
-      if (res == Solve::Root && root <= best) best = root, found = true;
+      if (res == Solve::Root && root <= best) best = root, surface = &leaf;
     }
-    if (found) hit(i, j, x, y, best, tape, c, s.samples);
+    if (surface) hit(i, j, x, y, best, tape, c, s.samples, surface);
     return true;
   }
 
@@ -367,11 +367,13 @@ class BarCaster {
     return false;
   }
 
+  /// Shades and writes a hit. `surface`, when given, is the leaf instruction whose surface it is (the
+  /// quadric-union path knows it), which spares evaluating the whole tape.
   void hit(int i, int j, double x, double y, double z, const Tape& tape, Counters& c,
-           std::vector<WorkScene::PointSample>& samples) {
+           std::vector<WorkScene::PointSample>& samples, const Instr* surface = nullptr) {
     ++c.hit_pixels;
     glm::dvec3 pw = view_.to_world(x, y, z);
-    WorkScene::PointSample sample = ws_.sample_world(tape, pw, samples);
+    WorkScene::PointSample sample = surface ? ws_.sample_leaf(*surface, pw) : ws_.sample_world(tape, pw, samples);
     int leaf = sample.leaf >= 0 ? sample.leaf : 0;
     const Leaf& l = ws_.leaf(leaf);
     const Material& m = scene_.materials[size_t(l.material)];

@@ -81,9 +81,10 @@ class WorkScene {
     int leaf;
   };
   PointSample sample_world(const Tape& t, const glm::dvec3& p, std::vector<PointSample>& scratch) const;
+  /// The same for one leaf instruction of a tape, when the caller knows whose surface it is.
+  PointSample sample_leaf(const Instr& leaf, const glm::dvec3& p) const;
 
  private:
-  PointSample sample_leaf(const Instr& leaf, const glm::dvec3& p) const;
   uint32_t compile(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
   uint32_t emit(Instr i);
   uint32_t add_leaf(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
