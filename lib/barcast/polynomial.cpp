@@ -167,6 +167,34 @@ Polynomial Polynomial::scaled(double s) const {
 
 Polynomial Polynomial::negated() const { return scaled(-1.0); }
 
+namespace {
+
+/// Taylor shift of the line a[0], a[stride], ..., a[n * stride] by s, unrolled for a fixed length.
+template <int N>
+void shift_fixed(double* a, int stride, double s) {
+  double t[N + 1];
+  for (int i = 0; i <= N; ++i) t[i] = a[i * stride];
+  for (int i = 0; i < N; ++i)
+    for (int j = N - 1; j >= i; --j) t[j] += s * t[j + 1];
+  for (int i = 0; i <= N; ++i) a[i * stride] = t[i];
+}
+
+void shift_line(double* a, int stride, int n, double s) {
+  switch (n) {
+    case 1: return shift_fixed<1>(a, stride, s);
+    case 2: return shift_fixed<2>(a, stride, s);
+    case 3: return shift_fixed<3>(a, stride, s);
+    case 4: return shift_fixed<4>(a, stride, s);
+    case 5: return shift_fixed<5>(a, stride, s);
+    case 6: return shift_fixed<6>(a, stride, s);
+    default:
+      for (int i = 0; i < n; ++i)
+        for (int j = n - 1; j >= i; --j) a[j * stride] += s * a[(j + 1) * stride];
+  }
+}
+
+}  // namespace
+
 Interval Polynomial::bound(const Box3& box) const {
   if (separable_) {
     // A bar's depth search bounds many slabs of one footprint: the x and y parts are remembered.
@@ -191,12 +219,7 @@ Interval Polynomial::bound(const Box3& box) const {
   for (int v = 0; v < 3; ++v) {
     double s = cb.c[v];
     if (s == 0) continue;
-    for (const Line& l : shift_[v]) {
-      double* a = t.data() + l.base;
-      int n = l.length - 1;
-      for (int i = 0; i < n; ++i)
-        for (int j = n - 1; j >= i; --j) a[j * l.stride] += s * a[(j + 1) * l.stride];
-    }
+    for (const Line& l : shift_[v]) shift_line(t.data() + l.base, l.stride, l.length - 1, s);
   }
   double hp[3][kMaxDegree + 1], ap[3][kMaxDegree + 1];
   for (int v = 0; v < 3; ++v) {
