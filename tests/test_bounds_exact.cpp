@@ -102,6 +102,21 @@ struct Generator {
   }
 };
 
+/// Asserts that the exact value f(x) at every point of an (m+1)^3 grid over the box lies in `b`.
+template <class F>
+void expect_encloses_grid(Interval b, const Box3& box, int m, F f, int case_number) {
+  for (int a = 0; a <= m; ++a)
+    for (int bb = 0; bb <= m; ++bb)
+      for (int cc = 0; cc <= m; ++cc) {
+        std::array<Gmpq, 3> x;
+        int idx[3] = {a, bb, cc};
+        for (int i = 0; i < 3; ++i) x[i] = Gmpq(box.lo[i]) + (Gmpq(box.hi[i]) - Gmpq(box.lo[i])) * Gmpq(idx[i], m);
+        Gmpq v = f(x);
+        ASSERT_LE(Gmpq(b.lo), v) << "case " << case_number;
+        ASSERT_GE(Gmpq(b.hi), v) << "case " << case_number;
+      }
+}
+
 std::array<double, 3> lo_of(const Box3& b) { return {b.lo[0], b.lo[1], b.lo[2]}; }
 std::array<double, 3> hi_of(const Box3& b) { return {b.hi[0], b.hi[1], b.hi[2]}; }
 
@@ -185,17 +200,7 @@ TEST(BarTestExact, PolynomialBoundsEncloseExactSamples) {
     Interval b = p.bound(box);
     std::vector<ex::Term> et;
     for (auto& t : terms) et.push_back({t.coef, t.i, t.j, t.k});
-    const int m = 6;
-    for (int a = 0; a <= m; ++a)
-      for (int bb = 0; bb <= m; ++bb)
-        for (int cc = 0; cc <= m; ++cc) {
-          std::array<Gmpq, 3> x;
-          int idx[3] = {a, bb, cc};
-          for (int i = 0; i < 3; ++i) x[i] = Gmpq(box.lo[i]) + (Gmpq(box.hi[i]) - Gmpq(box.lo[i])) * Gmpq(idx[i], m);
-          Gmpq v = ex::polynomial_value(et, x);
-          ASSERT_LE(Gmpq(b.lo), v) << "case " << n;
-          ASSERT_GE(Gmpq(b.hi), v) << "case " << n;
-        }
+    expect_encloses_grid(b, box, 6, [&](const std::array<Gmpq, 3>& x) { return ex::polynomial_value(et, x); }, n);
   }
 }
 
@@ -219,16 +224,6 @@ TEST(BarTestExact, FreeformBoundsEncloseExactSamples) {
       Interval q = p.support.bound(box);
       if (q.hi > 0) b = b + p.weight * barcast::perturbation_range(q);
     }
-    const int m = 5;
-    for (int a = 0; a <= m; ++a)
-      for (int bb = 0; bb <= m; ++bb)
-        for (int cc = 0; cc <= m; ++cc) {
-          std::array<Gmpq, 3> x;
-          int idx[3] = {a, bb, cc};
-          for (int i = 0; i < 3; ++i) x[i] = Gmpq(box.lo[i]) + (Gmpq(box.hi[i]) - Gmpq(box.lo[i])) * Gmpq(idx[i], m);
-          Gmpq v = ex::freeform_value(to_exact(base), ep, x);
-          ASSERT_LE(Gmpq(b.lo), v) << "case " << n;
-          ASSERT_GE(Gmpq(b.hi), v) << "case " << n;
-        }
+    expect_encloses_grid(b, box, 5, [&](const std::array<Gmpq, 3>& x) { return ex::freeform_value(to_exact(base), ep, x); }, n);
   }
 }

@@ -51,5 +51,34 @@ double blend_bump(double f1, double f2, const double p[3]);
 Interval r_union(Interval f1, Interval f2, double alpha);
 Interval r_intersection(Interval f1, Interval f2, double alpha);
 Interval blend_bump(Interval f1, Interval f2, const double p[3]);
+inline double max(double a, double b) { return a > b ? a : b; }
+inline double min(double a, double b) { return a < b ? a : b; }
+
+/// The value of a combinator instruction from its children's values (`slot(s)`: the value of slot s),
+/// for scalars and intervals alike; every evaluator shares it so their semantics cannot drift.
+template <class V, class Slot>
+V combine(const Instr& ins, const Tape& t, Slot slot) {
+  switch (ins.op) {
+    case Op::Max:
+    case Op::Min: {
+      V r = slot(t.args[ins.a]);
+      for (uint32_t k = 1; k < ins.b; ++k) {
+        V c = slot(t.args[ins.a + k]);
+        r = ins.op == Op::Max ? max(r, c) : min(r, c);
+      }
+      return r;
+    }
+    case Op::Neg:
+      return -slot(ins.a);
+    case Op::RUnion:
+      return r_union(slot(ins.a), slot(ins.b), ins.p[0]);
+    case Op::RInter:
+      return r_intersection(slot(ins.a), slot(ins.b), ins.p[0]);
+    case Op::Blend:
+      return r_union(slot(ins.a), slot(ins.b), 0.0) + blend_bump(slot(ins.a), slot(ins.b), ins.p);
+    default:
+      return V(ins.p[0]);  // Const
+  }
+}
 
 }  // namespace barcast

@@ -154,9 +154,6 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
     const Instr& ins = t.code[s];
     Interval r;
     switch (ins.op) {
-      case Op::Const:
-        r = Interval(ins.p[0]);
-        break;
       case Op::Quadric:
       case Op::Polynomial:
       case Op::Freeform: {
@@ -180,26 +177,8 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
         if (ins.value && projective_) r = r * power(inv_w, l.w_power);
         break;
       }
-      case Op::Max:
-      case Op::Min: {
-        r = out.slot[t.args[ins.a]];
-        for (uint32_t k = 1; k < ins.b; ++k) {
-          Interval c = out.slot[t.args[ins.a + k]];
-          r = ins.op == Op::Max ? max(r, c) : min(r, c);
-        }
-        break;
-      }
-      case Op::Neg:
-        r = -out.slot[ins.a];
-        break;
-      case Op::RUnion:
-        r = r_union(out.slot[ins.a], out.slot[ins.b], ins.p[0]);
-        break;
-      case Op::RInter:
-        r = r_intersection(out.slot[ins.a], out.slot[ins.b], ins.p[0]);
-        break;
-      case Op::Blend:
-        r = r_union(out.slot[ins.a], out.slot[ins.b], 0.0) + blend_bump(out.slot[ins.a], out.slot[ins.b], ins.p);
+      default:
+        r = combine<Interval>(ins, t, [&](uint32_t k) { return out.slot[k]; });  // and Const
         break;
     }
     out.slot[s] = r;
@@ -245,9 +224,6 @@ Interval PixelProgram::bound(double za, double zb) const {
     const Instr& ins = t.code[s];
     Interval r;
     switch (ins.op) {
-      case Op::Const:
-        r = Interval(ins.p[0]);
-        break;
       case Op::Quadric:
       case Op::Polynomial:
       case Op::Freeform: {
@@ -264,26 +240,8 @@ Interval PixelProgram::bound(double za, double zb) const {
         if (ins.value && projective_) r = r * power(inv_w, (*leaves_)[ins.leaf].w_power);
         break;
       }
-      case Op::Max:
-      case Op::Min: {
-        r = iv_[t.args[ins.a]];
-        for (uint32_t k = 1; k < ins.b; ++k) {
-          Interval c = iv_[t.args[ins.a + k]];
-          r = ins.op == Op::Max ? max(r, c) : min(r, c);
-        }
-        break;
-      }
-      case Op::Neg:
-        r = -iv_[ins.a];
-        break;
-      case Op::RUnion:
-        r = r_union(iv_[ins.a], iv_[ins.b], ins.p[0]);
-        break;
-      case Op::RInter:
-        r = r_intersection(iv_[ins.a], iv_[ins.b], ins.p[0]);
-        break;
-      case Op::Blend:
-        r = r_union(iv_[ins.a], iv_[ins.b], 0.0) + blend_bump(iv_[ins.a], iv_[ins.b], ins.p);
+      default:
+        r = combine<Interval>(ins, t, [&](uint32_t k) { return iv_[k]; });
         break;
     }
     iv_[s] = r;
@@ -298,9 +256,6 @@ double PixelProgram::value(double z) const {
     const Instr& ins = t.code[s];
     double r = 0;
     switch (ins.op) {
-      case Op::Const:
-        r = ins.p[0];
-        break;
       case Op::Quadric:
       case Op::Polynomial:
       case Op::Freeform: {
@@ -317,26 +272,8 @@ double PixelProgram::value(double z) const {
         if (ins.value && projective_) r *= std::pow(inv_w, (*leaves_)[ins.leaf].w_power);
         break;
       }
-      case Op::Max:
-      case Op::Min: {
-        r = v_[t.args[ins.a]];
-        for (uint32_t k = 1; k < ins.b; ++k) {
-          double c = v_[t.args[ins.a + k]];
-          r = ins.op == Op::Max ? std::max(r, c) : std::min(r, c);
-        }
-        break;
-      }
-      case Op::Neg:
-        r = -v_[ins.a];
-        break;
-      case Op::RUnion:
-        r = r_union(v_[ins.a], v_[ins.b], ins.p[0]);
-        break;
-      case Op::RInter:
-        r = r_intersection(v_[ins.a], v_[ins.b], ins.p[0]);
-        break;
-      case Op::Blend:
-        r = r_union(v_[ins.a], v_[ins.b], 0.0) + blend_bump(v_[ins.a], v_[ins.b], ins.p);
+      default:
+        r = combine<double>(ins, t, [&](uint32_t k) { return v_[k]; });
         break;
     }
     v_[s] = r;
