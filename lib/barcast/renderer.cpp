@@ -415,20 +415,19 @@ FrameBuffer render(const Scene& scene, const RenderOptions& opt, RenderStats* st
 }
 
 namespace {
-/// Every channel back to its no-hit value, rows in parallel.
+/// Every channel back to its no-hit value, channels in parallel: a fresh buffer's pages are then
+/// faulted in by all threads, not one, and a reused buffer is only overwritten.
 void clear(FrameBuffer& fb, bool double_depth) {
   const size_t n = size_t(fb.width) * size_t(fb.height);
-  for (std::vector<float>* c : {&fb.r, &fb.g, &fb.b, &fb.a, &fb.z, &fb.nx, &fb.ny, &fb.nz, &fb.px, &fb.py, &fb.pz, &fb.id})
-    c->resize(n);
-  if (double_depth) fb.depth.resize(n);
-  else fb.depth.clear();
   const float inf = std::numeric_limits<float>::infinity();
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 14), [&](const tbb::blocked_range<size_t>& r) {
-    for (std::vector<float>* c : {&fb.r, &fb.g, &fb.b, &fb.a, &fb.nx, &fb.ny, &fb.nz, &fb.px, &fb.py, &fb.pz, &fb.id})
-      std::fill(c->begin() + long(r.begin()), c->begin() + long(r.end()), 0.0f);
-    std::fill(fb.z.begin() + long(r.begin()), fb.z.begin() + long(r.end()), inf);
-    if (!fb.depth.empty())
-      std::fill(fb.depth.begin() + long(r.begin()), fb.depth.begin() + long(r.end()), double(inf));
+  std::vector<float>* channels[] = {&fb.r, &fb.g, &fb.b, &fb.a, &fb.z, &fb.nx, &fb.ny, &fb.nz, &fb.px, &fb.py, &fb.pz, &fb.id};
+  tbb::parallel_for(0, 13, [&](int c) {
+    if (c == 12) {
+      if (double_depth) fb.depth.assign(n, double(inf));
+      else fb.depth.clear();
+    } else {
+      channels[c]->assign(n, channels[c] == &fb.z ? inf : 0.0f);
+    }
   });
 }
 }  // namespace
