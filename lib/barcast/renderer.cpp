@@ -373,13 +373,20 @@ class BarCaster {
            std::vector<WorkScene::PointSample>& samples, const Instr* surface = nullptr) {
     ++c.hit_pixels;
     glm::dvec3 pw = view_.to_world(x, y, z);
-    WorkScene::PointSample sample = surface ? ws_.sample_leaf(*surface, pw) : ws_.sample_world(tape, pw, samples);
-    int leaf = sample.leaf >= 0 ? sample.leaf : 0;
+    if (!surface && tape.code.size() == 1 && tape.code[0].op != Op::Const) surface = &tape.code[0];
+    glm::dvec3 gradient;
+    int leaf;
+    if (surface) {
+      gradient = ws_.gradient_world(*surface, pw), leaf = int(surface->leaf);
+    } else {
+      WorkScene::PointSample sample = ws_.sample_world(tape, pw, samples);
+      gradient = sample.gradient, leaf = sample.leaf >= 0 ? sample.leaf : 0;
+    }
     const Leaf& l = ws_.leaf(leaf);
     const Material& m = scene_.materials[size_t(l.material)];
     glm::dvec3 to_eye = view_.perspective() ? glm::normalize(view_.camera().position - pw) : ortho_to_eye_;
-    double gl = glm::length(sample.gradient);
-    glm::dvec3 n = gl > 0 ? -sample.gradient / gl : to_eye;
+    double gl = glm::length(gradient);
+    glm::dvec3 n = gl > 0 ? gradient * (-1 / gl) : to_eye;
     glm::dvec3 facing = glm::dot(n, to_eye) < 0 ? -n : n;
     glm::dvec3 col = shader_.shade(m, pw, facing, to_eye);
     size_t k = fb_.index(i, j);

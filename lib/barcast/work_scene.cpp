@@ -44,6 +44,7 @@ uint32_t WorkScene::add_leaf(const Node& n, const glm::dmat4& to_world, int mate
       l.w_power = 2;
       quadric_local_.push_back(n.quadric);
       quadric_m_.push_back(n.quadric.mapped(g));
+      quadric_world_.push_back(n.quadric.mapped(l.world_to_local));
       break;
     case NodeKind::Polynomial:
       l.kind = ins.op = Op::Polynomial;
@@ -296,6 +297,11 @@ WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3
   r.gradient = l.gradient_to_world * g;
   r.leaf = int(ins.leaf);
   return r;
+}
+
+glm::dvec3 WorkScene::gradient_world(const Instr& ins, const glm::dvec3& p) const {
+  if (ins.op == Op::Quadric) return quadric_world_[leaves_[ins.leaf].index].gradient(p);
+  return sample_leaf(ins, p).gradient;
 }
 
 WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& p,

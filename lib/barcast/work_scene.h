@@ -83,6 +83,9 @@ class WorkScene {
   PointSample sample_world(const Tape& t, const glm::dvec3& p, std::vector<PointSample>& scratch) const;
   /// The same for one leaf instruction of a tape, when the caller knows whose surface it is.
   PointSample sample_leaf(const Instr& leaf, const glm::dvec3& p) const;
+  /// Only the world gradient of one leaf: for quadrics straight from the world-space quadric (its
+  /// value would be imprecise far from the origin, its gradient is not).
+  glm::dvec3 gradient_world(const Instr& leaf, const glm::dvec3& p) const;
 
  private:
   uint32_t compile(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
@@ -91,7 +94,7 @@ class WorkScene {
 
   Tape tape_;
   std::vector<Leaf> leaves_;
-  std::vector<Quadric> quadric_m_, quadric_local_;
+  std::vector<Quadric> quadric_m_, quadric_local_, quadric_world_;
   std::vector<Polynomial> poly_m_, poly_local_;
   std::vector<Freeform> freeform_m_, freeform_local_;
   glm::dmat4 m_to_world_;
