@@ -10,6 +10,7 @@
 #include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
 
+#include "barcast/camera.h"
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
 
@@ -151,4 +152,30 @@ TEST(Render, TapePruningKeepsTapesShort) {
     previous = it->second;
   }
   EXPECT_LT(st.tape_length_by_bar_size.begin()->second, 20.0);  // 2% of the root tape
+}
+
+TEST(Render, NormalsStayPreciseFarFromTheOrigin) {
+  // A unit sphere 1.3e5 units out: the world quadric's value loses 10 digits there, its gradient must
+  // not, so normals still match (P - c) / r.
+  const double c = 131072;
+  json doc = {{"image", {{"width", 32}, {"height", 32}}},
+              {"camera", {{"position", {c + 0.5, c + 1, c + 5}}, {"look_at", {c, c, c}}, {"fov", 30}, {"near", 0.5}, {"far", 50}}},
+              {"objects", json::array({{{"type", "sphere"}, {"center", {c, c, c}}, {"radius", 1}}})}};
+  barcast::RenderOptions o;
+  o.double_depth = true;
+  barcast::Scene scene = barcast::parse_scene(doc, "test");
+  barcast::FrameBuffer fb = barcast::render(scene, o);
+  barcast::View view(scene.camera, 32, 32);
+  int checked = 0;
+  for (int j = 0; j < 32; ++j)
+    for (int i = 0; i < 32; ++i) {
+      size_t k = fb.index(i, j);
+      if (!std::isfinite(fb.depth[k])) continue;
+      glm::dvec3 o3, d3;
+      view.pixel_ray(i, j, o3, d3);
+      glm::dvec3 p = o3 + fb.depth[k] * d3, n(fb.nx[k], fb.ny[k], fb.nz[k]);
+      EXPECT_NEAR(glm::length(n - (p - glm::dvec3(c)) / 1.0), 0, 1e-4) << i << "," << j;
+      ++checked;
+    }
+  EXPECT_GT(checked, 100);
 }
