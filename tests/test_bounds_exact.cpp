@@ -154,6 +154,9 @@ TEST(BarTestExact, QuadricBoundsEncloseExactRange) {
     std::printf("bound width / exact range, %-16s median %.4f  mean %.4f  p95 %.4f  (n=%zu)\n", names[f],
                 t[t.size() / 2], mean, t[t.size() * 95 / 100], t.size());
     EXPECT_GE(t.front(), 1.0 - 1e-9);  // a bound narrower than the exact range would be unsound
+    // Tightness is what makes culling pay: the typical bound is within 5% of the exact range, and
+    // exact for planes (linear terms are bounded exactly).
+    EXPECT_LT(t[t.size() / 2], f == 1 ? 1.0 + 1e-9 : 1.05) << names[f];
   }
   std::printf("decided outside %d, inside %d of %d\n", decided_outside, decided_inside, kCases);
   // Not vacuous: the cases must exercise both decisions, not only "boundary".
