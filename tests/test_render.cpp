@@ -179,3 +179,27 @@ TEST(Render, NormalsStayPreciseFarFromTheOrigin) {
     }
   EXPECT_GT(checked, 100);
 }
+
+TEST(Render, TranslucentSurfacesShowWhatIsBehind) {
+  // A half-opaque red sphere in front of an opaque blue one, lit along the view axis with no
+  // ambient or specular: the centre pixel is half red (front surface), half of what shows through,
+  // which is the red sphere's back surface (again half) and then blue.
+  json doc = {{"image", {{"width", 33}, {"height", 33}}}, {"camera", ortho()},
+              {"materials", {{"glass", {{"color", {1, 0, 0}}, {"opacity", 0.5}, {"ambient", 0}, {"specular", 0}, {"diffuse", 1}}},
+                             {"blue", {{"color", {0, 0, 1}}, {"ambient", 0}, {"specular", 0}, {"diffuse", 1}}}}},
+              {"lights", json::array({{{"type", "directional"}, {"direction", {0, 0, -1}}}})},
+              {"objects", json::array({{{"type", "sphere"}, {"radius", 0.3}, {"center", {0, 0, 0.5}}, {"material", "glass"}},
+                                        {{"type", "sphere"}, {"radius", 0.5}, {"center", {0, 0, -0.4}}, {"material", "blue"}}})}};
+  barcast::FrameBuffer fb = render(doc);
+  size_t k = fb.index(16, 16);
+  EXPECT_NEAR(fb.a[k], 1.0, 1e-6);
+  EXPECT_NEAR(fb.r[k], 0.5 + 0.25, 1e-3);  // front face, then the back face (its normal faces us too)
+  EXPECT_NEAR(fb.b[k], 0.25, 1e-3);
+  EXPECT_NEAR(fb.z[k], 1 - 0.8, 2e-3);     // Z, N, P and id are the first surface's
+  EXPECT_EQ(fb.id[k], 1.f);
+  // Beside the red sphere only blue shows, opaque.
+  size_t side = fb.index(16 + 6, 16);
+  EXPECT_NEAR(fb.a[side], 1.0, 1e-6);
+  EXPECT_EQ(fb.r[side], 0.f);
+  EXPECT_EQ(fb.id[side], 2.f);
+}

@@ -39,6 +39,9 @@ constexpr int kMaxDepth = 32;
 constexpr int kEvenSteps = 2;
 // Bars at most this wide over quadrics go straight to their pixels (see bar()).
 constexpr int kQuadricBlock = 8;
+// Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
+constexpr int kMaxLayers = 16;
+constexpr double kOpaque = 0.999;
 // Depth steps one pixel may take before its bounds are judged useless (see pixel()).
 constexpr int kPixelStepBudget = 4096;
 
@@ -174,24 +177,68 @@ class BarCaster {
     return 1;
   }
 
+  /// Where one ray enters (or, searching for the exit, leaves) the scene: depth in M and, when known,
+  /// the leaf whose surface it is.
+  struct RayHit {
+    bool found = false;
+    double z = 1;
+    const Instr* surface = nullptr;
+  };
+
+  /// The seed's one-pixel bar: the first point inside along the ray from z0, then, where the surface
+  /// hit is not opaque, the layers behind it composited front to back.
   void pixel(int i, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s, Worker) {
     const double x = view_.pixel_x(i), y = view_.pixel_y(j);
-    if (quadric_union(tape) && quadrics(i, j, x, y, z0, tape, c, s)) return;
     PixelProgram& p = s.pixel;
-    ws_.restrict_to_ray(tape, x, y, p);
+    bool restricted = false;
+    auto program = [&]() -> PixelProgram& {
+      if (!restricted) ws_.restrict_to_ray(tape, x, y, p), restricted = true;
+      return p;
+    };
+    RayHit h;
+    if (!(quadric_union(tape) && quadrics(x, y, z0, tape, c, h))) h = search(program(), tape, x, y, z0, false, c, s);
+    if (!h.found) return;
+    ++c.hit_pixels;
+    Surface first = shade(x, y, h, tape, s);
+    glm::dvec3 colour = first.alpha * first.colour;
+    double alpha = first.alpha;
+    // Behind a translucent surface the ray goes on: every later change of side (where it leaves an
+    // object, where it enters the next) is a surface too, composited front to back.
+    bool leaving = true;
+    for (int layer = 1; layer < kMaxLayers && alpha < kOpaque && h.z < 1; ++layer, leaving = !leaving) {
+      h = search(program(), tape, x, y, step_past(x, y, h.z), leaving, c, s);
+      if (!h.found) break;
+      Surface next = shade(x, y, h, tape, s);
+      colour += (1 - alpha) * next.alpha * next.colour;
+      alpha += (1 - alpha) * next.alpha;
+    }
+    write(i, j, first, colour, alpha);
+  }
+
+  /// A depth just past z along the ray (one tolerance further), where a search for the next change of
+  /// side can start without finding the surface it stands on.
+  double step_past(double x, double y, double z) const {
+    return std::min(1.0, z + std::max(tol_ / view_.distance_per_z(x, y, z), 2 * min_span(z)));
+  }
+
+  /// The subdivision search along one ray from z0: the first point inside, or with `exit` the first
+  /// point outside (the program negated).
+  RayHit search(PixelProgram& p, const Tape& tape, double x, double y, double z0, bool exit, Counters& c,
+                ThreadScratch& s) {
+    p.set_negated(exit);
     bool column_untested = true;  // as in front(): tested only once the first slab is empty
     bool unreachable = false;     // the tolerance is finer than M's depth resolution here
     double z = z0;
     double step = tol_ / view_.distance_per_z(x, y, z);
     bool shrinking = false;
+    RayHit h;
     for (int budget = kPixelStepBudget; z < 1; --budget) {
       if (budget == 0) {
         // The bounds cannot decide here (M's depth resolution is far coarser than the tolerance,
         // which makes every slab "maybe"): finish with a point march and say so.
         c.unreachable += 1;
-        double zi;
-        if (march(tape, z, x, y, zi, c, s)) hit(i, j, x, y, zi, tape, c, s.samples);
-        return;
+        h.found = march(tape, z, x, y, exit, h.z, c, s);
+        return h;
       }
       double zb = std::min(1.0, z + std::max(step, min_span(z)));
       Interval r = p.bound(z, zb);
@@ -215,27 +262,25 @@ class BarCaster {
         unreachable = true;
       }
       // A slab no thicker than the tolerance (or than M can resolve) that may hold the first point inside.
-      double zi = z;
-      bool found = r.nonnegative();
-      if (!found) {
+      h.z = z;
+      h.found = r.nonnegative();
+      if (!h.found) {
         double fb = p.value(zb);
         ++c.point_evals;
         if (fb >= 0) {
-          zi = refine(p, z, zb, fb, c);
-          found = true;
+          h.z = refine(p, z, zb, fb, c);
+          h.found = true;
         } else {
-          found = thin_feature(p, z, zb, 6, zi, c);
+          h.found = thin_feature(p, z, zb, 6, h.z, c);
         }
       }
-      if (found) {
-        c.unreachable += unreachable;
-        return hit(i, j, x, y, zi, tape, c, s.samples);
-      }
+      if (h.found) break;
       z = zb;
       shrinking = false;
       step = tol_ / view_.distance_per_z(x, y, z);
     }
     c.unreachable += unreachable;
+    return h;
   }
 
   /// Whether a tape is one quadric, or a sign-only union of quadrics: then every ray's first hit is
@@ -287,12 +332,12 @@ class BarCaster {
     return Solve::Root;
   }
 
-  /// The pixel's hit on a quadric union (see quadric_union); false leaves it to the subdivision.
-  bool quadrics(int i, int j, double x, double y, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
+  /// The ray's entry into a quadric union (see quadric_union) in `h`; false leaves it to the
+  /// subdivision.
+  bool quadrics(double x, double y, double z0, const Tape& tape, Counters& c, RayHit& h) const {
     const Instr& r = tape.root();
     const uint32_t n = r.op == Op::Quadric ? 1 : r.b;
-    double best = 1;
-    const Instr* surface = nullptr;
+    h = RayHit{};
     for (uint32_t k = 0; k < n; ++k) {
       const Instr& leaf = r.op == Op::Quadric ? r : tape.code[tape.args[r.a + k]];
       Poly1 q;
@@ -300,21 +345,21 @@ class BarCaster {
       ++c.point_evals;
       if (q.eval(z0) >= 0) return false;
       double root;
-      Solve res = solve_quadratic(q, x, y, z0, best, root, c);
+      Solve res = solve_quadratic(q, x, y, z0, h.z, root, c);
       if (res == Solve::Uncertain) return false;
-      if (res == Solve::Root && root <= best) best = root, surface = &leaf;
+      if (res == Solve::Root && root <= h.z) h = {true, root, &leaf};
     }
-    if (surface) hit(i, j, x, y, best, tape, c, s.samples, surface);
     return true;
   }
 
   /// Fallback search by world-space point values only (M's own values are as unresolved as its
   /// bounds here): steps of 5% of the distance travelled, so nothing thicker than that is stepped
   /// over, then bisection of the first sign change down to the tolerance or to what M can resolve.
-  bool march(const Tape& t, double z, double x, double y, double& zi, Counters& c, ThreadScratch& s) const {
+  bool march(const Tape& t, double z, double x, double y, bool exit, double& zi, Counters& c, ThreadScratch& s) const {
     auto value = [&](double zz) {
       ++c.point_evals;
-      return ws_.sample_world(t, view_.to_world(x, y, zz), s.samples).value;
+      double v = ws_.sample_world(t, view_.to_world(x, y, zz), s.samples).value;
+      return exit ? -v : v;
     };
     double dist = view_.distance(x, y, z);
     while (z < 1) {
@@ -367,37 +412,51 @@ class BarCaster {
     return false;
   }
 
-  /// Shades and writes a hit. `surface`, when given, is the leaf instruction whose surface it is (the
-  /// quadric-union path knows it), which spares evaluating the whole tape.
-  void hit(int i, int j, double x, double y, double z, const Tape& tape, Counters& c,
-           std::vector<WorkScene::PointSample>& samples, const Instr* surface = nullptr) {
-    ++c.hit_pixels;
-    glm::dvec3 pw = view_.to_world(x, y, z);
+  /// A shaded surface point and the AOVs of its pixel.
+  struct Surface {
+    glm::dvec3 colour, normal, position;
+    double alpha, distance;
+    int id;
+  };
+
+  /// Shades the surface at the hit `h` (depth in M) on the ray (x, y). The leaf whose surface it is
+  /// comes with the hit where the search knew it (quadric unions, lone leaves), which spares
+  /// evaluating the whole tape.
+  Surface shade(double x, double y, const RayHit& h, const Tape& tape, ThreadScratch& s) const {
+    Surface out;
+    out.position = view_.to_world(x, y, h.z);
+    const Instr* surface = h.surface;
     if (!surface && tape.code.size() == 1 && tape.code[0].op != Op::Const) surface = &tape.code[0];
     glm::dvec3 gradient;
     int leaf;
     if (surface) {
-      gradient = ws_.gradient_world(*surface, pw), leaf = int(surface->leaf);
+      gradient = ws_.gradient_world(*surface, out.position), leaf = int(surface->leaf);
     } else {
-      WorkScene::PointSample sample = ws_.sample_world(tape, pw, samples);
+      WorkScene::PointSample sample = ws_.sample_world(tape, out.position, s.samples);
       gradient = sample.gradient, leaf = sample.leaf >= 0 ? sample.leaf : 0;
     }
     const Leaf& l = ws_.leaf(leaf);
     const Material& m = scene_.materials[size_t(l.material)];
-    glm::dvec3 to_eye = view_.perspective() ? glm::normalize(view_.camera().position - pw) : ortho_to_eye_;
+    glm::dvec3 to_eye = view_.perspective() ? glm::normalize(view_.camera().position - out.position) : ortho_to_eye_;
     double gl = glm::length(gradient);
-    glm::dvec3 n = gl > 0 ? gradient * (-1 / gl) : to_eye;
-    glm::dvec3 facing = glm::dot(n, to_eye) < 0 ? -n : n;
-    glm::dvec3 col = shader_.shade(m, pw, facing, to_eye);
+    out.normal = gl > 0 ? gradient * (-1 / gl) : to_eye;
+    glm::dvec3 facing = glm::dot(out.normal, to_eye) < 0 ? -out.normal : out.normal;
+    out.colour = shader_.shade(m, out.position, facing, to_eye);
+    out.alpha = m.opacity;
+    out.distance = view_.distance(x, y, h.z);
+    out.id = l.id;
+    return out;
+  }
+
+  /// Writes a pixel: composited (premultiplied) colour and alpha, the AOVs of the first surface.
+  void write(int i, int j, const Surface& first, const glm::dvec3& colour, double alpha) {
     size_t k = fb_.index(i, j);
-    double a = m.opacity;
-    fb_.r[k] = float(col.r * a), fb_.g[k] = float(col.g * a), fb_.b[k] = float(col.b * a), fb_.a[k] = float(a);
-    double dist = view_.distance(x, y, z);
-    fb_.z[k] = float(dist);
-    if (!fb_.depth.empty()) fb_.depth[k] = dist;
-    fb_.nx[k] = float(n.x), fb_.ny[k] = float(n.y), fb_.nz[k] = float(n.z);
-    fb_.px[k] = float(pw.x), fb_.py[k] = float(pw.y), fb_.pz[k] = float(pw.z);
-    fb_.id[k] = float(l.id);
+    fb_.r[k] = float(colour.r), fb_.g[k] = float(colour.g), fb_.b[k] = float(colour.b), fb_.a[k] = float(alpha);
+    fb_.z[k] = float(first.distance);
+    if (!fb_.depth.empty()) fb_.depth[k] = first.distance;
+    fb_.nx[k] = float(first.normal.x), fb_.ny[k] = float(first.normal.y), fb_.nz[k] = float(first.normal.z);
+    fb_.px[k] = float(first.position.x), fb_.py[k] = float(first.position.y), fb_.pz[k] = float(first.position.z);
+    fb_.id[k] = float(first.id);
   }
 
   const Scene& scene_;

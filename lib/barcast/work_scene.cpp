@@ -188,6 +188,7 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
 
 void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram& out) const {
   out.tape_ = &t;
+  out.negated_ = false;
   out.leaves_ = &leaves_;
   out.projective_ = projective_;
   out.w0_ = w_[3] + w_[0] * x + w_[1] * y;
@@ -247,7 +248,7 @@ Interval PixelProgram::bound(double za, double zb) const {
     }
     iv_[s] = r;
   }
-  return iv_.back();
+  return negated_ ? -iv_.back() : iv_.back();
 }
 
 double PixelProgram::value(double z) const {
@@ -279,7 +280,7 @@ double PixelProgram::value(double z) const {
     }
     v_[s] = r;
   }
-  return v_.back();
+  return negated_ ? -v_.back() : v_.back();
 }
 
 WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3& p) const {

@@ -40,6 +40,8 @@ class PixelProgram {
  public:
   Interval bound(double za, double zb) const;
   double value(double z) const;
+  /// Evaluate -F instead of F (searching for where the ray leaves the scene).
+  void set_negated(bool n) { negated_ = n; }
   const Tape& tape() const { return *tape_; }
 
  private:
@@ -52,7 +54,7 @@ class PixelProgram {
   std::vector<Poly1> poly_;        ///< per instruction (leaves only)
   std::vector<uint32_t> terms_at_; ///< per instruction: first freeform term
   std::vector<Term> terms_;
-  bool projective_ = false;
+  bool projective_ = false, negated_ = false;
   double w0_ = 1, w1_ = 0;         ///< W(z) = w0 + w1 z along the ray
   const std::vector<Leaf>* leaves_ = nullptr;
   mutable std::vector<Interval> iv_;
