@@ -18,6 +18,13 @@ check "stats count the pixels" 'grep -q "\"pixels\": 6144" "$dir/s.json"'
 "$BARCAST" render "$DATA/scenes/tanglecube.json" -o "$dir/t.png" --res 64x64 -q; rc=$?
 check "render writes a PNG" '[ $rc -eq 0 ] && [ "$(head -c 4 "$dir/t.png" | tail -c 3)" = "PNG" ]'
 
+"$BARCAST" render "$DATA/scenes/sphere.json" -o "$dir/zn.exr" --res 32x32 --aovs z,n -q; rc=$?
+check "--aovs z,n writes an EXR" '[ $rc -eq 0 ] && [ -s "$dir/zn.exr" ]'
+"$BARCAST" render "$DATA/scenes/sphere.json" -o "$dir/zn.png" --res 32x32 --aovs z 2> "$dir/err.txt"; rc=$?
+check "--aovs without rgba for a PNG exits 2" '[ $rc -eq 2 ] && grep -q "display image" "$dir/err.txt" && [ ! -e "$dir/zn.png" ]'
+"$BARCAST" render "$DATA/scenes/sphere.json" -o "$dir/q.exr" --aovs z,depth 2> "$dir/err.txt"; rc=$?
+check "unknown AOV exits 2" '[ $rc -eq 2 ] && grep -q "unknown AOV \"depth\"" "$dir/err.txt"'
+
 printf '{"objects": [{"type": "sphere", "radius": -1}]}' > "$dir/bad.json"
 "$BARCAST" render "$dir/bad.json" -o "$dir/bad.exr" 2> "$dir/err.txt"; rc=$?
 check "bad scene exits 2" '[ $rc -eq 2 ]'

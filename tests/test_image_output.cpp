@@ -414,6 +414,30 @@ TEST_F(ImageOutput, InconsistentFrameIsRejected) {
   EXPECT_TRUE(dir_.entries().empty());
 }
 
+TEST_F(ImageOutput, ChannelsNotRenderedAreLeftOut) {
+  // A depth-and-normals frame (no colour, positions or ids): the EXR holds exactly those channels,
+  // flags its depth, and a display image of it is refused.
+  FrameBuffer fb;
+  fb.resize(2, 2);
+  for (auto* c : {&fb.r, &fb.g, &fb.b, &fb.a, &fb.px, &fb.py, &fb.pz, &fb.id}) c->clear();
+  fb.z = {1.5f, kInf, 2.5f, 3.5f};
+  fb.nz = {1, 0, 1, 1};
+  barcast::write_image(fb, dir_ / "zn.exr", {});
+  const ReadBack img = read_back(dir_ / "zn.exr");
+  EXPECT_EQ(img.spec.channelnames, (std::vector<std::string>{"Z", "N.x", "N.y", "N.z"}));
+  EXPECT_EQ(img.spec.z_channel, 0);
+  EXPECT_EQ(img.spec.alpha_channel, -1);
+  EXPECT_EQ(img.at(0, 1, img.spec.channelindex("Z")), 2.5f);
+  EXPECT_EQ(img.at(1, 0, img.spec.channelindex("N.z")), 0.f);
+  try {
+    barcast::write_image(fb, dir_ / "zn.png", {});
+    FAIL() << "expected barcast::Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("colour channels"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(dir_.entries(), std::vector<std::string>{"zn.exr"});
+}
+
 TEST_F(ImageOutput, ConcurrentWritesAreIndependent) {
   const std::string raw_only = write_raw_only_config(dir_ / "raw_only.ocio");
   const FrameBuffer fb = grey_frame(16, 16, 0.18f);

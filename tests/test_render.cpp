@@ -203,3 +203,19 @@ TEST(Render, TranslucentSurfacesShowWhatIsBehind) {
   EXPECT_EQ(fb.r[side], 0.f);
   EXPECT_EQ(fb.id[side], 2.f);
 }
+
+TEST(Render, OnlyTheAovsAskedForAreProduced) {
+  // Depth and normals only (a heightmap with normals): no colour channels, no shading, and the depth
+  // and normals identical to a full render's.
+  json doc = {{"image", {{"width", 48}, {"height", 40}}}, {"camera", ortho()},
+              {"objects", json::array({{{"type", "sphere"}, {"radius", 0.7}}})}};
+  barcast::Scene scene = barcast::parse_scene(doc, "test");
+  barcast::RenderOptions o;
+  barcast::FrameBuffer full = barcast::render(scene, o);
+  o.aovs = barcast::Aovs{false, true, true, false, false};
+  barcast::FrameBuffer zn = barcast::render(scene, o);
+  EXPECT_TRUE(zn.r.empty() && zn.a.empty() && zn.px.empty() && zn.id.empty());
+  EXPECT_TRUE(same_bits(zn.z, full.z));
+  EXPECT_TRUE(same_bits(zn.nx, full.nx));
+  EXPECT_TRUE(same_bits(zn.nz, full.nz));
+}

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iostream>
 #include <mutex>
+#include <sstream>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -74,15 +75,40 @@ class ProgressBar {
 };
 
 struct RenderArgs {
-  std::string scene, output, res, stats, ocio, display, view;
+  std::string scene, output, res, stats, ocio, display, view, aovs;
   int threads = 0;
   double tolerance = -1;
   bool quiet = false;
 };
 
+/// --aovs: a comma-separated subset of rgba,z,n,p,id; empty means all for EXR, rgba otherwise.
+barcast::Aovs parse_aovs(const std::string& list, const std::string& output) {
+  std::string ext = std::filesystem::path(output).extension().string();
+  for (char& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+  barcast::Aovs a;
+  if (list.empty()) {
+    if (ext != ".exr") a.depth = a.normal = a.position = a.id = false;
+    return a;
+  }
+  a = barcast::Aovs{false, false, false, false, false};
+  std::stringstream in(list);
+  for (std::string item; std::getline(in, item, ',');) {
+    if (item == "rgba") a.colour = true;
+    else if (item == "z") a.depth = true;
+    else if (item == "n") a.normal = true;
+    else if (item == "p") a.position = true;
+    else if (item == "id") a.id = true;
+    else throw Error("--aovs " + list + ": unknown AOV \"" + item + "\" (expected a comma-separated list of rgba, z, n, p, id)");
+  }
+  if (ext != ".exr" && (!a.colour || a.depth || a.normal || a.position || a.id))
+    throw Error("--aovs " + list + ": " + output + " is a display image, which holds rgba only; write .exr for other AOVs");
+  return a;
+}
+
 int run_render(const RenderArgs& a) {
   auto t0 = std::chrono::steady_clock::now();
   barcast::check_image_path(a.output);
+  parse_aovs(a.aovs, a.output);  // refuse a bad list before loading anything
   barcast::Scene scene = barcast::load_scene(a.scene);
   if (!a.res.empty()) {
     int w = 0, h = 0;
@@ -99,6 +125,7 @@ int run_render(const RenderArgs& a) {
 
   ProgressBar bar(!a.quiet && isatty(2));
   barcast::RenderOptions opt;
+  opt.aovs = parse_aovs(a.aovs, a.output);
   opt.threads = a.threads;
   opt.tolerance = a.tolerance;
   opt.progress = [&](double f) { bar.update(f); };
@@ -153,6 +180,9 @@ int main(int argc, char** argv) {
   render->add_option("--tolerance", ra.tolerance, "Depth tolerance along the ray in world units (default: the scene's)")
       ->check(CLI::PositiveNumber);
   render->add_option("--stats", ra.stats, "Write render statistics as JSON to this file");
+  render->add_option("--aovs", ra.aovs,
+                     "AOVs to render, comma-separated from rgba,z,n,p,id (default: all for .exr, rgba otherwise); "
+                     "without rgba no shading is done");
   render->add_option("--ocio", ra.ocio, "OpenColorIO config for display outputs (default: $OCIO, else barcast's own)");
   render->add_option("--display", ra.display, "OCIO display (default: the config's default)");
   render->add_option("--view", ra.view, "OCIO view (default: the display's default)");

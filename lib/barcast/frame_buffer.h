@@ -11,7 +11,18 @@ namespace barcast {
 /// n=0, p=0, id=0 (object ids are >= 1).
 ///
 /// Planar storage keeps each AOV contiguous, so passes that touch one channel (depth, ids)
-/// stay cache friendly; writers interleave only when a file format needs it.
+/// stay cache friendly; writers interleave only when a file format needs it. A channel that was
+/// not rendered (see Aovs) is empty; the others hold width x height values.
+/// Which AOVs a render produces; the renderer skips the work of those not asked for (no shading
+/// without colour).
+struct Aovs {
+  bool colour = true;    ///< r, g, b, a
+  bool depth = true;     ///< z
+  bool normal = true;    ///< nx, ny, nz
+  bool position = true;  ///< px, py, pz
+  bool id = true;
+};
+
 struct FrameBuffer {
   int width = 0, height = 0;
   std::vector<float> r, g, b, a, z, nx, ny, nz, px, py, pz, id;

@@ -55,38 +55,56 @@ constexpr Aov kAovs[] = {
     {&FrameBuffer::py, "py", "P.y"},   {&FrameBuffer::pz, "pz", "P.z"},   {&FrameBuffer::id, "id", "id"}};
 constexpr int kAlphaChannel = 3, kDepthChannel = 4;
 
-/// Rejects frames whose channels disagree with width x height: writing them would read out of
-/// bounds or silently drop data.
+/// Rejects frames whose channels disagree with width x height (writing them would read out of
+/// bounds or silently drop data); a channel may also be empty: not rendered.
 void check_frame(const FrameBuffer& fb, const std::string& path) {
   if (fb.width <= 0 || fb.height <= 0)
     throw Error(path + ": cannot write an empty " + std::to_string(fb.width) + "x" + std::to_string(fb.height) +
                 " frame");
   const size_t n = size_t(fb.width) * size_t(fb.height);
-  for (const Aov& aov : kAovs)
-    if ((fb.*aov.data).size() != n)
-      throw Error(path + ": frame channel '" + aov.field + "' has " + std::to_string((fb.*aov.data).size()) +
-                  " values, expected " + std::to_string(n));
+  bool any = false;
+  for (const Aov& aov : kAovs) {
+    size_t size = (fb.*aov.data).size();
+    if (size != n && size != 0)
+      throw Error(path + ": frame channel '" + aov.field + "' has " + std::to_string(size) + " values, expected " +
+                  std::to_string(n));
+    any |= size == n;
+  }
+  if (!any) throw Error(path + ": the frame has no channels to write");
 }
 
-/// The float EXR header: every AOV, alpha and depth flagged, ZIP compressed (lossless, and the
-/// usual choice for renders because it compresses noisy float data well at low cost).
+/// The AOVs of kAovs that the frame holds, in file order.
+std::vector<const Aov*> present_aovs(const FrameBuffer& fb) {
+  std::vector<const Aov*> out;
+  for (const Aov& aov : kAovs)
+    if (!(fb.*aov.data).empty()) out.push_back(&aov);
+  return out;
+}
+
+/// The float EXR header: the AOVs present, alpha and depth flagged, ZIP compressed (lossless, and
+/// the usual choice for renders because it compresses noisy float data well at low cost).
 OIIO::ImageSpec exr_spec(const FrameBuffer& fb) {
-  OIIO::ImageSpec spec(fb.width, fb.height, int(std::size(kAovs)), OIIO::TypeFloat);
+  std::vector<const Aov*> aovs = present_aovs(fb);
+  OIIO::ImageSpec spec(fb.width, fb.height, int(aovs.size()), OIIO::TypeFloat);
   spec.channelnames.clear();
-  for (const Aov& aov : kAovs) spec.channelnames.emplace_back(aov.exr_name);
-  spec.alpha_channel = kAlphaChannel;
-  spec.z_channel = kDepthChannel;
+  spec.alpha_channel = spec.z_channel = -1;
+  for (const Aov* aov : aovs) {
+    if (aov == &kAovs[kAlphaChannel]) spec.alpha_channel = int(spec.channelnames.size());
+    if (aov == &kAovs[kDepthChannel]) spec.z_channel = int(spec.channelnames.size());
+    spec.channelnames.emplace_back(aov->exr_name);
+  }
   spec.attribute("compression", "zip");
   return spec;
 }
 
-/// Pixel-interleaved copy of every AOV in kAovs order, the layout OIIO writes from.
+/// Pixel-interleaved copy of the AOVs present, in kAovs order, the layout OIIO writes from.
 std::vector<float> interleave_aovs(const FrameBuffer& fb) {
-  constexpr size_t nc = std::size(kAovs);
+  std::vector<const Aov*> aovs = present_aovs(fb);
+  const size_t nc = aovs.size();
   const size_t n = size_t(fb.width) * size_t(fb.height);
   std::vector<float> pixels(n * nc);
   for (size_t c = 0; c < nc; ++c) {
-    const std::vector<float>& channel = fb.*kAovs[c].data;
+    const std::vector<float>& channel = fb.*aovs[c]->data;
     for (size_t i = 0; i < n; ++i) pixels[i * nc + c] = channel[i];
   }
   return pixels;
@@ -238,6 +256,7 @@ void write_image(const FrameBuffer& fb, const std::string& path, const ImageWrit
     spec = exr_spec(fb);
     pixels = interleave_aovs(fb);
   } else {
+    if (fb.r.empty()) throw Error(path + ": a display image needs the colour channels, which were not rendered");
     spec = OIIO::ImageSpec(fb.width, fb.height, 3, format.display_type);
     spec.attribute("oiio:dither", 0);  // deterministic output: identical frames give identical files
     pixels = display_rgb(fb, path, opt);

@@ -205,7 +205,8 @@ class BarCaster {
     // Behind a translucent surface the ray goes on: every later change of side (where it leaves an
     // object, where it enters the next) is a surface too, composited front to back.
     bool leaving = true;
-    for (int layer = 1; layer < kMaxLayers && alpha < kOpaque && h.z < 1; ++layer, leaving = !leaving) {
+    const int layers = fb_.a.empty() ? 1 : kMaxLayers;  // without colour, only the first surface matters
+    for (int layer = 1; layer < layers && alpha < kOpaque && h.z < 1; ++layer, leaving = !leaving) {
       h = search(program(), tape, x, y, step_past(x, y, h.z), leaving, c, s);
       if (!h.found) break;
       Surface next = shade(x, y, h, tape, s);
@@ -441,22 +442,25 @@ class BarCaster {
     double gl = glm::length(gradient);
     out.normal = gl > 0 ? gradient * (-1 / gl) : to_eye;
     glm::dvec3 facing = glm::dot(out.normal, to_eye) < 0 ? -out.normal : out.normal;
-    out.colour = shader_.shade(m, out.position, facing, to_eye);
+    out.colour = fb_.r.empty() ? glm::dvec3(0) : shader_.shade(m, out.position, facing, to_eye);
     out.alpha = m.opacity;
     out.distance = view_.distance(x, y, h.z);
     out.id = l.id;
     return out;
   }
 
-  /// Writes a pixel: composited (premultiplied) colour and alpha, the AOVs of the first surface.
+  /// Writes a pixel: composited (premultiplied) colour and alpha, the AOVs of the first surface;
+  /// each only where it was asked for.
   void write(int i, int j, const Surface& first, const glm::dvec3& colour, double alpha) {
     size_t k = fb_.index(i, j);
-    fb_.r[k] = float(colour.r), fb_.g[k] = float(colour.g), fb_.b[k] = float(colour.b), fb_.a[k] = float(alpha);
-    fb_.z[k] = float(first.distance);
+    if (!fb_.r.empty())
+      fb_.r[k] = float(colour.r), fb_.g[k] = float(colour.g), fb_.b[k] = float(colour.b), fb_.a[k] = float(alpha);
+    if (!fb_.z.empty()) fb_.z[k] = float(first.distance);
     if (!fb_.depth.empty()) fb_.depth[k] = first.distance;
-    fb_.nx[k] = float(first.normal.x), fb_.ny[k] = float(first.normal.y), fb_.nz[k] = float(first.normal.z);
-    fb_.px[k] = float(first.position.x), fb_.py[k] = float(first.position.y), fb_.pz[k] = float(first.position.z);
-    fb_.id[k] = float(first.id);
+    if (!fb_.nx.empty()) fb_.nx[k] = float(first.normal.x), fb_.ny[k] = float(first.normal.y), fb_.nz[k] = float(first.normal.z);
+    if (!fb_.px.empty())
+      fb_.px[k] = float(first.position.x), fb_.py[k] = float(first.position.y), fb_.pz[k] = float(first.position.z);
+    if (!fb_.id.empty()) fb_.id[k] = float(first.id);
   }
 
   const Scene& scene_;
@@ -481,18 +485,29 @@ FrameBuffer render(const Scene& scene, const RenderOptions& opt, RenderStats* st
 }
 
 namespace {
-/// Every channel back to its no-hit value, channels in parallel: a fresh buffer's pages are then
-/// faulted in by all threads, not one, and a reused buffer is only overwritten.
-void clear(FrameBuffer& fb, bool double_depth) {
+/// Every requested channel back to its no-hit value, the others emptied, channels in parallel: a
+/// fresh buffer's pages are then faulted in by all threads, not one, and a reused buffer is only
+/// overwritten.
+void clear(FrameBuffer& fb, const RenderOptions& opt) {
   const size_t n = size_t(fb.width) * size_t(fb.height);
   const float inf = std::numeric_limits<float>::infinity();
-  std::vector<float>* channels[] = {&fb.r, &fb.g, &fb.b, &fb.a, &fb.z, &fb.nx, &fb.ny, &fb.nz, &fb.px, &fb.py, &fb.pz, &fb.id};
+  const Aovs& a = opt.aovs;
+  struct Channel {
+    std::vector<float>* data;
+    bool wanted;
+    float empty;
+  } channels[] = {{&fb.r, a.colour, 0},    {&fb.g, a.colour, 0},    {&fb.b, a.colour, 0},    {&fb.a, a.colour, 0},
+                  {&fb.z, a.depth, inf},   {&fb.nx, a.normal, 0},   {&fb.ny, a.normal, 0},   {&fb.nz, a.normal, 0},
+                  {&fb.px, a.position, 0}, {&fb.py, a.position, 0}, {&fb.pz, a.position, 0}, {&fb.id, a.id, 0}};
   tbb::parallel_for(0, 13, [&](int c) {
     if (c == 12) {
-      if (double_depth) fb.depth.assign(n, double(inf));
+      if (opt.double_depth) fb.depth.assign(n, double(inf));
       else fb.depth.clear();
+    } else if (channels[c].wanted) {
+      channels[c].data->assign(n, channels[c].empty);
     } else {
-      channels[c]->assign(n, channels[c] == &fb.z ? inf : 0.0f);
+      channels[c].data->clear();
+      channels[c].data->shrink_to_fit();
     }
   });
 }
@@ -506,7 +521,7 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
   View view(scene.camera, scene.width, scene.height);
   WorkScene ws(scene.root, view);
   fb.width = scene.width, fb.height = scene.height;
-  clear(fb, opt.double_depth);
+  clear(fb, opt);
   tbb::enumerable_thread_specific<Counters> counters;
   BarCaster(scene, view, ws, tol, fb, counters, opt.progress).run();
   auto t1 = std::chrono::steady_clock::now();

@@ -20,6 +20,7 @@ struct RenderOptions {
   int threads = 0;            ///< 0: all cores
   double tolerance = -1;      ///< world units along the ray; < 0: the scene's
   bool double_depth = false;  ///< also fill FrameBuffer::depth
+  Aovs aovs;                  ///< channels to produce; the others stay empty
   /// Called now and then from a worker thread with the fraction of pixels decided so far.
   std::function<void(double)> progress;
 };
