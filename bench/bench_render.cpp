@@ -86,10 +86,12 @@ double median_of(std::vector<double> v) {
 /// One warm-up render, then `runs` timed ones (RenderStats::render_seconds), without double depth.
 /// `reuse`: every render goes into the same FrameBuffer (the library's API for frame sequences and
 /// benchmarks: no new pages, clearing in parallel); otherwise each render returns a fresh one.
-Timing time_render(const barcast::Scene& scene, double tol, int threads, int runs, bool reuse = true) {
+Timing time_render(const barcast::Scene& scene, double tol, int threads, int runs, bool reuse = true,
+                   barcast::Aovs aovs = {}) {
   barcast::RenderOptions opt;
   opt.threads = threads;
   opt.tolerance = tol;
+  opt.aovs = aovs;
   Timing t;
   barcast::FrameBuffer fb;
   auto once = [&] {
@@ -517,6 +519,7 @@ struct SceneResult {
   std::string name;
   Timing timing;        ///< into a reused frame buffer
   Timing fresh;         ///< a new frame buffer per render
+  Timing depth_normals; ///< only Z and N (no shading), reused frame buffer: what libfive's heightmap+normals makes
   DepthError error;
   ExactDepth* exact = nullptr;
 };
@@ -582,6 +585,7 @@ int main(int argc, char** argv) {
       r.name = sp.name;
       r.timing = time_render(scene, kBenchTolerance, threads, runs, true);
       r.fresh = time_render(scene, kBenchTolerance, threads, runs, false);
+      r.depth_normals = time_render(scene, kBenchTolerance, threads, runs, true, barcast::Aovs{false, true, true, false, false});
       std::vector<double> depth = render_depth(scene, kBenchTolerance, threads);
       uint64_t sphere_tests = 0;
       exacts.push_back(std::make_unique<ExactDepth>(exact_for(sp.name, doc, scene, stride, &sphere_tests)));
@@ -595,6 +599,7 @@ int main(int argc, char** argv) {
                 {"times_ms", r.timing.ms}, {"median_ms", r.timing.median}, {"min_ms", r.timing.min}, {"max_ms", r.timing.max},
                 {"fresh_frame_buffer", {{"times_ms", r.fresh.ms}, {"median_ms", r.fresh.median}, {"min_ms", r.fresh.min},
                                         {"max_ms", r.fresh.max}}},
+                {"depth_and_normals_only", {{"times_ms", r.depth_normals.ms}, {"median_ms", r.depth_normals.median}}},
                 {"throughput_mpix_per_s", double(st.pixels) / (r.timing.median * 1e-3) / 1e6},
                 {"bar_tests_per_pixel", double(st.bar_tests) / double(st.pixels)},
                 {"depth_steps_per_pixel", double(st.depth_steps) / double(st.pixels)},
@@ -668,9 +673,9 @@ int main(int argc, char** argv) {
                                  {"fidget 0.5.1 VM", 100, nan},
                                  {"naive quadtree+interval+bisection", 26, 18},
                                  {"target", 8, 10}};
-    auto ms_of = [&](const char* n, bool fresh = false) {
+    auto ms_of = [&](const char* n, bool fresh = false, bool zn = false) {
       for (const auto& r : results)
-        if (r.name == n) return fresh ? r.fresh.median : r.timing.median;
+        if (r.name == n) return zn ? r.depth_normals.median : fresh ? r.fresh.median : r.timing.median;
       return nan;
     };
     std::printf("\nside by side, ms at 1024x1024 (1024^3), 2-core machine of this kind; peers are quoted from the issue, not run here:\n");
@@ -679,6 +684,8 @@ int main(int argc, char** argv) {
                 fmt("%.2f", ms_of("tanglecube")).c_str());
     std::printf("  %-58s %10s %10s\n", "barcast (measured here, median, new frame buffer per render)",
                 fmt("%.2f", ms_of("sphere", true)).c_str(), fmt("%.2f", ms_of("tanglecube", true)).c_str());
+    std::printf("  %-58s %10s %10s\n", "barcast, Z and N only, no shading (measured here, median)",
+                fmt("%.2f", ms_of("sphere", false, true)).c_str(), fmt("%.2f", ms_of("tanglecube", false, true)).c_str());
     json jpeers = json::array();
     for (const Quoted& q : peers) {
       std::string label = std::string(q.who) + (std::string(q.who) == "target" ? " (<=, from the issue)" : " (quoted from the issue)");
