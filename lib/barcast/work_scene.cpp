@@ -218,24 +218,29 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
   }
 }
 
-Interval PixelProgram::bound(double za, double zb) const {
+namespace {
+// The two ways a pixel program is evaluated: over a depth span (conservative) and at a depth.
+double perturbation_value(double q) { return q > 0 ? q * q * q : 0.0; }
+Interval perturbation_value(Interval q) { return perturbation_range(q); }
+double power(double x, int k) { return std::pow(x, k); }
+}  // namespace
+
+template <class V, class Poly>
+V PixelProgram::run(Poly poly, V inv_w, std::vector<V>& slots) const {
   const Tape& t = *tape_;
-  Interval inv_w(1.0);
-  if (projective_) inv_w = reciprocal(Interval(w0_) + w1_ * Interval(za, zb));
   for (size_t s = 0; s < t.code.size(); ++s) {
     const Instr& ins = t.code[s];
-    Interval r;
+    V r;
     switch (ins.op) {
       case Op::Quadric:
       case Op::Polynomial:
       case Op::Freeform: {
-        r = poly_[s].bound(za, zb);
+        r = poly(poly_[s]);
         if (ins.op == Op::Freeform) {
-          Interval sum(0.0);
+          V sum(0.0);
           for (uint32_t k = 0; k < ins.b; ++k) {
             const Term& term = terms_[terms_at_[s] + k];
-            Interval q = term.support.bound(za, zb);
-            if (q.hi > 0) sum = sum + term.weight * perturbation_range(q);
+            sum = sum + term.weight * perturbation_value(poly(term.support));
           }
           r = r + (projective_ ? sum * power(inv_w, 4) : sum);
         }
@@ -243,44 +248,22 @@ Interval PixelProgram::bound(double za, double zb) const {
         break;
       }
       default:
-        r = combine<Interval>(ins, t, [&](uint32_t k) { return iv_[k]; });
+        r = combine<V>(ins, t, [&](uint32_t k) { return slots[k]; });
         break;
     }
-    iv_[s] = r;
+    slots[s] = r;
   }
-  return negated_ ? -iv_.back() : iv_.back();
+  return negated_ ? -slots.back() : slots.back();
+}
+
+Interval PixelProgram::bound(double za, double zb) const {
+  Interval inv_w = projective_ ? reciprocal(Interval(w0_) + w1_ * Interval(za, zb)) : Interval(1.0);
+  return run<Interval>([&](const Poly1& p) { return p.bound(za, zb); }, inv_w, iv_);
 }
 
 double PixelProgram::value(double z) const {
-  const Tape& t = *tape_;
   double inv_w = projective_ ? 1.0 / (w0_ + w1_ * z) : 1.0;
-  for (size_t s = 0; s < t.code.size(); ++s) {
-    const Instr& ins = t.code[s];
-    double r = 0;
-    switch (ins.op) {
-      case Op::Quadric:
-      case Op::Polynomial:
-      case Op::Freeform: {
-        r = poly_[s].eval(z);
-        if (ins.op == Op::Freeform) {
-          double sum = 0;
-          for (uint32_t k = 0; k < ins.b; ++k) {
-            const Term& term = terms_[terms_at_[s] + k];
-            double q = term.support.eval(z);
-            if (q > 0) sum += term.weight * q * q * q;
-          }
-          r += projective_ ? sum * std::pow(inv_w, 4) : sum;
-        }
-        if (ins.value && projective_) r *= std::pow(inv_w, (*leaves_)[ins.leaf].w_power);
-        break;
-      }
-      default:
-        r = combine<double>(ins, t, [&](uint32_t k) { return v_[k]; });
-        break;
-    }
-    v_[s] = r;
-  }
-  return negated_ ? -v_.back() : v_.back();
+  return run<double>([&](const Poly1& p) { return p.eval(z); }, inv_w, v_);
 }
 
 WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3& p) const {

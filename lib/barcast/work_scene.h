@@ -50,6 +50,10 @@ class PixelProgram {
     double weight;
     Poly1 support;
   };
+  /// One pass over the tape, in intervals or in doubles: `poly` evaluates a leaf's restriction.
+  template <class V, class Poly>
+  V run(Poly poly, V inv_w, std::vector<V>& slots) const;
+
   const Tape* tape_ = nullptr;
   std::vector<Poly1> poly_;        ///< per instruction (leaves only)
   std::vector<uint32_t> terms_at_; ///< per instruction: first freeform term
