@@ -115,8 +115,10 @@ class BarCaster {
     if (size <= kQuadricBlock && quadric_union(*t)) {
       // Pixels over quadrics solve their own rays exactly; below this size the slab tests that
       // would narrow their start cost more than they save.
-      for (int j = y0; j < y1; ++j)
+      for (int j = y0; j < y1; ++j) {
+        if (t->code.size() == 1 && lone_concave_row(x0, x1, j, z0, *t, c, scratch)) continue;
         for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch, w);
+      }
       return;
     }
     double z = front(box, z0, *t, c, scratch, lone_leaf, level_of(size));
@@ -331,6 +333,75 @@ class BarCaster {
       if (!q.bound(z0, root - d).negative()) return Solve::Uncertain;
     }
     return Solve::Root;
+  }
+
+  /// A row of pixels over one concave quadric (spheres, ellipsoids, cylinders: a < 0 along every
+  /// ray), solved together: the restrictions are formed incrementally along the row, roots in
+  /// closed form, and each certified without the general bound code, since a concave quadratic's
+  /// maximum over a span is at an end or at its vertex. Pixels whose certificate fails, and rows that
+  /// are not of this kind, go to pixel(). Returns false when the row is not of this kind.
+  bool lone_concave_row(int x0, int x1, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
+    const Quadric& q = ws_.quadric_in_m(tape.code[0]);
+    const double a = q.a22;
+    if (!(a < 0) || x1 - x0 > kQuadricBlock) return false;
+    const Material& m = scene_.materials[size_t(ws_.leaf(int(tape.code[0].leaf)).material)];
+    if (m.opacity < 1) return false;  // layers behind: the general path composites them
+    const double y = view_.pixel_y(j), ay = std::fabs(y);
+    // Along the ray: a z^2 + b z + k with b, k functions of x (y fixed for the row).
+    const double by = 2 * (q.a12 * y + q.b2), ky = y * (q.a11 * y + 2 * q.b1) + q.k;
+    const double ky_abs = ay * (std::fabs(q.a11) * ay + 2 * std::fabs(q.b1)) + std::fabs(q.k);
+    const bool ortho = !view_.perspective();
+    const double d_ortho = tol_ / view_.distance_per_z(0, 0, 0);
+    int n = x1 - x0;
+    double root[kQuadricBlock];
+    int state[kQuadricBlock];  // 1 hit, 0 certified miss, -1 uncertain
+    for (int k = 0; k < n; ++k) {
+      const double x = view_.pixel_x(x0 + k), ax = std::fabs(x);
+      const double b = 2 * q.a02 * x + by, kk = x * (q.a00 * x + 2 * (q.a01 * y + q.b0)) + ky;
+      // Rounding of the coefficients and of evaluating them at |z| <= 1 (see Quadric::along_z, Poly1::bound).
+      const double err = (ax * (std::fabs(q.a00) * ax + 2 * (std::fabs(q.a01) * ay + std::fabs(q.b0))) + ky_abs +
+                          2 * (std::fabs(q.a02) * ax + std::fabs(q.a12) * ay + std::fabs(q.b2)) + std::fabs(a)) *
+                         0x1p-46;
+      auto value = [&](double z) { return (a * z + b) * z + kk; };
+      // Maximum of the concave quadratic over [lo, hi]: at the vertex if inside, else at an end.
+      const double vertex = -b / (2 * a);
+      auto max_over = [&](double lo, double hi) {
+        double v = vertex <= lo ? value(lo) : vertex >= hi ? value(hi) : value(vertex);
+        return v + err;
+      };
+      state[k] = -1;
+      if (!(value(z0) + err < 0)) continue;  // inside at z0 or too close to tell
+      const double disc = b * b - 4 * a * kk;
+      if (disc < 0) {
+        if (max_over(z0, 1) < 0) state[k] = 0;
+        continue;
+      }
+      const double sq = std::sqrt(disc), t = -0.5 * (b + std::copysign(sq, b));
+      const double r1 = t / a, r2 = t != 0 ? kk / t : r1, r = std::min(r1, r2);
+      if (r < z0 || r > 1) {
+        if (max_over(z0, 1) < 0) state[k] = 0;
+        continue;
+      }
+      const double d = std::max(ortho ? d_ortho : tol_ / view_.distance_per_z(x, y, r), min_span(r));
+      if (value(std::min(1.0, r + d)) < 0) continue;
+      if (r - d > z0 && !(max_over(z0, r - d) < 0)) continue;
+      root[k] = r;
+      state[k] = 1;
+    }
+    c.point_evals += uint64_t(2 * n), c.depth_steps += uint64_t(n);
+    for (int k = 0; k < n; ++k) {
+      const int i = x0 + k;
+      if (state[k] < 0) {
+        pixel(i, j, z0, tape, c, s, Worker{c, s});
+        continue;
+      }
+      if (state[k] == 0) continue;
+      ++c.hit_pixels;
+      RayHit h{true, root[k], &tape.code[0]};
+      Surface sf = shade(view_.pixel_x(i), y, h, tape, s);
+      write(i, j, sf, sf.alpha * sf.colour, sf.alpha);
+    }
+    return true;
   }
 
   /// The ray's entry into a quadric union (see quadric_union) in `h`; false leaves it to the
