@@ -43,10 +43,6 @@ View::View(const Camera& cam, int width, int height) : cam_(cam), width_(width),
   h_ = cam_to_world_ * hc;
 }
 
-glm::dvec3 View::to_world(double x, double y, double z) const {
-  glm::dvec4 p = h_ * glm::dvec4(x, y, z, 1);
-  return glm::dvec3(p) / p.w;
-}
 
 double View::w_at(double x, double y, double z) const { return (h_ * glm::dvec4(x, y, z, 1)).w; }
 
@@ -58,19 +54,11 @@ void View::pixel_ray(int i, int j, glm::dvec3& origin, glm::dvec3& dir) const {
   if (perspective()) origin = cam_.position;
 }
 
-double View::distance(double x, double y, double z) const {
-  if (perspective()) {
-    double len = std::sqrt(1 + (x * tan_x_) * (x * tan_x_) + (y * tan_y_) * (y * tan_y_));
-    double n = cam_.near, f = cam_.far;
-    return len * 2 * f * n / ((f + n) - z * (f - n));
-  }
-  return cam_.near + (z + 1) / 2 * (cam_.far - cam_.near);
-}
 
 double View::z_at_distance(double x, double y, double dist) const {
   double n = cam_.near, f = cam_.far;
   if (perspective()) {
-    double len = std::sqrt(1 + (x * tan_x_) * (x * tan_x_) + (y * tan_y_) * (y * tan_y_));
+    double len = ray_length(x, y);
     return ((f + n) - len * 2 * f * n / dist) / (f - n);
   }
   return 2 * (dist - n) / (f - n) - 1;
@@ -78,7 +66,7 @@ double View::z_at_distance(double x, double y, double dist) const {
 
 double View::distance_per_z(double x, double y, double z) const {
   if (perspective()) {
-    double len = std::sqrt(1 + (x * tan_x_) * (x * tan_x_) + (y * tan_y_) * (y * tan_y_));
+    double len = ray_length(x, y);
     double n = cam_.near, f = cam_.far, den = (f + n) - z * (f - n);
     return len * 2 * f * n * (f - n) / (den * den);
   }

@@ -4,6 +4,8 @@
 /// M is the cube [-1,1]^3: x to the right, y up, the screen (near plane) at z = -1 and the far plane
 /// at z = +1. Every pixel's ray is the line (x, y) = const in M, so bars are axis-aligned boxes. The
 /// map M -> world is homogeneous, X = N(m) / W(m), with W > 0 throughout the cube.
+#include <cmath>
+
 #include <glm/mat4x4.hpp>
 #include <glm/vec3.hpp>
 
@@ -39,7 +41,10 @@ class View {
   double pixel_x(double i) const { return -1 + (2 * i + 1) / width_; }
   double pixel_y(double j) const { return 1 - (2 * j + 1) / height_; }
 
-  glm::dvec3 to_world(double x, double y, double z) const;
+  glm::dvec3 to_world(double x, double y, double z) const {
+    glm::dvec4 p = h_ * glm::dvec4(x, y, z, 1);
+    return glm::dvec3(p) / p.w;
+  }
   /// W(m) = w0 + w1 z + wx x + wy y (zero slope terms for the standard cameras).
   double w_at(double x, double y, double z) const;
 
@@ -48,7 +53,15 @@ class View {
   /// Distance along the pixel ray, as written to the Z channel: from the eye for perspective, from the
   /// camera plane for orthographic. `len` is the length of the ray's camera-space direction per unit of
   /// view depth (1 on the axis), see depth_scale.
-  double distance(double x, double y, double z) const;
+  double distance(double x, double y, double z) const {
+    const double n = cam_.near, f = cam_.far;
+    if (perspective()) return ray_length(x, y) * 2 * f * n / ((f + n) - z * (f - n));
+    return n + (z + 1) / 2 * (f - n);
+  }
+  /// Length of the camera-space ray direction per unit of view depth (1 on the axis).
+  double ray_length(double x, double y) const {
+    return std::sqrt(1 + (x * tan_x_) * (x * tan_x_) + (y * tan_y_) * (y * tan_y_));
+  }
   /// Inverse of distance(): the M depth at which the pixel ray (x, y) is `dist` away.
   double z_at_distance(double x, double y, double dist) const;
   /// Derivative of distance() with respect to z in M at (x, y, z): converts world tolerances to M depth.

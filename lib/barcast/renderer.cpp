@@ -4,6 +4,7 @@
 #include <bit>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include <glm/geometric.hpp>
@@ -575,7 +576,10 @@ void clear(FrameBuffer& fb, const RenderOptions& opt) {
       if (opt.double_depth) fb.depth.assign(n, double(inf));
       else fb.depth.clear();
     } else if (channels[c].wanted) {
-      channels[c].data->assign(n, channels[c].empty);
+      std::vector<float>& v = *channels[c].data;
+      if (v.size() != n) v.assign(n, channels[c].empty);  // a fresh buffer: one pass
+      else if (channels[c].empty == 0) std::memset(v.data(), 0, n * sizeof(float));  // fill() is a scalar loop
+      else std::fill(v.begin(), v.end(), channels[c].empty);
     } else {
       channels[c].data->clear();
       channels[c].data->shrink_to_fit();
