@@ -96,6 +96,7 @@ void Polynomial::prepare() {
 }
 
 double Polynomial::eval(const glm::dvec3& x) const {
+  if (separable_) return axis_[0].eval(x.x) + axis_[1].eval(x.y) + axis_[2].eval(x.z);
   double px[kMaxDegree + 1], py[kMaxDegree + 1], pz[kMaxDegree + 1];
   px[0] = py[0] = pz[0] = 1;
   for (int e = 1; e <= degree_; ++e) px[e] = px[e - 1] * x.x, py[e] = py[e - 1] * x.y, pz[e] = pz[e - 1] * x.z;
@@ -105,6 +106,7 @@ double Polynomial::eval(const glm::dvec3& x) const {
 }
 
 glm::dvec3 Polynomial::gradient(const glm::dvec3& x) const {
+  if (separable_) return {axis_[0].derivative(x.x), axis_[1].derivative(x.y), axis_[2].derivative(x.z)};
   double px[kMaxDegree + 1], py[kMaxDegree + 1], pz[kMaxDegree + 1];
   px[0] = py[0] = pz[0] = 1;
   for (int e = 1; e <= degree_; ++e) px[e] = px[e - 1] * x.x, py[e] = py[e - 1] * x.y, pz[e] = pz[e - 1] * x.z;

@@ -284,8 +284,11 @@ WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3
 }
 
 glm::dvec3 WorkScene::gradient_world(const Instr& ins, const glm::dvec3& p) const {
-  if (ins.op == Op::Quadric) return quadric_world_[leaves_[ins.leaf].index].gradient(p);
-  return sample_leaf(ins, p).gradient;
+  const Leaf& l = leaves_[ins.leaf];
+  if (ins.op == Op::Quadric) return quadric_world_[l.index].gradient(p);
+  glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
+  glm::dvec3 g = ins.op == Op::Polynomial ? poly_local_[l.index].gradient(x) : freeform_local_[l.index].gradient(x);
+  return l.gradient_to_world * g;
 }
 
 WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& p,
