@@ -363,10 +363,14 @@ class BarCaster {
       const double err = (ax * (std::fabs(q.a00) * ax + 2 * (std::fabs(q.a01) * ay + std::fabs(q.b0))) + ky_abs +
                           2 * (std::fabs(q.a02) * ax + std::fabs(q.a12) * ay + std::fabs(q.b2)) + std::fabs(a)) *
                          0x1p-46;
-      auto value = [&](double z) { return (a * z + b) * z + kk; };
+      auto value = [&](double z) {
+        ++c.point_evals;
+        return (a * z + b) * z + kk;
+      };
       // Maximum of the concave quadratic over [lo, hi]: at the vertex if inside, else at an end.
       const double vertex = -b / (2 * a);
       auto max_over = [&](double lo, double hi) {
+        ++c.depth_steps;
         double v = vertex <= lo ? value(lo) : vertex >= hi ? value(hi) : value(vertex);
         return v + err;
       };
@@ -389,7 +393,6 @@ class BarCaster {
       root[k] = r;
       state[k] = 1;
     }
-    c.point_evals += uint64_t(2 * n), c.depth_steps += uint64_t(n);
     for (int k = 0; k < n; ++k) {
       const int i = x0 + k;
       if (state[k] < 0) {
