@@ -25,6 +25,20 @@ check "--aovs without rgba for a PNG exits 2" '[ $rc -eq 2 ] && grep -q "display
 "$BARCAST" render "$DATA/scenes/sphere.json" -o "$dir/q.exr" --aovs z,depth 2> "$dir/err.txt"; rc=$?
 check "unknown AOV exits 2" '[ $rc -eq 2 ] && grep -q "unknown AOV \"depth\"" "$dir/err.txt"'
 
+cat > "$dir/cam.py" <<'PY'
+import sys, OpenImageIO as oiio
+spec = oiio.ImageInput.open(sys.argv[1]).spec()
+def apply(m, p):  # row-vector convention: p' = p * M
+    v = [sum(p[k] * m[4 * k + c] for k in range(4)) for c in range(4)]
+    return [x / v[3] for x in v[:3]]
+cam, ndc = spec.getattribute("worldtocamera"), spec.getattribute("worldtoscreen")
+# sphere.json at 96x64: orthographic, eye at (0, 0, 1) looking at the origin, 3 x 2 units, near 0, far 2.
+ok = all(abs(a - b) < 1e-6 for a, b in zip(apply(cam, [0, 0, 0, 1]), [0, 0, -1]))
+ok &= all(abs(a - b) < 1e-6 for a, b in zip(apply(ndc, [1.5, 1, 0, 1]), [1, 1, 0]))
+sys.exit(0 if ok else 1)
+PY
+check "EXR header carries the camera" '/usr/bin/python3 "$dir/cam.py" "$dir/s.exr"'
+
 printf '{"objects": [{"type": "sphere", "radius": -1}]}' > "$dir/bad.json"
 "$BARCAST" render "$dir/bad.json" -o "$dir/bad.exr" 2> "$dir/err.txt"; rc=$?
 check "bad scene exits 2" '[ $rc -eq 2 ]'

@@ -438,6 +438,23 @@ TEST_F(ImageOutput, ChannelsNotRenderedAreLeftOut) {
   EXPECT_EQ(dir_.entries(), std::vector<std::string>{"zn.exr"});
 }
 
+TEST_F(ImageOutput, ExrCarriesTheCamera) {
+  FrameBuffer fb = grey_frame(2, 2, 0.5f);
+  ImageWriteOptions opt;
+  opt.has_camera = true;
+  for (int k = 0; k < 16; ++k) opt.world_to_camera[k] = float(k) + 0.5f, opt.world_to_ndc[k] = -float(k);
+  barcast::write_image(fb, dir_ / "cam.exr", opt);
+  auto in = OIIO::ImageInput::open(dir_ / "cam.exr");
+  ASSERT_TRUE(in);
+  const OIIO::ParamValue* w2c = in->spec().find_attribute("worldtocamera", OIIO::TypeMatrix);
+  const OIIO::ParamValue* w2s = in->spec().find_attribute("worldtoscreen", OIIO::TypeMatrix);
+  ASSERT_TRUE(w2c && w2s);
+  for (int k = 0; k < 16; ++k) {
+    EXPECT_EQ(static_cast<const float*>(w2c->data())[k], opt.world_to_camera[k]);
+    EXPECT_EQ(static_cast<const float*>(w2s->data())[k], opt.world_to_ndc[k]);
+  }
+}
+
 TEST_F(ImageOutput, ConcurrentWritesAreIndependent) {
   const std::string raw_only = write_raw_only_config(dir_ / "raw_only.ocio");
   const FrameBuffer fb = grey_frame(16, 16, 0.18f);

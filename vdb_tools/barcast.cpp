@@ -13,6 +13,9 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <glm/matrix.hpp>
+
+#include "barcast/camera.h"
 #include "barcast/error.h"
 #include "barcast/image_output.h"
 #include "barcast/renderer.h"
@@ -121,6 +124,17 @@ int run_render(const RenderArgs& a) {
   barcast::ImageWriteOptions io;
   io.ocio_config = a.ocio, io.display = a.display, io.view = a.view;
   for (int c = 0; c < 3; ++c) io.background[c] = float(scene.background[c]);
+  {
+    // glm is column-major with column vectors, so its storage order is the row-vector (Imath)
+    // matrix written row by row: exactly what the EXR attributes hold.
+    barcast::View view(scene.camera, scene.width, scene.height);
+    glm::dmat4 to_camera = view.world_to_camera(), to_ndc = glm::inverse(view.m_to_world());
+    io.has_camera = true;
+    for (int k = 0; k < 16; ++k) {
+      io.world_to_camera[k] = float(to_camera[k / 4][k % 4]);
+      io.world_to_ndc[k] = float(to_ndc[k / 4][k % 4]);
+    }
+  }
   double load_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   ProgressBar bar(!a.quiet && isatty(2));

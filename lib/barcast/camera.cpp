@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include <glm/geometric.hpp>
+#include <glm/matrix.hpp>
 #include <glm/trigonometric.hpp>
 
 namespace barcast {
@@ -43,6 +44,8 @@ View::View(const Camera& cam, int width, int height) : cam_(cam), width_(width),
   h_ = cam_to_world_ * hc;
 }
 
+
+glm::dmat4 View::world_to_camera() const { return glm::inverse(cam_to_world_); }
 
 double View::w_at(double x, double y, double z) const { return (h_ * glm::dvec4(x, y, z, 1)).w; }
 

@@ -37,6 +37,8 @@ class View {
 
   /// Homogeneous M -> world: world = (H m).xyz / (H m).w for m = (x, y, z, 1).
   const glm::dmat4& m_to_world() const { return h_; }
+  /// World -> camera space (camera at the origin looking down -z, y up), affine.
+  glm::dmat4 world_to_camera() const;
   /// M coordinates of the centre of pixel (i, j); row 0 is the top of the image.
   double pixel_x(double i) const { return -1 + (2 * i + 1) / width_; }
   double pixel_y(double j) const { return 1 - (2 * j + 1) / height_; }

@@ -83,7 +83,7 @@ std::vector<const Aov*> present_aovs(const FrameBuffer& fb) {
 
 /// The float EXR header: the AOVs present, alpha and depth flagged, ZIP compressed (lossless, and
 /// the usual choice for renders because it compresses noisy float data well at low cost).
-OIIO::ImageSpec exr_spec(const FrameBuffer& fb) {
+OIIO::ImageSpec exr_spec(const FrameBuffer& fb, const ImageWriteOptions& opt) {
   std::vector<const Aov*> aovs = present_aovs(fb);
   OIIO::ImageSpec spec(fb.width, fb.height, int(aovs.size()), OIIO::TypeFloat);
   spec.channelnames.clear();
@@ -94,6 +94,11 @@ OIIO::ImageSpec exr_spec(const FrameBuffer& fb) {
     spec.channelnames.emplace_back(aov->exr_name);
   }
   spec.attribute("compression", "zip");
+  if (opt.has_camera) {
+    // OIIO's names for OpenEXR's worldToCamera and worldToNDC.
+    spec.attribute("worldtocamera", OIIO::TypeMatrix, opt.world_to_camera);
+    spec.attribute("worldtoscreen", OIIO::TypeMatrix, opt.world_to_ndc);
+  }
   return spec;
 }
 
@@ -253,7 +258,7 @@ void write_image(const FrameBuffer& fb, const std::string& path, const ImageWrit
   std::vector<float> pixels;
   OIIO::ImageSpec spec;
   if (format.display_type == OIIO::TypeUnknown) {
-    spec = exr_spec(fb);
+    spec = exr_spec(fb, opt);
     pixels = interleave_aovs(fb);
   } else {
     if (fb.r.empty()) throw Error(path + ": a display image needs the colour channels, which were not rendered");

@@ -11,6 +11,13 @@ struct ImageWriteOptions {
   std::string display;             // empty: the config's default display
   std::string view;                // empty: the display's default view
   float background[3] = {0, 0, 0}; // scene-linear colour display outputs are composited over
+  /// EXR only: the camera, as the header attributes worldToCamera and worldToScreen (OIIO's
+  /// "worldtocamera", "worldtoscreen") that compositors read. Row-vector (Imath) convention:
+  /// p' = p * M, 16 floats row by row. Camera space looks down -z with y up; screen space is the
+  /// image as [-1,1]^2 (y up) with depth -1 at the near plane and +1 at the far plane.
+  bool has_camera = false;
+  float world_to_camera[16] = {};
+  float world_to_ndc[16] = {};
 };
 
 /// Writes `fb` to `path`, format chosen by extension (case-insensitive):
