@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iostream>
 #include <mutex>
+#include <new>
 #include <sstream>
 
 #include <CLI/CLI.hpp>
@@ -211,6 +212,9 @@ int main(int argc, char** argv) {
   } catch (const Error& e) {
     std::cerr << "barcast: error: " << e.what() << "\n";
     return 2;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "barcast: error: out of memory (a 1024x1024 frame needs 48 MB; try a smaller --res)\n";
+    return 1;
   } catch (const std::exception& e) {
     std::cerr << "barcast: internal error: " << e.what() << "\n";
     return 1;
