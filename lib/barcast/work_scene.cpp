@@ -189,6 +189,8 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
 void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram& out) const {
   out.tape_ = &t;
   out.negated_ = false;
+  out.lone_polynomial_ = t.code.size() == 1 && !t.code[0].value &&
+                         (t.code[0].op == Op::Quadric || t.code[0].op == Op::Polynomial);
   out.leaves_ = &leaves_;
   out.projective_ = projective_;
   out.w0_ = w_[3] + w_[0] * x + w_[1] * y;
@@ -257,11 +259,16 @@ V PixelProgram::run(Poly poly, V inv_w, std::vector<V>& slots) const {
 }
 
 Interval PixelProgram::bound(double za, double zb) const {
+  if (lone_polynomial_) {  // the common pixel tape: one sign-only leaf, no tape to walk
+    Interval r = poly_[0].bound(za, zb);
+    return negated_ ? -r : r;
+  }
   Interval inv_w = projective_ ? reciprocal(Interval(w0_) + w1_ * Interval(za, zb)) : Interval(1.0);
   return run<Interval>([&](const Poly1& p) { return p.bound(za, zb); }, inv_w, iv_);
 }
 
 double PixelProgram::value(double z) const {
+  if (lone_polynomial_) return negated_ ? -poly_[0].eval(z) : poly_[0].eval(z);
   double inv_w = projective_ ? 1.0 / (w0_ + w1_ * z) : 1.0;
   return run<double>([&](const Poly1& p) { return p.eval(z); }, inv_w, v_);
 }

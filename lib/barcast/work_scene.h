@@ -59,6 +59,7 @@ class PixelProgram {
   std::vector<uint32_t> terms_at_; ///< per instruction: first freeform term
   std::vector<Term> terms_;
   bool projective_ = false, negated_ = false;
+  bool lone_polynomial_ = false;   ///< the tape is one sign-only quadric or polynomial leaf
   double w0_ = 1, w1_ = 0;         ///< W(z) = w0 + w1 z along the ray
   const std::vector<Leaf>* leaves_ = nullptr;
   mutable std::vector<Interval> iv_;
