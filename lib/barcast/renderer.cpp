@@ -9,7 +9,7 @@
 
 #include <glm/geometric.hpp>
 #include <oneapi/tbb/enumerable_thread_specific.h>
-#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/task_arena.h>
 #include <oneapi/tbb/info.h>
 #include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/task_group.h>
@@ -594,14 +594,24 @@ void clear(FrameBuffer& fb, const RenderOptions& opt) {
 void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, RenderStats* stats) {
   auto t0 = std::chrono::steady_clock::now();
   int threads = opt.threads > 0 ? opt.threads : tbb::info::default_concurrency();
-  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
   double tol = opt.tolerance > 0 ? opt.tolerance : scene.tolerance;
   View view(scene.camera, scene.width, scene.height);
   WorkScene ws(scene.root, view);
   fb.width = scene.width, fb.height = scene.height;
-  clear(fb, opt);
   tbb::enumerable_thread_specific<Counters> counters;
-  BarCaster(scene, view, ws, tol, fb, counters, opt.progress).run();
+  auto cast = [&] {
+    clear(fb, opt);
+    BarCaster(scene, view, ws, tol, fb, counters, opt.progress).run();
+  };
+  // A thread count other than the cores': an arena of its own, so the count is this render's, not
+  // the process's (a host application keeps its parallelism). All cores: the caller's arena, which
+  // spares setting one up per frame.
+  if (threads != tbb::info::default_concurrency()) {
+    tbb::task_arena arena(threads);
+    arena.execute(cast);
+  } else {
+    cast();
+  }
   auto t1 = std::chrono::steady_clock::now();
   if (stats) {
     RenderStats s;
