@@ -157,6 +157,10 @@ def summary(run, bounds, info):
     out.append("| **barcast, measured here (median, reused frame buffer)** | **%.2f** | **%.2f** |" % (ms["sphere"], ms["tanglecube"]))
     out.append("| barcast, measured here (median, new frame buffer per render) | %.2f | %.2f |"
                % (fresh["sphere"], fresh["tanglecube"]))
+    zn = {s["name"]: s["depth_and_normals_only"]["median_ms"] for s in run["scenes"] if "depth_and_normals_only" in s}
+    if "sphere" in zn and "tanglecube" in zn:
+        out.append("| barcast, measured here, Z and N only, no shading (what the libfive figure makes) | %.2f | %.2f |"
+                   % (zn["sphere"], zn["tanglecube"]))
     for p in run.get("peers_quoted", []):
         def v(x):
             return "-" if x is None else "%g" % x
