@@ -65,6 +65,16 @@ TEST(SceneJson, NestedPathsAndUnknownFields) {
   EXPECT_NE(error_of(d).find("(root).objects[0].base: expected a single quadric"), std::string::npos) << error_of(d);
 }
 
+TEST(SceneJson, IdsAreUnique) {
+  json d = json::parse(R"({"objects": [{"type": "sphere", "radius": 1, "id": 2}, {"type": "sphere", "radius": 1}]})");
+  EXPECT_EQ(error_of(d), "scene.json: (root).objects[1]: its default id 2 is the id of (root).objects[0]; give it an id of its own");
+  d = json::parse(R"({"objects": [{"type": "union", "children": [{"type": "sphere", "radius": 1, "id": 5},
+                                                                  {"type": "sphere", "radius": 1, "id": 5}]}]})");
+  EXPECT_EQ(error_of(d), "scene.json: (root).objects[0].children[1].id: 5 is already the id of (root).objects[0].children[0]");
+  d = json::parse(R"({"objects": [{"type": "sphere", "radius": 1, "id": 3}, {"type": "sphere", "radius": 1}]})");
+  EXPECT_EQ(error_of(d), "");  // default 2 is free
+}
+
 TEST(SceneJson, FileErrors) {
   EXPECT_THROW(barcast::load_scene("/nonexistent/scene.json"), barcast::Error);
   std::string path = ::testing::TempDir() + "/broken.json";

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <set>
 #include <sstream>
@@ -474,10 +475,26 @@ Scene parse_scene(const json& doc, const std::string& source) {
   Value objs = root["objects"];
   objs.array(1);
   s.root.kind = NodeKind::Union;
-  for (size_t i = 0; i < objs.size(); ++i) {
-    Node n = p.object(objs.at(i));
-    if (n.id == 0) n.id = int(i) + 1;
-    s.root.children.push_back(std::move(n));
+  for (size_t i = 0; i < objs.size(); ++i) s.root.children.push_back(p.object(objs.at(i)));
+  // Ids tell objects apart in the id AOV: a default (index + 1) must not fall on an id given
+  // explicitly anywhere, nor may two nodes be given the same one.
+  std::map<int, std::string> taken;
+  std::function<void(const Node&)> collect = [&](const Node& n) {
+    if (n.id > 0) {
+      auto [it, fresh] = taken.emplace(n.id, n.where);
+      if (!fresh && it->second != n.where)
+        throw Error(source + ": " + n.where + ".id: " + std::to_string(n.id) + " is already the id of " + it->second);
+    }
+    for (const Node& c : n.children) collect(c);
+  };
+  for (const Node& n : s.root.children) collect(n);
+  for (size_t i = 0; i < s.root.children.size(); ++i) {
+    Node& n = s.root.children[i];
+    if (n.id != 0) continue;
+    n.id = int(i) + 1;
+    if (auto it = taken.find(n.id); it != taken.end())
+      throw Error(source + ": " + n.where + ": its default id " + std::to_string(n.id) + " is the id of " + it->second +
+                  "; give it an id of its own");
   }
   return s;
 }
