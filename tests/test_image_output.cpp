@@ -455,6 +455,20 @@ TEST_F(ImageOutput, ExrCarriesTheCamera) {
   }
 }
 
+TEST_F(ImageOutput, ReplacingKeepsPermissionsAndFollowsSymlinks) {
+  FrameBuffer fb = grey_frame(2, 2, 0.5f);
+  const std::string real = dir_ / "real.exr", link = dir_ / "link.exr";
+  barcast::write_image(fb, real, {});
+  fs::permissions(real, fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read);
+  fs::create_symlink(real, link);
+  barcast::write_image(grey_frame(2, 2, 0.25f), link, {});
+  EXPECT_TRUE(fs::is_symlink(link));  // the link survives; the file it points to was replaced
+  EXPECT_EQ(fs::status(real).permissions() & fs::perms::all,
+            fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read);
+  const ReadBack img = read_back(real);
+  EXPECT_EQ(img.at(0, 0, img.spec.channelindex("R")), 0.25f);
+}
+
 TEST_F(ImageOutput, ConcurrentWritesAreIndependent) {
   const std::string raw_only = write_raw_only_config(dir_ / "raw_only.ocio");
   const FrameBuffer fb = grey_frame(16, 16, 0.18f);

@@ -1,5 +1,6 @@
 #include "image_output.h"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <OpenColorIO/OpenColorIO.h>
@@ -267,10 +268,23 @@ void write_image(const FrameBuffer& fb, const std::string& path, const ImageWrit
     pixels = display_rgb(fb, path, opt);
   }
 
-  TemporaryFile tmp{temporary_name(path)};
-  write_with_oiio(path, tmp.path, format.oiio_plugin, spec, pixels.data());
+  // A symlink is followed: the file it points to is replaced, and the link stays.
   std::error_code ec;
-  fs::rename(tmp.path, path, ec);
+  fs::path target = path;
+  if (fs::is_symlink(target, ec)) {
+    fs::path resolved = fs::weakly_canonical(target, ec);
+    if (!ec) target = resolved;
+  }
+  TemporaryFile tmp{temporary_name(target)};
+  write_with_oiio(path, tmp.path, format.oiio_plugin, spec, pixels.data());
+  // The replaced file keeps its permissions; the data is on disk before the name points at it.
+  fs::file_status old = fs::status(target, ec);
+  if (!ec && fs::exists(old)) fs::permissions(tmp.path, old.permissions(), ec);
+  if (int fd = ::open(tmp.path.c_str(), O_RDONLY); fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+  fs::rename(tmp.path, target, ec);
   if (ec) throw Error(path + ": cannot move finished image into place: " + ec.message());
   tmp.committed = true;
 }
