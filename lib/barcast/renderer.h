@@ -5,7 +5,9 @@
 /// its remaining column; "outside" drops the bar and all its pixels, otherwise the tape is simplified
 /// for the bar and the first slab in depth that may hold the surface is found by galloping from the
 /// depth the parent proved empty. Children start there. One-pixel bars search the ray's 1-D restriction
-/// the same way down to the world-space tolerance, then refine the bracketed root by false position.
+/// the same way down to the world-space tolerance, then refine the bracketed root by false position;
+/// rays through quadrics solve their quadratics in closed form, certified by bounds. Behind
+/// translucent surfaces the search goes on and composites front to back. See docs/method.md.
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -17,7 +19,7 @@
 namespace barcast {
 
 struct RenderOptions {
-  int threads = 0;            ///< 0: all cores
+  int threads = 0;            ///< 0: all cores; otherwise the render runs in a task arena of this size
   double tolerance = -1;      ///< world units along the ray; < 0: the scene's
   bool double_depth = false;  ///< also fill FrameBuffer::depth
   Aovs aovs;                  ///< channels to produce; the others stay empty
@@ -26,7 +28,7 @@ struct RenderOptions {
 };
 
 struct RenderStats {
-  double render_seconds = 0;  ///< mapping to M, casting and shading; not loading
+  double render_seconds = 0;  ///< mapping to M, clearing the frame, casting and shading; not loading
   uint64_t pixels = 0, hit_pixels = 0;
   uint64_t bar_tests = 0;     ///< box bounds of the scene over bars (columns and depth slabs)
   uint64_t depth_steps = 0;   ///< 1-D bounds along one-pixel bars
