@@ -36,6 +36,9 @@ struct Counters {
 // Bars at least this wide split into parallel tasks; smaller ones recurse serially in one task.
 constexpr int kParallelSize = 64;
 constexpr int kMaxDepth = 32;
+// A bar's depth slabs are this fraction of its world width thick (see front()); measured best
+// between 0.25 and 0.5 on the benchmark scenes and the showcase.
+constexpr double kSlabPerWidth = 0.5;
 // Empty slabs a bar steps over evenly before it starts to gallop (see front()).
 constexpr int kEvenSteps = 2;
 // Bars at most this wide over quadrics go straight to their pixels (see bar()).
@@ -146,12 +149,12 @@ class BarCaster {
   }
 
   /// First depth z >= z0 such that the slab [z, z + dz] of the bar may hold the surface, where dz is
-  /// about the bar's own world width; 1 if none. Gallops (doubling steps) through empty space, then
+  /// half the bar's own world width; 1 if none. Gallops (doubling steps) through empty space, then
   /// halves back down, so a surface near z0 (the usual case: the parent found it) costs a few tests.
   double front(Box3 box, double z, const Tape& t, Counters& c, ThreadScratch& s, bool column_untested, int level) const {
     double xc = 0.5 * (box.lo[0] + box.hi[0]), yc = 0.5 * (box.lo[1] + box.hi[1]);
     double width = glm::length(view_.to_world(box.hi[0], yc, z) - view_.to_world(box.lo[0], yc, z));
-    double dz = std::max(width, tol_) / view_.distance_per_z(xc, yc, z);
+    double dz = std::max(kSlabPerWidth * width, tol_) / view_.distance_per_z(xc, yc, z);
     double step = dz;
     bool shrinking = false;
     // The parent's front slab held its surface, so the child's is usually within two of its own
