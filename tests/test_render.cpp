@@ -219,3 +219,21 @@ TEST(Render, OnlyTheAovsAskedForAreProduced) {
   EXPECT_TRUE(same_bits(zn.nx, full.nx));
   EXPECT_TRUE(same_bits(zn.nz, full.nz));
 }
+
+TEST(Render, ReusedFrameBufferMatchesAFreshOne) {
+  // Frame sequences render into one buffer: nothing of the previous frame may survive.
+  json a = {{"image", {{"width", 40}, {"height", 30}}}, {"camera", ortho()},
+            {"objects", json::array({{{"type", "sphere"}, {"radius", 0.9}}})}};
+  json b = a;
+  b["objects"] = json::array({{{"type", "sphere"}, {"radius", 0.3}, {"center", {0.5, 0, 0}}}});
+  barcast::RenderOptions o;
+  o.double_depth = true;
+  barcast::FrameBuffer reused;
+  barcast::render(barcast::parse_scene(a, "a"), o, reused);
+  barcast::render(barcast::parse_scene(b, "b"), o, reused);
+  barcast::FrameBuffer fresh = barcast::render(barcast::parse_scene(b, "b"), o);
+  for (auto ch : {&barcast::FrameBuffer::r, &barcast::FrameBuffer::a, &barcast::FrameBuffer::z, &barcast::FrameBuffer::nx,
+                  &barcast::FrameBuffer::px, &barcast::FrameBuffer::id})
+    EXPECT_TRUE(same_bits(reused.*ch, fresh.*ch));
+  EXPECT_EQ(reused.depth, fresh.depth);
+}

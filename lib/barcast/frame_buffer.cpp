@@ -1,19 +1,47 @@
 #include "frame_buffer.h"
 
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
+#include <oneapi/tbb/parallel_for.h>
+
 namespace barcast {
 
-void FrameBuffer::resize(int w, int h) {
+void FrameBuffer::resize(int w, int h, const Aovs& aovs, bool double_depth) {
   if (w < 0 || h < 0)
     throw std::invalid_argument("FrameBuffer::resize: negative size " + std::to_string(w) + "x" +
                                 std::to_string(h));
   width = w;
   height = h;
   const size_t n = size_t(w) * size_t(h);
-  for (std::vector<float>* c : {&r, &g, &b, &a, &nx, &ny, &nz, &px, &py, &pz, &id}) c->assign(n, 0.0f);
-  z.assign(n, std::numeric_limits<float>::infinity());
+  const float inf = std::numeric_limits<float>::infinity();
+  struct Channel {
+    std::vector<float>* data;
+    bool wanted;
+    float empty;
+  } channels[] = {{&r, aovs.colour, 0},    {&g, aovs.colour, 0},    {&b, aovs.colour, 0},    {&a, aovs.colour, 0},
+                  {&z, aovs.depth, inf},   {&nx, aovs.normal, 0},   {&ny, aovs.normal, 0},   {&nz, aovs.normal, 0},
+                  {&px, aovs.position, 0}, {&py, aovs.position, 0}, {&pz, aovs.position, 0}, {&id, aovs.id, 0}};
+  constexpr int kChannels = int(std::size(channels));
+  tbb::parallel_for(0, kChannels + 1, [&](int c) {
+    if (c == kChannels) {
+      if (double_depth) depth.assign(n, double(inf));
+      else depth.clear();
+      return;
+    }
+    std::vector<float>& v = *channels[c].data;
+    if (!channels[c].wanted) {
+      v.clear();
+      v.shrink_to_fit();
+    } else if (v.size() != n) {
+      v.assign(n, channels[c].empty);  // a fresh buffer: one pass
+    } else if (channels[c].empty == 0) {
+      std::memset(v.data(), 0, n * sizeof(float));  // fill() is a scalar loop
+    } else {
+      std::fill(v.begin(), v.end(), channels[c].empty);
+    }
+  });
 }
 
 }  // namespace barcast

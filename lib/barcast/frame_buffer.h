@@ -6,13 +6,6 @@
 
 namespace barcast {
 
-/// Planar float AOV channels of a rendered frame, row-major, row 0 is the TOP row of the image.
-/// Colour is scene-linear and premultiplied by alpha. Pixels with no hit: r=g=b=a=0, z=+inf,
-/// n=0, p=0, id=0 (object ids are >= 1).
-///
-/// Planar storage keeps each AOV contiguous, so passes that touch one channel (depth, ids)
-/// stay cache friendly; writers interleave only when a file format needs it. A channel that was
-/// not rendered (see Aovs) is empty; the others hold width x height values.
 /// Which AOVs a render produces; the renderer skips the work of those not asked for (no shading
 /// without colour).
 struct Aovs {
@@ -23,16 +16,25 @@ struct Aovs {
   bool id = true;
 };
 
+/// Planar float AOV channels of a rendered frame, row-major, row 0 is the TOP row of the image.
+/// Colour is scene-linear and premultiplied by alpha. Pixels with no hit: r=g=b=a=0, z=+inf,
+/// n=0, p=0, id=0 (object ids are >= 1).
+///
+/// Planar storage keeps each AOV contiguous, so passes that touch one channel (depth, ids)
+/// stay cache friendly; writers interleave only when a file format needs it. A channel that was
+/// not rendered (see Aovs) is empty; the others hold width x height values.
 struct FrameBuffer {
   int width = 0, height = 0;
   std::vector<float> r, g, b, a, z, nx, ny, nz, px, py, pz, id;
   /// Z in double precision (float Z cannot resolve a millimetre at 100 km); empty unless
   /// RenderOptions::double_depth asked for it. +inf where nothing is hit.
   std::vector<double> depth;
-  /// Allocates every channel for a w x h frame and fills it with the no-hit values above,
-  /// so a renderer only has to write the pixels it hits. Throws std::invalid_argument if
+  /// Sizes the channels `aovs` asks for (and `depth` with `double_depth`) for a w x h frame and
+  /// fills them with the no-hit values above, so a renderer only has to write the pixels it hits;
+  /// empties the others. Memory of the right size is reused, and the channels are filled in
+  /// parallel, so a fresh buffer's pages fault in on every thread. Throws std::invalid_argument if
   /// w or h is negative (a programming error, not user input).
-  void resize(int w, int h);
+  void resize(int w, int h, const Aovs& aovs = {}, bool double_depth = false);
   /// Offset of pixel (x, y) within every channel vector.
   size_t index(int x, int y) const { return size_t(y) * size_t(width) + size_t(x); }
 };

@@ -4,14 +4,12 @@
 #include <bit>
 #include <chrono>
 #include <cmath>
-#include <cstring>
 #include <limits>
 
 #include <glm/geometric.hpp>
 #include <oneapi/tbb/enumerable_thread_specific.h>
 #include <oneapi/tbb/task_arena.h>
 #include <oneapi/tbb/info.h>
-#include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/task_group.h>
 
 #include "shading.h"
@@ -562,48 +560,15 @@ FrameBuffer render(const Scene& scene, const RenderOptions& opt, RenderStats* st
   return fb;
 }
 
-namespace {
-/// Every requested channel back to its no-hit value, the others emptied, channels in parallel: a
-/// fresh buffer's pages are then faulted in by all threads, not one, and a reused buffer is only
-/// overwritten.
-void clear(FrameBuffer& fb, const RenderOptions& opt) {
-  const size_t n = size_t(fb.width) * size_t(fb.height);
-  const float inf = std::numeric_limits<float>::infinity();
-  const Aovs& a = opt.aovs;
-  struct Channel {
-    std::vector<float>* data;
-    bool wanted;
-    float empty;
-  } channels[] = {{&fb.r, a.colour, 0},    {&fb.g, a.colour, 0},    {&fb.b, a.colour, 0},    {&fb.a, a.colour, 0},
-                  {&fb.z, a.depth, inf},   {&fb.nx, a.normal, 0},   {&fb.ny, a.normal, 0},   {&fb.nz, a.normal, 0},
-                  {&fb.px, a.position, 0}, {&fb.py, a.position, 0}, {&fb.pz, a.position, 0}, {&fb.id, a.id, 0}};
-  tbb::parallel_for(0, 13, [&](int c) {
-    if (c == 12) {
-      if (opt.double_depth) fb.depth.assign(n, double(inf));
-      else fb.depth.clear();
-    } else if (channels[c].wanted) {
-      std::vector<float>& v = *channels[c].data;
-      if (v.size() != n) v.assign(n, channels[c].empty);  // a fresh buffer: one pass
-      else if (channels[c].empty == 0) std::memset(v.data(), 0, n * sizeof(float));  // fill() is a scalar loop
-      else std::fill(v.begin(), v.end(), channels[c].empty);
-    } else {
-      channels[c].data->clear();
-      channels[c].data->shrink_to_fit();
-    }
-  });
-}
-}  // namespace
-
 void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, RenderStats* stats) {
   auto t0 = std::chrono::steady_clock::now();
   int threads = opt.threads > 0 ? opt.threads : tbb::info::default_concurrency();
   double tol = opt.tolerance > 0 ? opt.tolerance : scene.tolerance;
   View view(scene.camera, scene.width, scene.height);
   WorkScene ws(scene.root, view);
-  fb.width = scene.width, fb.height = scene.height;
   tbb::enumerable_thread_specific<Counters> counters;
   auto cast = [&] {
-    clear(fb, opt);
+    fb.resize(scene.width, scene.height, opt.aovs, opt.double_depth);
     BarCaster(scene, view, ws, tol, fb, counters, opt.progress).run();
   };
   // A thread count other than the cores': an arena of its own, so the count is this render's, not
