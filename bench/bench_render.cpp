@@ -443,7 +443,7 @@ json by_size(const barcast::RenderStats& s) {
 json to_json(const barcast::RenderStats& s) {
   return {{"render_seconds", s.render_seconds}, {"pixels", s.pixels}, {"hit_pixels", s.hit_pixels},
           {"bar_tests", s.bar_tests}, {"depth_steps", s.depth_steps}, {"point_evals", s.point_evals},
-          {"bars_culled", s.bars_culled}, {"tape_instructions", s.tape_instructions}, {"tape_bars", s.tape_bars},
+          {"bars_culled", s.bars_culled}, {"tape_instructions", s.tape_instructions},
           {"unreachable_tolerance", s.unreachable_tolerance}, {"threads", s.threads}, {"tolerance", s.tolerance},
           {"tape_length_by_bar_size", by_size(s)}};
 }
@@ -603,7 +603,7 @@ int main(int argc, char** argv) {
                 {"throughput_mpix_per_s", double(st.pixels) / (r.timing.median * 1e-3) / 1e6},
                 {"bar_tests_per_pixel", double(st.bar_tests) / double(st.pixels)},
                 {"depth_steps_per_pixel", double(st.depth_steps) / double(st.pixels)},
-                {"mean_tape_length", st.tape_bars ? double(st.tape_instructions) / double(st.tape_bars) : 0.0},
+                {"mean_tape_length", st.mean_tape_length()},
                 {"stats", to_json(st)}, {"exact_method", r.exact->method}, {"exact_seconds", r.exact->seconds},
                 {"depth_error", to_json(r.error)}};
       if (sphere_tests) j["exact_sphere_tests"] = sphere_tests;
@@ -740,7 +740,7 @@ int main(int argc, char** argv) {
         Timing t = time_render(scene, kBenchTolerance, threads, runs);
         const auto& st = t.stats;
         double bars = double(st.bar_tests) / double(st.pixels), steps = double(st.depth_steps) / double(st.pixels);
-        double tape = st.tape_bars ? double(st.tape_instructions) / double(st.tape_bars) : 0.0;
+        double tape = st.mean_tape_length();
         std::printf("  %6d %10.2f %9.3f %9.3f %12.2f %8llu\n", n, t.median, bars, steps, tape, (unsigned long long)st.hit_pixels);
         char line[256];
         std::snprintf(line, sizeof line, "%d,%.4f,%.6f,%.6f,%.4f,%llu\n", n, t.median, bars, steps, tape,

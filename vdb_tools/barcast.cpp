@@ -168,7 +168,7 @@ int run_render(const RenderArgs& a) {
                         {"depth_steps", st.depth_steps},
                         {"point_evals", st.point_evals},
                         {"bars_culled", st.bars_culled},
-                        {"mean_tape_length", st.tape_bars ? double(st.tape_instructions) / st.tape_bars : 0.0},
+                        {"mean_tape_length", st.mean_tape_length()},
                         {"unreachable_tolerance_pixels", st.unreachable_tolerance},
                         {"mean_tape_length_by_bar_size", tape_lengths},
                         {"threads", st.threads}};

@@ -23,10 +23,10 @@ constexpr int kLevels = 16;
 
 struct Counters {
   uint64_t hit_pixels = 0, bar_tests = 0, depth_steps = 0, point_evals = 0, bars_culled = 0;
-  uint64_t tape_instructions = 0, tape_bars = 0, unreachable = 0;
+  uint64_t unreachable = 0;
   uint64_t level_instructions[kLevels] = {}, level_tests[kLevels] = {};  ///< by log2 of the bar size
   void tested(const Tape& t, int level) {
-    ++bar_tests, ++tape_bars, tape_instructions += t.code.size();
+    ++bar_tests;
     ++level_tests[level], level_instructions[level] += t.code.size();
   }
 };
@@ -588,12 +588,13 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
     for (const Counters& c : counters) {
       s.hit_pixels += c.hit_pixels, s.bar_tests += c.bar_tests, s.depth_steps += c.depth_steps;
       s.point_evals += c.point_evals, s.bars_culled += c.bars_culled;
-      s.tape_instructions += c.tape_instructions, s.tape_bars += c.tape_bars, s.unreachable_tolerance += c.unreachable;
+      s.unreachable_tolerance += c.unreachable;
     }
     for (int l = 0; l < kLevels; ++l) {
       uint64_t tests = 0, instr = 0;
       for (const Counters& c : counters) tests += c.level_tests[l], instr += c.level_instructions[l];
       if (tests) s.tape_length_by_bar_size[1 << l] = double(instr) / double(tests);
+      s.tape_instructions += instr;
     }
     s.threads = threads;
     s.tolerance = tol;

@@ -34,11 +34,13 @@ struct RenderStats {
   uint64_t depth_steps = 0;   ///< 1-D bounds along one-pixel bars
   uint64_t point_evals = 0;   ///< point values along rays
   uint64_t bars_culled = 0;   ///< bars dropped with all their pixels
-  uint64_t tape_instructions = 0, tape_bars = 0;  ///< sum of tape lengths over bar tests, and their count
+  uint64_t tape_instructions = 0;  ///< sum of the tape lengths of all bar tests
   std::map<int, double> tape_length_by_bar_size;  ///< mean tape length of the bar tests at each bar size
   uint64_t unreachable_tolerance = 0;  ///< pixels whose depth resolution in M is coarser than the tolerance
   int threads = 0;
   double tolerance = 0;
+
+  double mean_tape_length() const { return bar_tests ? double(tape_instructions) / double(bar_tests) : 0.0; }
 };
 
 FrameBuffer render(const Scene& scene, const RenderOptions& opt, RenderStats* stats = nullptr);
