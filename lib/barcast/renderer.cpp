@@ -83,13 +83,19 @@ class BarCaster {
     progress_(double(done) / (double(view_.width()) * view_.height()));
   }
 
+  /// A bar dropped with all its pixels (they keep the frame's no-hit values).
+  void culled(int x0, int y0, int size, Counters& c) {
+    ++c.bars_culled;
+    decided(x0, y0, size);
+  }
+
   void bar(int x0, int y0, int size, double z0, const Tape& tape, int depth, Worker w) {
     const int x1 = std::min(x0 + size, view_.width()), y1 = std::min(y0 + size, view_.height());
     if (x0 >= x1 || y0 >= y1) return;
     Counters& c = w.c;
     ThreadScratch& scratch = w.s;
     if (size == 1) {
-      pixel(x0, y0, z0, tape, c, scratch, w);
+      pixel(x0, y0, z0, tape, c, scratch);
       return;
     }
     // Footprint: the hull of the pixel centres, which is all the rays this bar stands for.
@@ -105,11 +111,7 @@ class BarCaster {
     if (!lone_leaf) {
       ws_.bound(tape, box, scratch.ranges);
       c.tested(tape, level_of(size));
-      if (scratch.ranges.slot.back().negative()) {
-        ++c.bars_culled;
-        decided(x0, y0, size);
-        return;
-      }
+      if (scratch.ranges.slot.back().negative()) return culled(x0, y0, size, c);
       // Decisions over the whole column hold for every sub-bar: prune the tape once here.
       Tape& pruned = size >= kParallelSize ? local : scratch.pool[depth];
       if (simplify(tape, scratch.ranges, pruned)) t = &pruned;
@@ -119,16 +121,12 @@ class BarCaster {
       // would narrow their start cost more than they save.
       for (int j = y0; j < y1; ++j) {
         if (t->code.size() == 1 && lone_concave_row(x0, x1, j, z0, *t, c, scratch)) continue;
-        for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch, w);
+        for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch);
       }
       return;
     }
     double z = front(box, z0, *t, c, scratch, lone_leaf, level_of(size));
-    if (z >= 1) {
-      ++c.bars_culled;
-      decided(x0, y0, size);
-      return;
-    }
+    if (z >= 1) return culled(x0, y0, size, c);
     const int h = size / 2;
     if (size >= kParallelSize) {
       tbb::task_group g;
@@ -191,7 +189,7 @@ class BarCaster {
 
   /// The seed's one-pixel bar: the first point inside along the ray from z0, then, where the surface
   /// hit is not opaque, the layers behind it composited front to back.
-  void pixel(int i, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s, Worker) {
+  void pixel(int i, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
     const double x = view_.pixel_x(i), y = view_.pixel_y(j);
     PixelProgram& p = s.pixel;
     bool restricted = false;
@@ -301,8 +299,15 @@ class BarCaster {
 
   enum class Solve { Root, None, Uncertain };
 
-  /// First z in [z0, zmax] where the quadratic q becomes >= 0, in closed form (the cancellation-free
-  /// pair of root formulas), certified: the span before the root minus d must bound negative and the
+  /// The roots r1 <= r2 of a z^2 + b z + k (a != 0, discriminant disc >= 0), by the
+  /// cancellation-free pair of formulas.
+  static void quadratic_roots(double a, double b, double k, double disc, double& r1, double& r2) {
+    const double t = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+    r1 = t / a, r2 = t != 0 ? k / t : r1;
+    if (r1 > r2) std::swap(r1, r2);
+  }
+
+  /// First z in [z0, zmax] where the quadratic q becomes >= 0, in closed form, certified: the span before the root minus d must bound negative and the
   /// root plus d must be inside (d: the tolerance in M depth); "None" is certified by bounding the
   /// whole span. Uncertain when rounding defeats the certificate.
   Solve solve_quadratic(const Poly1& q, double x, double y, double z0, double zmax, double& root, Counters& c) const {
@@ -317,9 +322,8 @@ class BarCaster {
     } else {
       double disc = b * b - 4 * a * k;
       if (disc < 0) return a < 0 ? none() : Solve::Uncertain;
-      double sq = std::sqrt(disc), t = -0.5 * (b + std::copysign(sq, b));
-      double r1 = t / a, r2 = t != 0 ? k / t : r1;
-      if (r1 > r2) std::swap(r1, r2);
+      double r1, r2;
+      quadratic_roots(a, b, k, disc, r1, r2);
       // Concave (a < 0): inside on [r1, r2], so from an outside z0 the entry is r1.
       // Convex (a > 0): inside outside (r1, r2), so from z0 within it the entry is r2.
       root = a < 0 ? r1 : r2;
@@ -382,8 +386,8 @@ class BarCaster {
         if (max_over(z0, 1) < 0) state[k] = 0;
         continue;
       }
-      const double sq = std::sqrt(disc), t = -0.5 * (b + std::copysign(sq, b));
-      const double r1 = t / a, r2 = t != 0 ? kk / t : r1, r = std::min(r1, r2);
+      double r, r2;
+      quadratic_roots(a, b, kk, disc, r, r2);
       if (r < z0 || r > 1) {
         if (max_over(z0, 1) < 0) state[k] = 0;
         continue;
@@ -397,7 +401,7 @@ class BarCaster {
     for (int k = 0; k < n; ++k) {
       const int i = x0 + k;
       if (state[k] < 0) {
-        pixel(i, j, z0, tape, c, s, Worker{c, s});
+        pixel(i, j, z0, tape, c, s);
         continue;
       }
       if (state[k] == 0) continue;
