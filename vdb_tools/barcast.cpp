@@ -14,8 +14,6 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
-#include <glm/matrix.hpp>
-
 #include "barcast/camera.h"
 #include "barcast/error.h"
 #include "barcast/image_output.h"
@@ -112,7 +110,7 @@ barcast::Aovs parse_aovs(const std::string& list, const std::string& output) {
 int run_render(const RenderArgs& a) {
   auto t0 = std::chrono::steady_clock::now();
   barcast::check_image_path(a.output);
-  parse_aovs(a.aovs, a.output);  // refuse a bad list before loading anything
+  const barcast::Aovs aovs = parse_aovs(a.aovs, a.output);  // a bad list is refused before loading
   barcast::Scene scene = barcast::load_scene(a.scene);
   if (!a.res.empty()) {
     int w = 0, h = 0;
@@ -125,22 +123,12 @@ int run_render(const RenderArgs& a) {
   barcast::ImageWriteOptions io;
   io.ocio_config = a.ocio, io.display = a.display, io.view = a.view;
   for (int c = 0; c < 3; ++c) io.background[c] = float(scene.background[c]);
-  {
-    // glm is column-major with column vectors, so its storage order is the row-vector (Imath)
-    // matrix written row by row: exactly what the EXR attributes hold.
-    barcast::View view(scene.camera, scene.width, scene.height);
-    glm::dmat4 to_camera = view.world_to_camera(), to_ndc = glm::inverse(view.m_to_world());
-    io.has_camera = true;
-    for (int k = 0; k < 16; ++k) {
-      io.world_to_camera[k] = float(to_camera[k / 4][k % 4]);
-      io.world_to_ndc[k] = float(to_ndc[k / 4][k % 4]);
-    }
-  }
+  io.set_camera(barcast::View(scene.camera, scene.width, scene.height));
   double load_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   ProgressBar bar(!a.quiet && isatty(2));
   barcast::RenderOptions opt;
-  opt.aovs = parse_aovs(a.aovs, a.output);
+  opt.aovs = aovs;
   opt.threads = a.threads;
   opt.tolerance = a.tolerance;
   opt.progress = [&](double f) { bar.update(f); };

@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <OpenColorIO/OpenColorIO.h>
+#include <glm/matrix.hpp>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -242,6 +243,17 @@ void write_with_oiio(const std::string& path, const fs::path& tmp, const char* p
 }  // namespace
 
 std::string resolve_ocio_config(const ImageWriteOptions& opt) { return choose_ocio_config(opt).path; }
+
+void ImageWriteOptions::set_camera(const View& view) {
+  // glm is column-major with column vectors, so its storage order is the row-vector (Imath) matrix
+  // written row by row: exactly what the EXR attributes hold.
+  const glm::dmat4 to_camera = view.world_to_camera(), to_screen = glm::inverse(view.m_to_world());
+  has_camera = true;
+  for (int k = 0; k < 16; ++k) {
+    world_to_camera[k] = float(to_camera[k / 4][k % 4]);
+    world_to_ndc[k] = float(to_screen[k / 4][k % 4]);
+  }
+}
 
 void check_image_path(const std::string& path) {
   format_for(path);

@@ -1,6 +1,7 @@
 #pragma once
 #include <string>
 
+#include "camera.h"
 #include "frame_buffer.h"
 
 namespace barcast {
@@ -18,6 +19,8 @@ struct ImageWriteOptions {
   bool has_camera = false;
   float world_to_camera[16] = {};
   float world_to_ndc[16] = {};
+  /// Fills the camera attributes from a view.
+  void set_camera(const View& view);
 };
 
 /// Writes `fb` to `path`, format chosen by extension (case-insensitive):
