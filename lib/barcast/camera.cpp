@@ -47,8 +47,6 @@ View::View(const Camera& cam, int width, int height) : cam_(cam), width_(width),
 
 glm::dmat4 View::world_to_camera() const { return glm::inverse(cam_to_world_); }
 
-double View::w_at(double x, double y, double z) const { return (h_ * glm::dvec4(x, y, z, 1)).w; }
-
 void View::pixel_ray(int i, int j, glm::dvec3& origin, glm::dvec3& dir) const {
   double x = pixel_x(i), y = pixel_y(j);
   origin = to_world(x, y, -1);

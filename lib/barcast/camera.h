@@ -47,8 +47,6 @@ class View {
     glm::dvec4 p = h_ * glm::dvec4(x, y, z, 1);
     return glm::dvec3(p) / p.w;
   }
-  /// W(m) = w0 + w1 z + wx x + wy y (zero slope terms for the standard cameras).
-  double w_at(double x, double y, double z) const;
 
   /// The world ray of a pixel centre: origin on the near plane, unit direction.
   void pixel_ray(int i, int j, glm::dvec3& origin, glm::dvec3& dir) const;

@@ -42,7 +42,6 @@ class PixelProgram {
   double value(double z) const;
   /// Evaluate -F instead of F (searching for where the ray leaves the scene).
   void set_negated(bool n) { negated_ = n; }
-  const Tape& tape() const { return *tape_; }
 
  private:
   friend class WorkScene;
