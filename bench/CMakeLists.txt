@@ -24,3 +24,25 @@ target_compile_options(bench_render PRIVATE -Wall -Wextra)
 add_executable(bench_bounds bench_bounds.cpp)
 target_link_libraries(bench_bounds PRIVATE barcast::barcast benchmark::benchmark)
 target_compile_options(bench_bounds PRIVATE -Wall -Wextra)
+
+# ---- Level-set peer: OpenVDB's LevelSetRayIntersector timed against the exact first crossing of
+# the trilinear interpolant (tests/exact/levelset_reference.cpp, reused from tests/ when configured),
+# and the benchmark level set (a procedural torus-knot mesh through tools::meshToLevelSet).
+if(NOT TARGET barcast_levelset_reference)
+  add_library(barcast_bench_levelset_reference STATIC ${PROJECT_SOURCE_DIR}/tests/exact/levelset_reference.cpp)
+  target_include_directories(barcast_bench_levelset_reference PUBLIC ${PROJECT_SOURCE_DIR}/tests/exact)
+  target_link_libraries(barcast_bench_levelset_reference PUBLIC OpenVDB::openvdb TBB::tbb glm::glm)
+  set(BARCAST_BENCH_LEVELSET_REFERENCE barcast_bench_levelset_reference)
+else()
+  set(BARCAST_BENCH_LEVELSET_REFERENCE barcast_levelset_reference)
+endif()
+
+add_library(barcast_levelset_peer STATIC levelset_peer.cpp)
+target_include_directories(barcast_levelset_peer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(barcast_levelset_peer PUBLIC ${BARCAST_BENCH_LEVELSET_REFERENCE} OpenVDB::openvdb TBB::tbb)
+target_compile_options(barcast_levelset_peer PRIVATE -Wall -Wextra)
+
+add_executable(bench_levelset_peer bench_levelset_peer.cpp)
+target_link_libraries(bench_levelset_peer PRIVATE barcast_levelset_peer CLI11::CLI11)
+target_compile_options(bench_levelset_peer PRIVATE -Wall -Wextra)
+# ---- end of the level-set peer block

@@ -27,6 +27,10 @@ barcast_fix_includes(OpenImageIO::OpenImageIO)
 find_package(OpenColorIO CONFIG REQUIRED PATHS /usr/share/cmake)
 barcast_fix_includes(OpenColorIO::OpenColorIO /usr/include)
 find_package(nlohmann_json CONFIG REQUIRED)
+# Debian ships OpenVDB's own find module, outside CMake's search path; it also needs Boost.IOStreams
+# (libboost-iostreams-dev), for delayed loading.
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(OpenVDB REQUIRED)
 if(BARCAST_BUILD_TOOLS)
   find_package(CLI11 CONFIG REQUIRED)
 endif()

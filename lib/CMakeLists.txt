@@ -1,6 +1,9 @@
 add_library(barcast
   barcast/camera.cpp
   barcast/frame_buffer.cpp
+  barcast/grid_bounds.cpp
+  barcast/grid_object.cpp
+  barcast/grid_ray.cpp
   barcast/freeform.cpp
   barcast/image_output.cpp
   barcast/poly1.cpp
@@ -10,6 +13,8 @@ add_library(barcast
   barcast/scene_json.cpp
   barcast/shading.cpp
   barcast/tape.cpp
+  barcast/vdb_file.cpp
+  barcast/vdb_scene.cpp
   barcast/work_scene.cpp
 )
 add_library(barcast::barcast ALIAS barcast)
@@ -17,7 +22,7 @@ target_include_directories(barcast PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(barcast
-  PUBLIC glm::glm TBB::tbb nlohmann_json::nlohmann_json
+  PUBLIC glm::glm TBB::tbb nlohmann_json::nlohmann_json OpenVDB::openvdb
   PRIVATE OpenImageIO::OpenImageIO OpenColorIO::OpenColorIO)
 target_compile_options(barcast PRIVATE -Wall -Wextra)
 # Where image_output finds barcast's OCIO config when $OCIO is unset: installed, else the source tree.

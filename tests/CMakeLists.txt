@@ -30,6 +30,7 @@ target_link_libraries(test_depth_exact PRIVATE barcast_exact_reference)
 
 barcast_test(test_scene_json test_scene_json.cpp)
 barcast_test(test_render test_render.cpp)
+barcast_test(test_vdb_file test_vdb_file.cpp)
 
 # The command line end to end: exit codes, messages, nothing written on failure.
 add_test(NAME cli_end_to_end
@@ -40,3 +41,19 @@ add_test(NAME cli_end_to_end
 add_test(NAME package_config
   COMMAND ${CMAKE_COMMAND} -E env BUILD_DIR=${PROJECT_BINARY_DIR} SOURCE_DIR=${PROJECT_SOURCE_DIR}
           bash ${CMAKE_CURRENT_SOURCE_DIR}/package_test.sh)
+
+# ---- Level-set reference (barcast::reference, tests/exact/levelset_reference.h): the exact first
+# crossing of a ray with the trilinear interpolant of an OpenVDB grid. No CGAL, so bench/ can build
+# the same source when the tests are off. Used by test_levelset_reference and bench_levelset_peer.
+add_library(barcast_levelset_reference STATIC exact/levelset_reference.cpp)
+target_include_directories(barcast_levelset_reference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/exact)
+target_link_libraries(barcast_levelset_reference PUBLIC OpenVDB::openvdb TBB::tbb glm::glm)
+target_compile_options(barcast_levelset_reference PRIVATE -Wall -Wextra)
+
+barcast_test(test_levelset_reference test_levelset_reference.cpp)
+target_link_libraries(test_levelset_reference PRIVATE barcast_levelset_reference)
+# ---- end of the level-set reference block
+
+# Object-arrays on OpenVDB: bounds conservativeness and depths against the level-set reference.
+barcast_test(test_grid test_grid.cpp)
+target_link_libraries(test_grid PRIVATE barcast_levelset_reference)

@@ -1,6 +1,7 @@
 /// The `barcast` command: thin front end over the library (render a scene, report stats).
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -10,6 +11,7 @@
 #include <mutex>
 #include <new>
 #include <sstream>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -19,6 +21,8 @@
 #include "barcast/image_output.h"
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
+#include "barcast/vdb_file.h"
+#include "barcast/vdb_scene.h"
 
 namespace {
 
@@ -77,11 +81,96 @@ class ProgressBar {
 };
 
 struct RenderArgs {
-  std::string scene, output, res, stats, ocio, display, view, aovs;
+  std::string scene, output, positional_output, res, stats, ocio, display, view, aovs;
   int threads = 0;
   double tolerance = -1;
   bool quiet = false;
+  // vdb_render's options, for .vdb inputs (strings are parsed like vdb_render's "X,Y,Z").
+  std::string camera, translate, rotate, lookat, up, name;
+  double fov = 0, focal = 0, aperture = 0, frame = 0, near = 0, far = 0, isovalue = 0;
+  std::vector<std::string> volume_options;  ///< -absorb, -scatter, ...: fog volumes only
 };
+
+/// vdb_render's single-dash long options, spelled the CLI11 way (and its short -t, -r, -cpus).
+void translate_vdb_render_options(std::vector<std::string>& args) {
+  static const char* kLong[] = {"res",    "translate", "rotate",   "lookat", "up",     "fov",      "focal",
+                                "aperture", "near",    "far",      "name",   "isovalue", "camera", "frame",
+                                "absorb", "scatter",   "step",     "shadowstep", "cutoff", "gain", "light"};
+  for (std::string& a : args) {
+    if (a == "-t") a = "--translate";
+    else if (a == "-r") a = "--rotate";
+    else if (a == "-cpus") a = "--threads";
+    else
+      for (const char* k : kLong)
+        if (a == std::string("-") + k) a = std::string("--") + k;
+  }
+}
+
+/// "X,Y,Z" as vdb_render reads it: one number sets all three.
+glm::dvec3 parse_vec3(const std::string& option, const std::string& s) {
+  std::vector<double> v;
+  std::stringstream in(s);
+  for (std::string item; std::getline(in, item, ',');) {
+    try {
+      size_t used = 0;
+      v.push_back(std::stod(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      throw Error("--" + option + " " + s + ": expected X,Y,Z");
+    }
+  }
+  if (v.size() == 1) return glm::dvec3(v[0]);
+  if (v.size() != 3) throw Error("--" + option + " " + s + ": expected X,Y,Z");
+  return {v[0], v[1], v[2]};
+}
+
+bool is_vdb(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+  return ext == ".vdb";
+}
+
+/// WIDTHxHEIGHT (vdb_render also takes WIDTH,HEIGHT).
+void parse_res(const std::string& res, int& width, int& height) {
+  int w = 0, h = 0;
+  char x = 0;
+  std::istringstream in(res);
+  if (!(in >> w >> x >> h) || (x != 'x' && x != 'X' && x != ',') || w < 1 || h < 1 || w > (1 << 15) || h > (1 << 15) ||
+      !in.eof())
+    throw Error("--res " + res + ": expected WIDTHxHEIGHT, e.g. 1920x1080");
+  width = w, height = h;
+}
+
+barcast::Scene load_input(const RenderArgs& a) {
+  if (!is_vdb(a.scene)) {
+    for (const auto& [given, option] : {std::pair{!a.camera.empty(), "camera"}, {!a.translate.empty(), "translate"},
+                                        {!a.rotate.empty(), "rotate"}, {!a.lookat.empty(), "lookat"}, {!a.up.empty(), "up"},
+                                        {!a.name.empty(), "name"}, {a.fov > 0, "fov"}, {a.focal > 0, "focal"},
+                                        {a.aperture > 0, "aperture"}, {a.frame > 0, "frame"}, {a.near > 0, "near"},
+                                        {a.far > 0, "far"}, {a.isovalue != 0, "isovalue"}, {!a.volume_options.empty(), "absorb"}})
+      if (given) throw Error(std::string("--") + option + ": only for .vdb inputs (a JSON scene sets its own camera and objects)");
+    barcast::Scene scene = barcast::load_scene(a.scene);
+    if (!a.res.empty()) parse_res(a.res, scene.width, scene.height);
+    return scene;
+  }
+  barcast::VdbRenderOptions o;
+  if (!a.res.empty()) parse_res(a.res, o.width, o.height);
+  if (!a.camera.empty()) o.camera = a.camera;
+  if (!a.translate.empty()) o.translate = parse_vec3("translate", a.translate);
+  if (!a.rotate.empty()) o.rotate = parse_vec3("rotate", a.rotate), o.has_rotate = true;
+  if (!a.lookat.empty()) o.lookat = parse_vec3("lookat", a.lookat), o.has_lookat = true;
+  if (!a.up.empty()) o.up = parse_vec3("up", a.up);
+  if (a.fov > 0 && a.focal > 0) throw Error("specify --fov or --focal, but not both");
+  if (a.fov > 0) o.fov = a.fov;
+  if (a.focal > 0) o.focal = a.focal;
+  if (a.aperture > 0) o.aperture = a.aperture;
+  if (a.frame > 0) o.frame = a.frame;
+  if (a.near > 0) o.near = a.near;
+  if (a.far > 0) o.far = a.far;
+  o.name = a.name;
+  o.isovalue = a.isovalue;
+  return barcast::scene_from_vdb(a.scene, o);
+}
 
 /// --aovs: a comma-separated subset of rgba,z,n,p,id; empty means all for EXR, rgba otherwise.
 barcast::Aovs parse_aovs(const std::string& list, const std::string& output) {
@@ -107,19 +196,15 @@ barcast::Aovs parse_aovs(const std::string& list, const std::string& output) {
   return a;
 }
 
-int run_render(const RenderArgs& a) {
+int run_render(RenderArgs a) {
   auto t0 = std::chrono::steady_clock::now();
+  if (!a.output.empty() && !a.positional_output.empty())
+    throw Error("two outputs given (" + a.output + " and " + a.positional_output + "); give one");
+  if (a.output.empty()) a.output = a.positional_output;
+  if (a.output.empty()) throw Error("no output image given (-o OUT, or as the second argument like vdb_render)");
   barcast::check_image_path(a.output);
   const barcast::Aovs aovs = parse_aovs(a.aovs, a.output);  // a bad list is refused before loading
-  barcast::Scene scene = barcast::load_scene(a.scene);
-  if (!a.res.empty()) {
-    int w = 0, h = 0;
-    char x = 0;
-    std::istringstream in(a.res);
-    if (!(in >> w >> x >> h) || (x != 'x' && x != 'X') || w < 1 || h < 1 || w > (1 << 15) || h > (1 << 15) || !in.eof())
-      throw Error("--res " + a.res + ": expected WIDTHxHEIGHT, e.g. 1920x1080");
-    scene.width = w, scene.height = h;
-  }
+  barcast::Scene scene = load_input(a);
   barcast::ImageWriteOptions io;
   io.ocio_config = a.ocio, io.display = a.display, io.view = a.view;
   for (int c = 0; c < 3; ++c) io.background[c] = float(scene.background[c]);
@@ -168,6 +253,16 @@ int run_render(const RenderArgs& a) {
   return 0;
 }
 
+/// `barcast info`: the grids of a .vdb file, from its metadata alone.
+int run_info(const std::string& path, bool json) {
+  const std::vector<barcast::VdbGridInfo> grids = barcast::read_vdb_info(path);
+  if (json)
+    std::cout << nlohmann::json{{"file", path}, {"grids", barcast::info_json(grids)}}.dump(2) << "\n";
+  else
+    std::cout << barcast::format_info(path, grids);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -175,9 +270,10 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   RenderArgs ra;
   CLI::App* render = app.add_subcommand("render", "Render a JSON scene to an image (.exr AOVs or display-referred .png/.tif/.jpg)");
-  render->add_option("scene", ra.scene, "Scene file (.json, see docs/scene-format.md)")->required();
-  render->add_option("-o,--output", ra.output, "Output image: .exr (R,G,B,A,Z,N,P,id float channels) or .png/.tif/.jpg")->required();
-  render->add_option("--res", ra.res, "Image size WIDTHxHEIGHT (default: the scene's)");
+  render->add_option("scene", ra.scene, "Scene file (.json, see docs/scene-format.md) or a .vdb file (its level set, framed as vdb_render does)")->required();
+  render->add_option("output", ra.positional_output, "Output image, as vdb_render takes it (or -o)");
+  render->add_option("-o,--output", ra.output, "Output image: .exr (R,G,B,A,Z,N,P,id float channels) or .png/.tif/.jpg");
+  render->add_option("--res", ra.res, "Image size WIDTHxHEIGHT (default: the scene's; 1920x1080 for .vdb)");
   render->add_option("--threads", ra.threads, "Worker threads (default: all cores); the image does not depend on it")
       ->check(CLI::NonNegativeNumber);
   render->add_option("--tolerance", ra.tolerance, "Depth tolerance along the ray in world units (default: the scene's)")
@@ -190,12 +286,40 @@ int main(int argc, char** argv) {
   render->add_option("--display", ra.display, "OCIO display (default: the config's default)");
   render->add_option("--view", ra.view, "OCIO view (default: the display's default)");
   render->add_flag("-q,--quiet", ra.quiet, "No progress bar or summary on stderr");
+  // vdb_render's options (single-dash spellings work too: -res, -translate, -lookat, ...).
+  const std::string vdb = ".vdb input (vdb_render's meaning)";
+  render->add_option("--camera", ra.camera, "Camera type, persp[ective] or ortho[graphic] (default: perspective); " + vdb)->group("vdb_render options");
+  render->add_option("-t,--translate", ra.translate, "Camera position X,Y,Z (default: 0,0,0); " + vdb)->group("vdb_render options");
+  render->add_option("-r,--rotate", ra.rotate, "Camera rotation in degrees about X, then Y, then Z; " + vdb)->group("vdb_render options");
+  render->add_option("--lookat", ra.lookat, "Point the camera at X,Y,Z (default: the centre of the grid's active voxels); " + vdb)->group("vdb_render options");
+  render->add_option("--up", ra.up, "Up vector with --lookat (default: 0,1,0); " + vdb)->group("vdb_render options");
+  render->add_option("--fov", ra.fov, "Horizontal field of view in degrees (default: from focal and aperture, 44.8); " + vdb)->group("vdb_render options")->check(CLI::Range(0.001, 179.0));
+  render->add_option("--focal", ra.focal, "Focal length in mm (default: 50); " + vdb)->group("vdb_render options")->check(CLI::PositiveNumber);
+  render->add_option("--aperture", ra.aperture, "Horizontal aperture in mm (default: 41.2152); " + vdb)->group("vdb_render options")->check(CLI::PositiveNumber);
+  render->add_option("--frame", ra.frame, "Orthographic frame width in world units (default: 1); " + vdb)->group("vdb_render options")->check(CLI::PositiveNumber);
+  render->add_option("--near", ra.near, "Near plane depth (default: 0.001); " + vdb)->group("vdb_render options")->check(CLI::PositiveNumber);
+  render->add_option("--far", ra.far, "Far plane depth (default: none; the grid's bounds limit it); " + vdb)->group("vdb_render options")->check(CLI::PositiveNumber);
+  render->add_option("--name", ra.name, "Grid to render (default: the first float grid); " + vdb)->group("vdb_render options");
+  render->add_option("--isovalue", ra.isovalue, "Level-set isovalue in world units (default: 0); " + vdb)->group("vdb_render options");
+  for (const char* o : {"--absorb", "--scatter", "--step", "--shadowstep", "--cutoff", "--gain", "--light"})
+    render->add_option(o, ra.volume_options, "Fog-volume option of vdb_render (fog volumes are not rendered yet; level sets ignore it, as vdb_render does)")
+        ->group("vdb_render options")->expected(1)->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  // barcast info FILE.vdb [--json]
+  std::string info_file;
+  bool info_as_json = false;
+  CLI::App* info = app.add_subcommand("info", "Describe the grids of a .vdb file from its metadata (no voxels are read)");
+  info->add_option("file", info_file, "The .vdb file")->required();
+  info->add_flag("--json", info_as_json, "Print JSON ({\"file\", \"grids\": [...]}) instead of a table");
+  std::vector<std::string> args(argv + 1, argv + argc);
+  translate_vdb_render_options(args);
+  std::reverse(args.begin(), args.end());  // CLI11 takes a vector in reverse order
   try {
-    app.parse(argc, argv);
+    app.parse(args);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   try {
+    if (*info) return run_info(info_file, info_as_json);
     if (*render) return run_render(ra);
   } catch (const Error& e) {
     std::cerr << "barcast: error: " << e.what() << "\n";

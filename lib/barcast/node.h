@@ -1,12 +1,14 @@
 #pragma once
 /// The scene tree as the user describes it: primitives in their own frames, CSG constructors over
 /// children, and an affine transform on every node that applies to its whole subtree.
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <glm/mat4x4.hpp>
 
 #include "freeform.h"
+#include "grid_object.h"
 #include "polynomial.h"
 #include "quadric.h"
 
@@ -16,6 +18,7 @@ enum class NodeKind {
   Quadric,        ///< any quadric, including the named primitives (sphere, cylinder, ...)
   Polynomial,     ///< algebraic surface of any degree
   Freeform,       ///< base quadric + perturbations
+  Grid,           ///< object-array: an OpenVDB float grid (level set or fog volume)
   Union,          ///< max of children
   Intersection,   ///< min of children
   Difference,     ///< first child minus the others: min(f0, -f1, ...)
@@ -31,6 +34,7 @@ struct Node {
   Quadric quadric;
   Polynomial polynomial;
   Freeform freeform;
+  std::shared_ptr<const GridObject> grid;
   std::vector<Node> children;
   double alpha = 0, a0 = 0, a1 = 1, a2 = 1;  ///< R-function parameter; blend a0, a1, a2
   glm::dmat4 to_parent{1.0};  ///< affine map of this node's frame into its parent's

@@ -24,10 +24,12 @@ constexpr int kLevels = 16;
 struct Counters {
   uint64_t hit_pixels = 0, bar_tests = 0, depth_steps = 0, point_evals = 0, bars_culled = 0;
   uint64_t unreachable = 0;
+  uint64_t grid_tests = 0, grid_tests_above_leaf = 0;
   uint64_t level_instructions[kLevels] = {}, level_tests[kLevels] = {};  ///< by log2 of the bar size
-  void tested(const Tape& t, int level) {
+  void tested(const Tape& t, int level, const TapeRanges& r) {
     ++bar_tests;
     ++level_tests[level], level_instructions[level] += t.code.size();
+    if (r.grid_depth >= 0) ++grid_tests, grid_tests_above_leaf += r.grid_depth < 3;
   }
 };
 
@@ -39,8 +41,11 @@ constexpr int kMaxDepth = 32;
 constexpr double kSlabPerWidth = 0.5;
 // Empty slabs a bar steps over evenly before it starts to gallop (see front()).
 constexpr int kEvenSteps = 2;
-// Bars at most this wide over quadrics go straight to their pixels (see bar()).
+// Bars at most this wide over quadrics, or over one grid, go straight to their pixels (see bar()):
+// their rays are solved exactly (quadrics) or walked cell by cell (grids) for less than the slab
+// tests that would narrow their start.
 constexpr int kQuadricBlock = 8;
+constexpr int kGridBlock = 2;
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;
@@ -110,7 +115,7 @@ class BarCaster {
     const Tape* t = &tape;
     if (!lone_leaf) {
       ws_.bound(tape, box, scratch.ranges);
-      c.tested(tape, level_of(size));
+      c.tested(tape, level_of(size), scratch.ranges);
       if (scratch.ranges.slot.back().negative()) return culled(x0, y0, size, c);
       // Decisions over the whole column hold for every sub-bar: prune the tape once here.
       Tape& pruned = size >= kParallelSize ? local : scratch.pool[depth];
@@ -123,6 +128,11 @@ class BarCaster {
         if (t->code.size() == 1 && lone_concave_row(x0, x1, j, z0, *t, c, scratch)) continue;
         for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch);
       }
+      return;
+    }
+    if (size <= kGridBlock && lone_grid(*t)) {
+      for (int j = y0; j < y1; ++j)
+        for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch);
       return;
     }
     double z = front(box, z0, *t, c, scratch, lone_leaf, level_of(size));
@@ -158,7 +168,7 @@ class BarCaster {
     for (int empty = 0; z < 1;) {
       box.lo[2] = z, box.hi[2] = std::min(1.0, z + std::max(step, min_span(z)));
       ws_.bound(t, box, s.ranges);
-      c.tested(t, level);
+      c.tested(t, level, s.ranges);
       if (s.ranges.slot.back().negative()) {
         z = box.hi[2];
         if (++empty < kEvenSteps) continue;
@@ -166,7 +176,7 @@ class BarCaster {
           column_untested = false;
           box.lo[2] = z, box.hi[2] = 1;
           ws_.bound(t, box, s.ranges);
-          c.tested(t, level);
+          c.tested(t, level, s.ranges);
           if (s.ranges.slot.back().negative()) return 1;
         }
         if (!shrinking) step *= 2;
@@ -198,7 +208,13 @@ class BarCaster {
       return p;
     };
     RayHit h;
-    if (!(quadric_union(tape) && quadrics(x, y, z0, tape, c, h))) h = search(program(), tape, x, y, z0, false, c, s);
+    if (lone_grid(tape)) {
+      ++c.depth_steps;
+      h.found = program().lone_grid_entry(z0, 1, tol_, h.z);
+      h.surface = &tape.code[0];
+    } else if (!(quadric_union(tape) && quadrics(x, y, z0, tape, c, h))) {
+      h = search(program(), tape, x, y, z0, false, c, s);
+    }
     if (!h.found) return;
     ++c.hit_pixels;
     Surface first = shade(x, y, h, tape, s);
@@ -285,6 +301,8 @@ class BarCaster {
     c.unreachable += unreachable;
     return h;
   }
+
+  static bool lone_grid(const Tape& t) { return t.code.size() == 1 && t.code[0].op == Op::Grid; }
 
   /// Whether a tape is one quadric, or a sign-only union of quadrics: then every ray's first hit is
   /// the nearest of its quadrics' first hits, each a quadratic solved in closed form.
@@ -593,6 +611,7 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
       s.hit_pixels += c.hit_pixels, s.bar_tests += c.bar_tests, s.depth_steps += c.depth_steps;
       s.point_evals += c.point_evals, s.bars_culled += c.bars_culled;
       s.unreachable_tolerance += c.unreachable;
+      s.grid_bar_tests += c.grid_tests, s.grid_bar_tests_above_leaf += c.grid_tests_above_leaf;
     }
     for (int l = 0; l < kLevels; ++l) {
       uint64_t tests = 0, instr = 0;

@@ -1,9 +1,12 @@
 #include "scene_json.h"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
+#include <memory>
+#include <tuple>
 #include <set>
 #include <sstream>
 
@@ -11,6 +14,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "error.h"
+#include "vdb_scene.h"
 
 namespace barcast {
 
@@ -152,6 +156,15 @@ Quadric q_from(std::array<double, 10> c) { return Quadric::from_coefficients(c);
 struct Parser {
   const std::string& source;
   std::map<std::string, int> materials;
+  /// Grids already loaded (file, grid, isovalue): a grid used twice is read once.
+  std::map<std::tuple<std::string, std::string, double>, std::shared_ptr<const GridObject>> grids = {};
+
+  /// A .vdb path as written in the scene: relative to the scene file's folder.
+  std::string resolve(const std::string& file) const {
+    std::filesystem::path p(file);
+    if (p.is_absolute()) return file;
+    return (std::filesystem::path(source).parent_path() / p).lexically_normal().string();
+  }
 
   static constexpr const char* kCommon[] = {"type", "material", "id", "transform", "name"};
 
@@ -347,6 +360,21 @@ struct Parser {
         p.expect_object({"weight", "support"});
         n.freeform.perturbations.push_back({p["weight"].number(), quadric_of(p["support"])});
       }
+    } else if (type == "levelset") {
+      common(v, n, {"file", "grid", "isovalue"});
+      n.kind = NodeKind::Grid;
+      const std::string file = resolve(v["file"].string());
+      const std::string grid = v.has("grid") ? v["grid"].string() : "";
+      const double iso = v.has("isovalue") ? v["isovalue"].number() : 0.0;
+      auto& slot = grids[{file, grid, iso}];
+      if (!slot) {
+        try {
+          slot = load_level_set(file, grid, iso);
+        } catch (const Error& e) {
+          v["file"].fail(e.what());
+        }
+      }
+      n.grid = slot;
     } else if (type == "polynomial") {
       common(v, n, {"terms", "inside"});
       Value ts = v["terms"];

@@ -73,6 +73,7 @@ struct Simplifier {
       case Op::Const:
       case Op::Quadric:
       case Op::Polynomial:
+      case Op::Grid:
         return emit(ins);
       case Op::Freeform: {
         Instr n = ins;

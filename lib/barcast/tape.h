@@ -13,7 +13,7 @@
 
 namespace barcast {
 
-enum class Op : uint8_t { Const, Quadric, Polynomial, Freeform, Max, Min, Neg, RUnion, RInter, Blend };
+enum class Op : uint8_t { Const, Quadric, Polynomial, Freeform, Grid, Max, Min, Neg, RUnion, RInter, Blend };
 
 struct Instr {
   Op op = Op::Const;
@@ -37,6 +37,7 @@ struct Tape {
 struct TapeRanges {
   std::vector<Interval> slot;
   std::vector<uint8_t> perturbation_active;
+  int grid_depth = -1;  ///< deepest VDB tree level a grid leaf's bound read (3: leaf nodes); -1 no grid
 };
 
 /// Builds `out` from `in` keeping only what can matter within the region `r` was computed over.

@@ -14,6 +14,26 @@ Interval power(Interval x, int k) {  // x > 0
   for (int i = 0; i < k; ++i) r = r * x;
   return r;
 }
+
+/// The voxels whose values the trilinear interpolant reads anywhere in the M box: the index-space
+/// hull of the box's corners (a projective image of a box in front of the camera is the hull of the
+/// corners' images), widened for rounding, each cell's upper corner included.
+openvdb::CoordBBox index_box(const glm::dmat4& m_to_index, const Box3& b) {
+  glm::dvec3 lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
+  for (int k = 0; k < 8; ++k) {
+    glm::dvec4 u = m_to_index * glm::dvec4(k & 1 ? b.hi[0] : b.lo[0], k & 2 ? b.hi[1] : b.lo[1], k & 4 ? b.hi[2] : b.lo[2], 1);
+    glm::dvec3 p = glm::dvec3(u) / u.w;
+    lo = glm::min(lo, p), hi = glm::max(hi, p);
+  }
+  constexpr double kLimit = double(1 << 30);
+  auto c = [&](double v, double pad) { return int(std::floor(std::clamp(v + pad, -kLimit, kLimit))); };
+  openvdb::Coord a, z;
+  for (int i = 0; i < 3; ++i) {
+    const double pad = 1e-9 * (1 + std::max(std::fabs(lo[i]), std::fabs(hi[i])));
+    a[i] = c(lo[i], -pad), z[i] = c(hi[i], pad) + 1;
+  }
+  return {a, z};
+}
 }  // namespace
 
 WorkScene::WorkScene(const Node& root, const View& view) : m_to_world_(view.m_to_world()) {
@@ -63,6 +83,19 @@ uint32_t WorkScene::add_leaf(const Node& n, const glm::dmat4& to_world, int mate
       ins.b = uint32_t(n.freeform.perturbations.size());
       for (uint32_t k = 0; k < ins.b; ++k) tape_.args.push_back(k);
       break;
+    case NodeKind::Grid: {
+      // Grid values are true values of F in every evaluator (no W factor to undo).
+      l.kind = ins.op = Op::Grid;
+      l.index = int(grid_.size());
+      l.w_power = 0;
+      GridLeaf gl;
+      gl.object = n.grid.get();
+      gl.world_to_index = n.grid->local_to_index() * l.world_to_local;
+      gl.m_to_index = gl.world_to_index * m_to_world_;
+      gl.gradient_to_world = glm::transpose(glm::dmat3(gl.world_to_index));
+      grid_.push_back(gl);
+      break;
+    }
     default:
       throw std::logic_error("add_leaf: not a leaf");
   }
@@ -122,6 +155,7 @@ uint32_t WorkScene::compile(const Node& n, const glm::dmat4& parent_to_world, in
     case NodeKind::Quadric:
     case NodeKind::Polynomial:
     case NodeKind::Freeform:
+    case NodeKind::Grid:
       return add_leaf(n, to_world, material, id, value);
     case NodeKind::Union:
       return nary(Op::Max, false);
@@ -146,6 +180,7 @@ uint32_t WorkScene::compile(const Node& n, const glm::dmat4& parent_to_world, in
 void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
   out.slot.resize(t.code.size());
   out.perturbation_active.resize(t.args.size());
+  out.grid_depth = -1;
   Interval inv_w(1.0);
   if (projective_) {
     Interval w = Interval(w_[3]) + w_[0] * box.axis(0) + w_[1] * box.axis(1) + w_[2] * box.axis(2);
@@ -155,6 +190,13 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
     const Instr& ins = t.code[s];
     Interval r;
     switch (ins.op) {
+      case Op::Grid: {
+        const GridLeaf& g = grid_[size_t(leaves_[ins.leaf].index)];
+        GridBounds::Query q;
+        r = g.object->bounds().range(index_box(g.m_to_index, box), !ins.value, &q);
+        out.grid_depth = std::max(out.grid_depth, q.deepest);
+        break;
+      }
       case Op::Quadric:
       case Op::Polynomial:
       case Op::Freeform: {
@@ -196,13 +238,24 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
   out.w0_ = w_[3] + w_[0] * x + w_[1] * y;
   out.w1_ = w_[2];
   out.poly_.resize(t.code.size());
+  out.grid_.resize(t.code.size());
+  out.grid_index_.resize(t.code.size());
+  if (out.accessors_.size() < grid_.size()) out.accessors_.resize(grid_.size());
   out.terms_at_.resize(t.code.size());
   out.terms_.clear();
   out.iv_.resize(t.code.size());
   out.v_.resize(t.code.size());
   for (size_t s = 0; s < t.code.size(); ++s) {
     const Instr& ins = t.code[s];
-    if (ins.op == Op::Quadric) {
+    if (ins.op == Op::Grid) {
+      const int gi = leaves_[ins.leaf].index;
+      const GridLeaf& g = grid_[size_t(gi)];
+      const glm::dvec4 m0(x, y, 0, 1);
+      out.grid_[s] = GridRay(*g.object, g.m_to_index * m0, g.m_to_index[2], m_to_world_ * m0, m_to_world_[2]);
+      out.grid_index_[s] = gi;
+      if (!out.accessors_[size_t(gi)] || &out.accessors_[size_t(gi)]->tree() != &g.object->grid().tree())
+        out.accessors_[size_t(gi)] = std::make_unique<GridAccessor>(g.object->accessor());
+    } else if (ins.op == Op::Quadric) {
       quadric_m_[leaves_[ins.leaf].index].along_z(x, y, out.poly_[s]);
     } else if (ins.op == Op::Polynomial) {
       poly_m_[leaves_[ins.leaf].index].along_z(x, y, out.poly_[s]);
@@ -227,13 +280,16 @@ Interval perturbation_value(Interval q) { return perturbation_range(q); }
 double power(double x, int k) { return std::pow(x, k); }
 }  // namespace
 
-template <class V, class Poly>
-V PixelProgram::run(Poly poly, V inv_w, std::vector<V>& slots) const {
+template <class V, class Poly, class Grid>
+V PixelProgram::run(Poly poly, Grid grid, V inv_w, std::vector<V>& slots) const {
   const Tape& t = *tape_;
   for (size_t s = 0; s < t.code.size(); ++s) {
     const Instr& ins = t.code[s];
     V r;
     switch (ins.op) {
+      case Op::Grid:
+        r = grid(s, ins);
+        break;
       case Op::Quadric:
       case Op::Polynomial:
       case Op::Freeform: {
@@ -264,19 +320,37 @@ Interval PixelProgram::bound(double za, double zb) const {
     return negated_ ? -r : r;
   }
   Interval inv_w = projective_ ? reciprocal(Interval(w0_) + w1_ * Interval(za, zb)) : Interval(1.0);
-  return run<Interval>([&](const Poly1& p) { return p.bound(za, zb); }, inv_w, iv_);
+  return run<Interval>([&](const Poly1& p) { return p.bound(za, zb); },
+                       [&](size_t s, const Instr& ins) { return grid_[s].bound(za, zb, !ins.value, accessor(s)); },
+                       inv_w, iv_);
 }
 
 double PixelProgram::value(double z) const {
   if (lone_polynomial_) return negated_ ? -poly_[0].eval(z) : poly_[0].eval(z);
   double inv_w = projective_ ? 1.0 / (w0_ + w1_ * z) : 1.0;
-  return run<double>([&](const Poly1& p) { return p.eval(z); }, inv_w, v_);
+  return run<double>([&](const Poly1& p) { return p.eval(z); },
+                     [&](size_t s, const Instr&) { return grid_[s].value(z, accessor(s)); }, inv_w, v_);
+}
+
+GridAccessor& PixelProgram::accessor(size_t s) const { return *accessors_[size_t(grid_index_[s])]; }
+
+bool PixelProgram::lone_grid_entry(double z0, double z1, double tolerance, double& z) const {
+  return grid_[0].first_entry(z0, z1, tolerance, accessor(0), z);
 }
 
 WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3& p) const {
   const Leaf& l = leaves_[ins.leaf];
-  glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
   PointSample r;
+  r.leaf = int(ins.leaf);
+  if (ins.op == Op::Grid) {
+    const GridLeaf& gl = grid_[size_t(l.index)];
+    GridAccessor a = gl.object->accessor();
+    const glm::dvec3 ijk = glm::dvec3(gl.world_to_index * glm::dvec4(p, 1));
+    r.value = gl.object->value(a, ijk);
+    r.gradient = gl.gradient_to_world * gl.object->gradient(a, ijk);
+    return r;
+  }
+  glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
   glm::dvec3 g;
   if (ins.op == Op::Quadric) {
     r.value = quadric_local_[l.index].eval(x), g = quadric_local_[l.index].gradient(x);
@@ -286,13 +360,13 @@ WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3
     r.value = freeform_local_[l.index].eval(x), g = freeform_local_[l.index].gradient(x);
   }
   r.gradient = l.gradient_to_world * g;
-  r.leaf = int(ins.leaf);
   return r;
 }
 
 glm::dvec3 WorkScene::gradient_world(const Instr& ins, const glm::dvec3& p) const {
   const Leaf& l = leaves_[ins.leaf];
   if (ins.op == Op::Quadric) return quadric_world_[l.index].gradient(p);
+  if (ins.op == Op::Grid) return sample_leaf(ins, p).gradient;
   glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
   glm::dvec3 g = ins.op == Op::Polynomial ? poly_local_[l.index].gradient(x) : freeform_local_[l.index].gradient(x);
   return l.gradient_to_world * g;
@@ -312,6 +386,7 @@ WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& 
       case Op::Quadric:
       case Op::Polynomial:
       case Op::Freeform:
+      case Op::Grid:
         r = sample_leaf(ins, p);
         break;
       case Op::Max:

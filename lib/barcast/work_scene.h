@@ -8,6 +8,7 @@
 /// In M a leaf's raw function is its local function times W(m)^k (k = 2 for quadrics and freeforms,
 /// the degree for polynomials): same sign, different size. Sign-only instructions use the raw value;
 /// where a consumer needs the true value (blends) the evaluators multiply by W^-k.
+#include <memory>
 #include <vector>
 
 #include <glm/mat3x3.hpp>
@@ -16,6 +17,7 @@
 #include "box.h"
 #include "camera.h"
 #include "freeform.h"
+#include "grid_ray.h"
 #include "node.h"
 #include "poly1.h"
 #include "polynomial.h"
@@ -25,7 +27,7 @@
 namespace barcast {
 
 struct Leaf {
-  Op kind;                    ///< Quadric, Polynomial or Freeform
+  Op kind;                    ///< Quadric, Polynomial, Freeform or Grid
   int index;                  ///< into the WorkScene array of that kind
   int w_power;                ///< k: raw value in M = true value * W^k
   int material;
@@ -42,6 +44,8 @@ class PixelProgram {
   double value(double z) const;
   /// Evaluate -F instead of F (searching for where the ray leaves the scene).
   void set_negated(bool n) { negated_ = n; }
+  /// For a tape that is one grid leaf: its first entry in [z0, z1] (see GridRay::first_entry).
+  bool lone_grid_entry(double z0, double z1, double tolerance, double& z) const;
 
  private:
   friend class WorkScene;
@@ -50,11 +54,16 @@ class PixelProgram {
     Poly1 support;
   };
   /// One pass over the tape, in intervals or in doubles: `poly` evaluates a leaf's restriction.
-  template <class V, class Poly>
-  V run(Poly poly, V inv_w, std::vector<V>& slots) const;
+  template <class V, class Poly, class Grid>
+  V run(Poly poly, Grid grid, V inv_w, std::vector<V>& slots) const;
+  GridAccessor& accessor(size_t s) const;
 
   const Tape* tape_ = nullptr;
   std::vector<Poly1> poly_;        ///< per instruction (leaves only)
+  std::vector<GridRay> grid_;      ///< per instruction (grid leaves only)
+  std::vector<int> grid_index_;    ///< per instruction: the WorkScene grid of a grid leaf
+  /// Per WorkScene grid, this thread's accessor (made on first use, kept across pixels).
+  mutable std::vector<std::unique_ptr<GridAccessor>> accessors_;
   std::vector<uint32_t> terms_at_; ///< per instruction: first freeform term
   std::vector<Term> terms_;
   bool projective_ = false, negated_ = false;
@@ -74,6 +83,7 @@ class WorkScene {
   /// A quadric leaf as mapped into M (raw: the local quadric times W^2).
   const Quadric& quadric_in_m(const Instr& leaf) const { return quadric_m_[leaves_[leaf.leaf].index]; }
   size_t leaf_count() const { return leaves_.size(); }
+  size_t grid_count() const { return grid_.size(); }
 
   /// Conservative ranges of every instruction of `t` over `box`.
   void bound(const Tape& t, const Box3& box, TapeRanges& out) const;
@@ -103,6 +113,12 @@ class WorkScene {
   std::vector<Quadric> quadric_m_, quadric_local_, quadric_world_;
   std::vector<Polynomial> poly_m_, poly_local_;
   std::vector<Freeform> freeform_m_, freeform_local_;
+  struct GridLeaf {
+    const GridObject* object;
+    glm::dmat4 m_to_index, world_to_index;
+    glm::dmat3 gradient_to_world;  ///< index-space gradients to world space
+  };
+  std::vector<GridLeaf> grid_;
   glm::dmat4 m_to_world_;
   double w_[4];  ///< W(m) = w_[0] x + w_[1] y + w_[2] z + w_[3]
   bool projective_;

@@ -1,0 +1,265 @@
+#include "grid_bounds.h"
+
+#include <algorithm>
+#include <limits>
+
+#include <oneapi/tbb/blocked_range.h>
+#include <oneapi/tbb/parallel_for.h>
+
+namespace barcast {
+
+namespace {
+
+using openvdb::Coord;
+using openvdb::CoordBBox;
+using RootT = openvdb::FloatTree::RootNodeType;
+using TopT = RootT::ChildNodeType;
+using MidT = TopT::ChildNodeType;
+
+using Volume = unsigned __int128;
+Volume volume(const CoordBBox& b) {
+  return Volume(uint64_t(int64_t(b.max().x()) - b.min().x() + 1)) * uint64_t(int64_t(b.max().y()) - b.min().y() + 1) *
+         uint64_t(int64_t(b.max().z()) - b.min().z() + 1);
+}
+
+CoordBBox intersection(CoordBBox a, const CoordBBox& b) {
+  a.intersect(b);
+  return a;
+}
+
+/// Fills a node's slots from its table: tile values, or the range of the child at `child_index(c)`.
+template <class NodeT, class ChildRange>
+void fill_slots(const NodeT& node, std::vector<float>& lo, std::vector<float>& hi, std::vector<int32_t>& child,
+                float& node_lo, float& node_hi, ChildRange child_range) {
+  constexpr size_t n = NodeT::NUM_VALUES;
+  lo.resize(n), hi.resize(n);
+  node_lo = std::numeric_limits<float>::infinity(), node_hi = -node_lo;
+  const auto* table = node.getTable();
+  for (size_t i = 0; i < n; ++i) {
+    if (node.isChildMaskOn(openvdb::Index(i))) {
+      child_range(child[i], lo[i], hi[i]);
+    } else {
+      lo[i] = hi[i] = table[i].getValue();
+    }
+    node_lo = std::min(node_lo, lo[i]), node_hi = std::max(node_hi, hi[i]);
+  }
+}
+
+}  // namespace
+
+struct GridBounds::Accumulator {
+  bool sign_only;
+  double lo = std::numeric_limits<double>::infinity(), hi = -std::numeric_limits<double>::infinity();
+  int deepest = 0;
+  void add(Interval r) { lo = std::min(lo, r.lo), hi = std::max(hi, r.hi); }
+  bool done() const { return sign_only && lo < 0 && hi >= 0; }
+};
+
+GridBounds::GridBounds(const openvdb::FloatGrid& grid, double scale, double offset) : scale_(scale), offset_(offset) {
+  const RootT& root = grid.tree().root();
+  background_ = root.background();
+  // Gather the nodes level by level (cheap: pointers), giving each its index in the level below.
+  std::vector<const TopT*> tops;
+  std::vector<const MidT*> mids;
+  std::vector<const LeafT*> leaf_nodes;
+  for (auto it = root.cbeginChildOn(); it; ++it) {
+    RootEntry e;
+    e.box = CoordBBox::createCube(it->origin(), TopT::DIM);
+    e.child = int32_t(tops.size());
+    root_.push_back(e);
+    tops.push_back(&*it);
+  }
+  for (auto it = root.cbeginValueAll(); it; ++it) {
+    RootEntry e;
+    e.box = CoordBBox::createCube(it.getCoord(), TopT::DIM);
+    e.lo = e.hi = *it;
+    e.child = -1;
+    root_.push_back(e);
+  }
+  top_.resize(tops.size());
+  for (size_t t = 0; t < tops.size(); ++t) {
+    Slots& s = top_[t];
+    s.origin = tops[t]->origin();
+    s.child.assign(TopT::NUM_VALUES, -1);
+    for (auto it = tops[t]->cbeginChildOn(); it; ++it) {
+      s.child[it.pos()] = int32_t(mids.size());
+      mids.push_back(&*it);
+    }
+  }
+  mid_.resize(mids.size());
+  for (size_t m = 0; m < mids.size(); ++m) {
+    Slots& s = mid_[m];
+    s.origin = mids[m]->origin();
+    s.child.assign(MidT::NUM_VALUES, -1);
+    for (auto it = mids[m]->cbeginChildOn(); it; ++it) {
+      s.child[it.pos()] = int32_t(leaf_nodes.size());
+      leaf_nodes.push_back(&*it);
+    }
+  }
+  // Bottom-up ranges, each level in parallel.
+  leaves_.resize(leaf_nodes.size());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, leaf_nodes.size()), [&](const tbb::blocked_range<size_t>& r) {
+    openvdb::FloatGrid::ConstUnsafeAccessor acc(grid.tree());
+    for (size_t i = r.begin(); i != r.end(); ++i) {
+      const float* v = leaf_nodes[i]->buffer().data();
+      auto [lo, hi] = std::minmax_element(v, v + LeafT::NUM_VALUES);
+      LeafRange& l = leaves_[i];
+      l.node = leaf_nodes[i], l.lo = *lo, l.hi = *hi;
+      cell_masks(*leaf_nodes[i], acc, l);
+    }
+  });
+  tbb::parallel_for(size_t(0), mids.size(), [&](size_t m) {
+    Slots& s = mid_[m];
+    fill_slots(*mids[m], s.slot_lo, s.slot_hi, s.child, s.lo, s.hi, [&](int32_t c, float& lo, float& hi) {
+      lo = leaves_[size_t(c)].lo, hi = leaves_[size_t(c)].hi;
+    });
+  });
+  tbb::parallel_for(size_t(0), tops.size(), [&](size_t t) {
+    Slots& s = top_[t];
+    fill_slots(*tops[t], s.slot_lo, s.slot_hi, s.child, s.lo, s.hi, [&](int32_t c, float& lo, float& hi) {
+      lo = mid_[size_t(c)].lo, hi = mid_[size_t(c)].hi;
+    });
+  });
+  for (RootEntry& e : root_) {
+    if (e.child >= 0) e.lo = top_[size_t(e.child)].lo, e.hi = top_[size_t(e.child)].hi;
+    extent_.expand(e.box);
+  }
+}
+
+void GridBounds::cell_masks(const LeafT& leaf, openvdb::FloatGrid::ConstUnsafeAccessor& acc, LeafRange& l) const {
+  // Which of the 9^3 voxels the leaf's cells read (its own and one layer of neighbours) are inside.
+  constexpr int N = LeafT::DIM + 1;
+  bool in[N][N][N];
+  const float* v = leaf.buffer().data();
+  const Coord o = leaf.origin();
+  for (int x = 0; x < N; ++x)
+    for (int y = 0; y < N; ++y)
+      for (int z = 0; z < N; ++z) {
+        const bool own = x < LeafT::DIM && y < LeafT::DIM && z < LeafT::DIM;
+        const double value = own ? v[(x << 6) | (y << 3) | z] : acc.getValue(o.offsetBy(x, y, z));
+        in[x][y][z] = f(value) >= 0;
+      }
+  l.any_cell = false;
+  for (int x = 0; x < LeafT::DIM; ++x) {
+    l.cells[x] = 0;
+    for (int y = 0; y < LeafT::DIM; ++y)
+      for (int z = 0; z < LeafT::DIM; ++z) {
+        bool any = false;
+        for (int k = 0; k < 8; ++k) any |= in[x + (k >> 2)][y + ((k >> 1) & 1)][z + (k & 1)];
+        if (any) l.cells[x] |= uint64_t(1) << ((y << 3) | z);
+      }
+    l.any_cell |= l.cells[x] != 0;
+  }
+}
+
+Interval GridBounds::f_range(float lo, float hi) const {
+  double a = f(lo), b = f(hi);
+  if (a > b) std::swap(a, b);
+  return {round_down(a), round_up(b)};
+}
+
+bool GridBounds::straddles(float lo, float hi) const {
+  Interval r = f_range(lo, hi);
+  return r.lo < 0 && r.hi >= 0;
+}
+
+Interval GridBounds::range(const CoordBBox& box, bool sign_only, Query* q) const {
+  Accumulator acc{sign_only};
+  // Index boxes of far frustum pieces can exceed the coordinate range; beyond it is background.
+  constexpr int kLimit = 1 << 30;
+  CoordBBox b = intersection(box, CoordBBox(Coord(-kLimit), Coord(kLimit)));
+  bool clipped = b != box;
+  if (b.empty()) {
+    acc.add(Interval(background()));
+  } else {
+    Volume covered = 0;
+    for (const RootEntry& e : root_) {
+      CoordBBox c = intersection(b, e.box);
+      if (c.empty()) continue;
+      covered += volume(c);
+      if (e.child < 0 || !straddles(e.lo, e.hi) || c == e.box) {
+        acc.add(f_range(e.lo, e.hi));
+      } else {
+        descend<1>(top_[size_t(e.child)], c, acc);
+      }
+      if (acc.done()) break;
+    }
+    if (!acc.done() && (clipped || covered < volume(b))) acc.add(Interval(background()));
+  }
+  if (q) q->deepest = std::max(q->deepest, acc.deepest);
+  return {acc.lo, acc.hi};
+}
+
+template <int Level>
+void GridBounds::descend(const Slots& node, const CoordBBox& box, Accumulator& acc) const {
+  using NodeT = std::conditional_t<Level == 1, TopT, MidT>;
+  constexpr int kChildLog2 = NodeT::ChildNodeType::TOTAL, kLog2 = NodeT::LOG2DIM;
+  acc.deepest = std::max(acc.deepest, Level);
+  const Coord a = (box.min() - node.origin) >> kChildLog2, b = (box.max() - node.origin) >> kChildLog2;
+  for (int x = a.x(); x <= b.x(); ++x)
+    for (int y = a.y(); y <= b.y(); ++y)
+      for (int z = a.z(); z <= b.z(); ++z) {
+        const size_t n = (size_t(x) << (2 * kLog2)) | (size_t(y) << kLog2) | size_t(z);
+        const float lo = node.slot_lo[n], hi = node.slot_hi[n];
+        const int32_t child = node.child[n];
+        const CoordBBox slot = CoordBBox::createCube(node.origin + (Coord(x, y, z) << kChildLog2), 1 << kChildLog2);
+        if (child < 0 || !straddles(lo, hi) || box.isInside(slot)) {
+          acc.add(f_range(lo, hi));
+        } else if constexpr (Level == 1) {
+          descend<2>(mid_[size_t(child)], intersection(box, slot), acc);
+        } else {
+          leaf(leaves_[size_t(child)], intersection(box, slot), acc);
+        }
+        if (acc.done()) return;
+      }
+}
+
+void GridBounds::leaf(const LeafRange& l, const CoordBBox& box, Accumulator& acc) const {
+  acc.deepest = 3;
+  const float* v = l.node->buffer().data();
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+  for (int x = box.min().x(); x <= box.max().x(); ++x)
+    for (int y = box.min().y(); y <= box.max().y(); ++y) {
+      const size_t row = (size_t(x & 7) << 6) | (size_t(y & 7) << 3);
+      for (int z = box.min().z(); z <= box.max().z(); ++z) {
+        const float s = v[row | size_t(z & 7)];
+        lo = std::min(lo, s), hi = std::max(hi, s);
+      }
+    }
+  acc.add(f_range(lo, hi));
+}
+
+GridBounds::Block GridBounds::block_at(const Coord& c) const {
+  for (const RootEntry& e : root_) {
+    if (!e.box.isInside(c)) continue;
+    if (e.child < 0) return {e.box.min(), TopT::DIM, f_range(e.lo, e.hi), nullptr, f(e.lo), nullptr, false};
+    const Slots& top = top_[size_t(e.child)];
+    const size_t n = TopT::coordToOffset(c);
+    const int32_t mc = top.child[n];
+    if (mc < 0) {
+      constexpr int dim = MidT::DIM;
+      return {Coord(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1)), dim, f_range(top.slot_lo[n], top.slot_hi[n]), nullptr,
+              f(top.slot_lo[n]), nullptr, false};
+    }
+    const Slots& mid = mid_[size_t(mc)];
+    const size_t k = MidT::coordToOffset(c);
+    const int32_t lc = mid.child[k];
+    constexpr int dim = LeafT::DIM;
+    const Coord origin(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1));
+    if (lc < 0) return {origin, dim, f_range(mid.slot_lo[k], mid.slot_hi[k]), nullptr, f(mid.slot_lo[k]), nullptr, false};
+    const LeafRange& l = leaves_[size_t(lc)];
+    return {origin, dim, f_range(l.lo, l.hi), l.node, 0.0, l.cells, l.any_cell};
+  }
+  constexpr int dim = TopT::DIM;
+  return {Coord(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1)), dim, Interval(background()), nullptr, background(), nullptr, false};
+}
+
+size_t GridBounds::memory_bytes() const {
+  size_t bytes = sizeof(*this) + root_.capacity() * sizeof(RootEntry) + leaves_.capacity() * sizeof(LeafRange);
+  for (const auto* level : {&top_, &mid_})
+    for (const Slots& s : *level)
+      bytes += sizeof(Slots) + s.slot_lo.capacity() * sizeof(float) * 2 + s.child.capacity() * sizeof(int32_t);
+  return bytes;
+}
+
+}  // namespace barcast

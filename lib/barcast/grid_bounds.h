@@ -1,0 +1,100 @@
+#pragma once
+/// Value bounds of a float grid per node of its VDB tree, for the bar test of object-arrays.
+///
+/// OpenVDB nodes store no value ranges, so they are computed once per grid, bottom-up and in
+/// parallel: every leaf's 512 values (active or not: the trilinear interpolant reads them all), then
+/// every internal node's children and tiles, then the root's, with the background standing for
+/// everything no root entry covers. A query over a box of voxels descends only into the nodes the box
+/// cuts partly and whose range does not already decide the sign, so a bar over empty or constant
+/// space is answered at the highest node that covers it.
+///
+/// Ranges are of the object's function F = scale * value + offset (a level set is F = iso - phi).
+#include <cstdint>
+#include <vector>
+
+#include <openvdb/openvdb.h>
+
+#include "interval.h"
+
+namespace barcast {
+
+class GridBounds {
+ public:
+  using TreeT = openvdb::FloatTree;
+  using LeafT = TreeT::LeafNodeType;
+
+  GridBounds() = default;
+  GridBounds(const openvdb::FloatGrid& grid, double scale, double offset);
+  GridBounds(const GridBounds&) = delete;
+  GridBounds& operator=(const GridBounds&) = delete;
+  GridBounds(GridBounds&&) = default;
+  GridBounds& operator=(GridBounds&&) = default;
+
+  /// How deep a query went: 0 root (or background), 1 and 2 internal nodes, 3 leaf nodes.
+  struct Query {
+    int deepest = 0;
+  };
+  /// A range of F containing its value at every voxel of `box` (inclusive voxel coordinates). With
+  /// `sign_only`, the answer may stop widening once it holds both signs: its sign class (negative,
+  /// non-negative, both) is still the exact range's.
+  Interval range(const openvdb::CoordBBox& box, bool sign_only, Query* q = nullptr) const;
+  /// The smallest block of the tree holding voxel c: a leaf node (8^3), or a tile, or a root-sized
+  /// block of background; with the range of F over it.
+  struct Block {
+    openvdb::Coord origin;
+    int dim;
+    Interval range;
+    const LeafT* leaf;  ///< the leaf node, when the block is one
+    double tile;        ///< otherwise F of the tile (or the background)
+    /// Leaf nodes: per cell whose lowest corner is in the leaf (bit 64x + 8y + z, as OpenVDB orders
+    /// voxels), whether any of its 8 corners has F >= 0; a cell without it is outside throughout.
+    const uint64_t* cells;
+    bool any_cell;
+  };
+  Block block_at(const openvdb::Coord& c) const;
+  /// F of the background: the value everywhere no node of the tree covers.
+  double background() const { return f(background_); }
+  /// Voxels covered by some root entry (child or tile); beyond them F is the background.
+  const openvdb::CoordBBox& extent() const { return extent_; }
+  double scale() const { return scale_; }
+  double offset() const { return offset_; }
+  size_t memory_bytes() const;
+
+ private:
+  struct Slots {  ///< an internal node's slots: child range or tile value, and the child's index
+    openvdb::Coord origin;
+    float lo, hi;
+    std::vector<float> slot_lo, slot_hi;
+    std::vector<int32_t> child;  ///< index into the next level, -1 for a tile
+  };
+  struct LeafRange {
+    const LeafT* node;
+    float lo, hi;
+    uint64_t cells[8];  ///< see Block::cells
+    bool any_cell;
+  };
+  struct RootEntry {
+    openvdb::CoordBBox box;
+    float lo, hi;
+    int32_t child;  ///< index into top_, -1 for a tile
+  };
+  double f(double v) const { return scale_ * v + offset_; }
+  void cell_masks(const LeafT& leaf, openvdb::FloatGrid::ConstUnsafeAccessor& acc, LeafRange& l) const;
+  Interval f_range(float lo, float hi) const;
+  /// True when the F range of raw values [lo, hi] has both signs.
+  bool straddles(float lo, float hi) const;
+
+  struct Accumulator;
+  template <int Level>
+  void descend(const Slots& node, const openvdb::CoordBBox& box, Accumulator& acc) const;
+  void leaf(const LeafRange& l, const openvdb::CoordBBox& box, Accumulator& acc) const;
+
+  double scale_ = -1, offset_ = 0;
+  float background_ = 0;
+  openvdb::CoordBBox extent_;
+  std::vector<RootEntry> root_;
+  std::vector<Slots> top_, mid_;  ///< the two internal levels (4096^3 and 128^3 voxels)
+  std::vector<LeafRange> leaves_;
+};
+
+}  // namespace barcast

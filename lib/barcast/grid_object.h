@@ -1,0 +1,52 @@
+#pragma once
+/// An object-array backed by an OpenVDB float grid: a level set (F = iso - phi, phi negative inside)
+/// or the iso-density surface of a fog volume (F = density - iso). Values between voxels are the
+/// trilinear interpolant of the voxel values, exactly what tools::BoxSampler evaluates, so a hit and
+/// its normal are those of the field OpenVDB's own tools see.
+#include <memory>
+#include <string>
+
+#include <glm/mat4x4.hpp>
+#include <glm/vec3.hpp>
+#include <openvdb/openvdb.h>
+
+#include "grid_bounds.h"
+
+namespace barcast {
+
+using GridAccessor = openvdb::FloatGrid::ConstUnsafeAccessor;
+
+class GridObject {
+ public:
+  enum class Kind { LevelSet, Density };
+
+  /// Builds the per-node bounds (in parallel). The grid's transform must be affine; `where` names
+  /// the grid in messages ("bunny.vdb: grid 'ls'").
+  GridObject(openvdb::FloatGrid::ConstPtr grid, Kind kind, double isovalue, std::string where);
+
+  const openvdb::FloatGrid& grid() const { return *grid_; }
+  const GridBounds& bounds() const { return bounds_; }
+  Kind kind() const { return kind_; }
+  const std::string& where() const { return where_; }
+  /// The grid's frame (its world space, which is the object's local frame) to index space.
+  const glm::dmat4& local_to_index() const { return local_to_index_; }
+  GridAccessor accessor() const { return GridAccessor(grid_->tree()); }
+
+  /// F at an integer voxel.
+  double f(double v) const { return bounds_.scale() * v + bounds_.offset(); }
+  double voxel(GridAccessor& a, const openvdb::Coord& c) const { return f(a.getValue(c)); }
+  /// F at the 8 corners of the cell whose lowest corner is `c`, in the order (x, y, z) bits = 4x+2y+z.
+  void corners(GridAccessor& a, const openvdb::Coord& c, double out[8]) const;
+  /// The trilinear interpolant of F and its gradient (per index unit) at an index-space point.
+  double value(GridAccessor& a, const glm::dvec3& ijk) const;
+  glm::dvec3 gradient(GridAccessor& a, const glm::dvec3& ijk) const;
+
+ private:
+  openvdb::FloatGrid::ConstPtr grid_;
+  Kind kind_;
+  GridBounds bounds_;
+  glm::dmat4 local_to_index_;
+  std::string where_;
+};
+
+}  // namespace barcast

@@ -1,0 +1,40 @@
+#pragma once
+/// Scenes made from .vdb files: loading a grid as an object, and a whole scene for one file with the
+/// camera and volume options of OpenVDB's `vdb_render`, so a vdb_render command line keeps its meaning.
+#include <memory>
+#include <string>
+
+#include <glm/vec3.hpp>
+
+#include "grid_object.h"
+#include "scene.h"
+
+namespace barcast {
+
+/// Loads the named float grid of a file (the first float grid when `name` is empty) as a level-set
+/// object F = isovalue - phi and builds its bounds. Errors name the file and the grid.
+std::shared_ptr<const GridObject> load_level_set(const std::string& path, const std::string& name, double isovalue);
+
+/// vdb_render's options, with its defaults.
+struct VdbRenderOptions {
+  int width = 1920, height = 1080;
+  std::string camera = "perspective";  ///< "persp[ective]" or "ortho[graphic]"
+  glm::dvec3 translate{0, 0, 0};       ///< camera position
+  glm::dvec3 rotate{0, 0, 0};          ///< degrees, about x, then y, then z
+  bool has_rotate = false;
+  glm::dvec3 lookat{0, 0, 0};
+  bool has_lookat = false;             ///< neither rotate nor lookat: look at the grid's centre
+  glm::dvec3 up{0, 1, 0};
+  double focal = 50, aperture = 41.2152;  ///< mm; the horizontal field of view follows
+  double fov = 0;                         ///< degrees, horizontal; > 0 overrides focal
+  double frame = 1;                       ///< orthographic: frame width in world units
+  double near = 1e-3, far = 3.4e38;       ///< the far plane is pulled in to the grid's bounds
+  std::string name;                       ///< grid name; empty: the first float grid
+  double isovalue = 0;                    ///< world units
+};
+
+/// A scene that renders one grid of a .vdb file as vdb_render would frame it: the camera from the
+/// options, a headlight, the default material.
+Scene scene_from_vdb(const std::string& path, const VdbRenderOptions& opt);
+
+}  // namespace barcast
