@@ -56,4 +56,70 @@ check "no temporary files left behind" '[ -z "$(ls -A "$dir" | grep tmp)" ]'
 "$BARCAST" render "$DATA/scenes/sphere.json" -o "$dir/s.exr" --threads -3 2> /dev/null; rc=$?
 check "negative --threads is refused" '[ $rc -ne 0 ]'
 
+# barcast info: a .vdb file's grids from metadata; bad files exit 2 naming the file.
+/usr/bin/python3 - "$dir/grids.vdb" <<'PY'
+import sys, pyopenvdb as vdb
+ls = vdb.createLevelSetSphere(radius=1.0, voxelSize=0.1)
+ls.name = "ball"
+vel = vdb.Vec3SGrid()
+vel.name = "wind"
+vel.fill((0, 0, 0), (7, 7, 7), (1, 0, 0))
+vdb.write(sys.argv[1], grids=[ls, vel])
+PY
+"$BARCAST" info "$dir/grids.vdb" > "$dir/info.txt" 2> "$dir/err.txt"; rc=$?
+check "info lists the grids and exits 0" '[ $rc -eq 0 ] && grep -q "ball *level set *float" "$dir/info.txt" && grep -q "wind .*vec3s *512 " "$dir/info.txt"'
+"$BARCAST" info "$dir/grids.vdb" --json > "$dir/info.json"; rc=$?
+check "info --json is JSON with the grids" '[ $rc -eq 0 ] && /usr/bin/python3 -c "import json,sys; d=json.load(open(sys.argv[1])); sys.exit(0 if [g[\"name\"] for g in d[\"grids\"]] == [\"ball\", \"wind\"] and d[\"grids\"][1][\"active_voxel_count\"] == 512 else 1)" "$dir/info.json"'
+"$BARCAST" info "$dir/nothere.vdb" 2> "$dir/err.txt"; rc=$?
+check "info on a missing file exits 2 with its name" '[ $rc -eq 2 ] && grep -q "nothere.vdb: no such file" "$dir/err.txt"'
+head -c 1000 "$dir/grids.vdb" > "$dir/cut.vdb"
+"$BARCAST" info "$dir/cut.vdb" 2> "$dir/err.txt"; rc=$?
+check "info on a truncated file exits 2 with its name" '[ $rc -eq 2 ] && grep -q "cut.vdb: truncated VDB file" "$dir/err.txt"'
+echo "not voxels" > "$dir/text.vdb"
+"$BARCAST" info "$dir/text.vdb" 2> "$dir/err.txt"; rc=$?
+check "info on a text file exits 2 with its name" '[ $rc -eq 2 ] && grep -q "text.vdb: not a VDB file" "$dir/err.txt"'
+
+# barcast render FILE.vdb: vdb_render's command line, level sets only for now.
+/usr/bin/python3 - "$dir/ball.vdb" <<'PY'
+import sys, pyopenvdb as vdb
+ls = vdb.createLevelSetSphere(radius=1.0, voxelSize=0.02)
+ls.name = "ball"
+fog = vdb.createLevelSetSphere(radius=1.0, voxelSize=0.05)
+fog.name = "fog"
+fog.gridClass = vdb.GridClass.FOG_VOLUME
+vdb.write(sys.argv[1], grids=[ls, fog])
+PY
+"$BARCAST" render "$dir/ball.vdb" "$dir/ball.exr" -res 64x48 -translate 0,0,4 -cpus 2 -q --stats "$dir/ball.json"; rc=$?
+check "render FILE.vdb OUT with vdb_render options writes an EXR" '[ $rc -eq 0 ] && [ -s "$dir/ball.exr" ]'
+cat > "$dir/z.py" <<'PY'
+import sys, math, OpenImageIO as oiio
+img = oiio.ImageBuf(sys.argv[1])
+spec = img.spec()
+z = spec.channelindex("Z")
+centre = img.getpixel(32, 24)[z]
+corner = img.getpixel(0, 0)[z]
+# Camera at z = 4 looking at the ball (radius 1): the centre pixel is 3 away, the corner misses.
+sys.exit(0 if abs(centre - 3.0) < 0.02 and math.isinf(corner) and spec.width == 64 and spec.height == 48 else 1)
+PY
+check "the .vdb render sees the level set where it is" '/usr/bin/python3 "$dir/z.py" "$dir/ball.exr"'
+check "stats report the grid bar tests" 'grep -q "\"grid_bar_tests_decided_above_leaf_level\"" "$dir/ball.json"'
+"$BARCAST" render "$dir/ball.vdb" "$dir/nogrid.exr" -name nosuch 2> "$dir/err.txt"; rc=$?
+check "an unknown grid exits 2, names the file and grid, writes nothing" '[ $rc -eq 2 ] && grep -q "ball.vdb" "$dir/err.txt" && grep -q "nosuch" "$dir/err.txt" && [ ! -e "$dir/nogrid.exr" ]'
+"$BARCAST" render "$dir/ball.vdb" "$dir/fog.exr" -name fog 2> "$dir/err.txt"; rc=$?
+check "a fog volume is refused clearly" '[ $rc -eq 2 ] && grep -q "fog volume" "$dir/err.txt" && [ ! -e "$dir/fog.exr" ]'
+"$BARCAST" render "$DATA/scenes/sphere.json" "$dir/j.exr" -translate 0,0,4 2> "$dir/err.txt"; rc=$?
+check "vdb_render options on a JSON scene are refused" '[ $rc -eq 2 ] && grep -q "only for .vdb inputs" "$dir/err.txt"'
+cat > "$dir/ls.json" <<JSON
+{"camera": {"position": [0, 0, 4], "look_at": [0, 0, 0], "fov": 40, "near": 1, "far": 8},
+ "image": {"width": 48, "height": 48},
+ "objects": [{"type": "difference", "children": [
+   {"type": "levelset", "file": "ball.vdb", "grid": "ball"},
+   {"type": "sphere", "center": [0, 0, 1], "radius": 0.5}]}]}
+JSON
+"$BARCAST" render "$dir/ls.json" -o "$dir/ls.exr" -q; rc=$?
+check "a scene with a level set minus a sphere renders (file relative to the scene)" '[ $rc -eq 0 ] && [ -s "$dir/ls.exr" ]'
+sed 's/ball.vdb/missing.vdb/' "$dir/ls.json" > "$dir/bad.json"
+"$BARCAST" render "$dir/bad.json" -o "$dir/bad.exr" 2> "$dir/err.txt"; rc=$?
+check "a missing .vdb in a scene names the scene path and the file" '[ $rc -eq 2 ] && grep -q "(root).objects\[0\].children\[0\].file" "$dir/err.txt" && grep -q "missing.vdb" "$dir/err.txt"'
+
 exit $fail

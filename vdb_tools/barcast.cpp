@@ -244,6 +244,9 @@ int run_render(RenderArgs a) {
                         {"mean_tape_length", st.mean_tape_length()},
                         {"unreachable_tolerance_pixels", st.unreachable_tolerance},
                         {"mean_tape_length_by_bar_size", tape_lengths},
+                        {"grid_bar_tests", st.grid_bar_tests},
+                        {"grid_bar_tests_decided_above_leaf_level",
+                         st.grid_bar_tests ? double(st.grid_bar_tests_above_leaf) / double(st.grid_bar_tests) : 0.0},
                         {"threads", st.threads}};
     write_text_atomically(a.stats, j.dump(2) + "\n");
   }

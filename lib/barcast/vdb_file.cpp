@@ -460,12 +460,10 @@ std::string format_info(const std::string& path, const std::vector<VdbGridInfo>&
     const std::string label = "  " + (g.name.empty() ? std::string("''") : g.name) + ": ";
     if (!g.linear_transform)
       out += label + g.transform_type + " (frustum) transform: not supported by barcast, which needs affine transforms\n";
-    {
-      std::string items;
-      for (const auto& [key, value] : g.metadata)
-        if (key != "file_compression") items += (items.empty() ? "" : ", ") + key + "=" + value;
-      if (!items.empty()) out += label + items + "\n";
-    }
+    std::string items;
+    for (const auto& [key, value] : g.metadata)
+      if (key != "file_compression") items += (items.empty() ? "" : ", ") + key + "=" + value;
+    if (!items.empty()) out += label + items + "\n";
   }
   return out;
 }

@@ -184,45 +184,84 @@ LevelSetReference::LevelSetReference(const openvdb::FloatGrid& grid)
   }
   block_ = 1 << block_shift_;
 
-  // Min of the values in every block (the background counts everywhere, which is conservative),
-  // then the min over the block and its +x/+y/+z neighbours: the corners of the block's cells reach
-  // one voxel into them.
+  // The bound of block B is the min over the voxels its cells' corners reach: [S B, S B + S]^3, the
+  // block itself and the first voxel layer of its +x/+y/+z neighbours. So for every block keep 8
+  // partial mins, part[m] over its voxels whose block-local coordinate is 0 on the axes in the bit
+  // mask m (m = 0: the whole block, m = 7: its first voxel), and combine
+  // bound(B) = min over m of part[m](B + m). Voxels in no leaf or tile are the background, which
+  // starts every part (conservative where a block is fully covered).
   const size_t nx = size_t(block_dims_.x()), ny = size_t(block_dims_.y()), nz = size_t(block_dims_.z());
   auto index = [&](size_t i, size_t j, size_t k) { return (i * ny + j) * nz + k; };
-  std::vector<float> own(nx * ny * nz, bg);
-  for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
-    float m = bg;
-    for (openvdb::Index n = 0; n < TreeT::LeafNodeType::SIZE; ++n) m = std::min(m, leaf->getValue(n));
-    const Coord b = leaf->origin();
-    const size_t i = size_t((b.x() >> block_shift_) - block_min_.x());
-    const size_t j = size_t((b.y() >> block_shift_) - block_min_.y());
-    const size_t k = size_t((b.z() >> block_shift_) - block_min_.z());
-    float& slot = own[index(i, j, k)];
-    slot = std::min(slot, m);
+  using Parts = std::array<float, 8>;
+  Parts all_bg;
+  all_bg.fill(bg);
+  std::vector<Parts> part(nx * ny * nz, all_bg);
+  auto block_of = [&](const Coord& xyz) {
+    return Coord(xyz.x() >> block_shift_, xyz.y() >> block_shift_, xyz.z() >> block_shift_);
+  };
+  auto slot = [&](const Coord& b) -> Parts& {
+    const Coord r = b - block_min_;
+    return part[index(size_t(r.x()), size_t(r.y()), size_t(r.z()))];
+  };
+
+  // Leaves: their own 8 partial mins in parallel, merged in leaf order.
+  std::vector<const TreeT::LeafNodeType*> leaves;
+  leaves.reserve(tree.leafCount());
+  for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(leaf.getLeaf());
+  std::vector<Parts> leaf_parts(leaves.size());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size()), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t n = r.begin(); n != r.end(); ++n) {
+      Parts p;
+      p.fill(std::numeric_limits<float>::infinity());
+      const float* data = leaves[n]->buffer().data();
+      for (int x = 0; x < 8; ++x)
+        for (int y = 0; y < 8; ++y)
+          for (int z = 0; z < 8; ++z) {
+            const float v = data[(x << 6) | (y << 3) | z];
+            const int zero = (x == 0 ? 1 : 0) | (y == 0 ? 2 : 0) | (z == 0 ? 4 : 0);
+            for (int m = 0; m < 8; ++m)
+              if ((m & zero) == m) p[size_t(m)] = std::min(p[size_t(m)], v);
+          }
+      leaf_parts[n] = p;
+    }
+  });
+  for (size_t n = 0; n < leaves.size(); ++n) {
+    const Coord o = leaves[n]->origin();
+    const Coord b = block_of(o);
+    const Coord bo(b.x() << block_shift_, b.y() << block_shift_, b.z() << block_shift_);
+    const int at_low = (o.x() == bo.x() ? 1 : 0) | (o.y() == bo.y() ? 2 : 0) | (o.z() == bo.z() ? 4 : 0);
+    Parts& dst = slot(b);
+    for (int m = 0; m < 8; ++m)
+      if ((m & at_low) == m) dst[size_t(m)] = std::min(dst[size_t(m)], leaf_parts[n][size_t(m)]);
   }
+  // Tiles: every block they overlap, on the parts whose layers they contain.
   const Coord block_max = block_min_ + block_dims_ - Coord(1);
   for (const auto& [box, v] : tiles) {
-    Coord lo(box.min().x() >> block_shift_, box.min().y() >> block_shift_, box.min().z() >> block_shift_);
-    Coord hi(box.max().x() >> block_shift_, box.max().y() >> block_shift_, box.max().z() >> block_shift_);
+    Coord lo = block_of(box.min()), hi = block_of(box.max());
     lo.maxComponent(block_min_);
     hi.minComponent(block_max);
     for (int i = lo.x(); i <= hi.x(); ++i)
       for (int j = lo.y(); j <= hi.y(); ++j)
         for (int k = lo.z(); k <= hi.z(); ++k) {
-          float& slot = own[index(size_t(i - block_min_.x()), size_t(j - block_min_.y()), size_t(k - block_min_.z()))];
-          slot = std::min(slot, v);
+          const Coord b(i, j, k);
+          const Coord bo(i << block_shift_, j << block_shift_, k << block_shift_);
+          const int at_low = (box.min().x() <= bo.x() ? 1 : 0) | (box.min().y() <= bo.y() ? 2 : 0) |
+                             (box.min().z() <= bo.z() ? 4 : 0);
+          Parts& dst = slot(b);
+          for (int m = 0; m < 8; ++m)
+            if ((m & at_low) == m) dst[size_t(m)] = std::min(dst[size_t(m)], v);
         }
   }
-  block_bound_.assign(own.size(), bg);
+  block_bound_.assign(part.size(), bg);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, nx), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t i = r.begin(); i != r.end(); ++i)
       for (size_t j = 0; j < ny; ++j)
         for (size_t k = 0; k < nz; ++k) {
           float m = bg;
-          for (size_t di = 0; di < 2; ++di)
-            for (size_t dj = 0; dj < 2; ++dj)
-              for (size_t dk = 0; dk < 2; ++dk)
-                if (i + di < nx && j + dj < ny && k + dk < nz) m = std::min(m, own[index(i + di, j + dj, k + dk)]);
+          for (size_t mask = 0; mask < 8; ++mask) {
+            const size_t di = mask & 1, dj = (mask >> 1) & 1, dk = (mask >> 2) & 1;
+            if (i + di < nx && j + dj < ny && k + dk < nz) m = std::min(m, part[index(i + di, j + dj, k + dk)][mask]);
+          }
           block_bound_[index(i, j, k)] = m;
         }
   });
