@@ -46,3 +46,8 @@ add_executable(bench_levelset_peer bench_levelset_peer.cpp)
 target_link_libraries(bench_levelset_peer PRIVATE barcast_levelset_peer CLI11::CLI11)
 target_compile_options(bench_levelset_peer PRIVATE -Wall -Wextra)
 # ---- end of the level-set peer block
+
+# barcast against OpenVDB's LevelSetRayIntersector on the same level set and rays (bench/README.md).
+add_executable(bench_levelset bench_levelset.cpp)
+target_link_libraries(bench_levelset PRIVATE barcast::barcast barcast_levelset_peer CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_options(bench_levelset PRIVATE -Wall -Wextra)

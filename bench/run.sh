@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The one bench command, from anywhere (it works from the repo root): builds bench_render and
-# bench_bounds if needed, runs them into bench/results/, then plots. About 2 minutes on 2 cores.
+# The one bench command, from anywhere (it works from the repo root): builds bench_render,
+# bench_bounds and bench_levelset if needed, runs them into bench/results/, then plots. About 2 minutes on 2 cores.
 #
 #   bench/run.sh                  # results into bench/results/
 #   bench/run.sh --update-readme  # also regenerate the Results section of bench/README.md
@@ -27,7 +27,7 @@ mkdir -p "$results"
 if [ ! -f "$build/build.ninja" ] || ! grep -q '^BARCAST_BUILD_BENCH:BOOL=ON' "$build/CMakeCache.txt" 2>/dev/null; then
   cmake -S . -B "$build" -G Ninja -DBARCAST_BUILD_BENCH=ON
 fi
-ninja -C "$build" bench_render bench_bounds
+ninja -C "$build" bench_render bench_bounds bench_levelset
 
 uptime_before=$(uptime)
 echo "load before: $uptime_before"
@@ -37,6 +37,9 @@ echo "load before: $uptime_before"
 
 "$build/bench/bench_bounds" --benchmark_min_time=0.2 --benchmark_out="$results/bench_bounds.json" \
   --benchmark_out_format=json | tee "$results/bench_bounds.txt"
+
+# Level sets: barcast and OpenVDB's LevelSetRayIntersector on the same grid and rays.
+"$build/bench/bench_levelset" --json "$results/bench_levelset.json" | tee "$results/bench_levelset.txt"
 
 uptime_after=$(uptime)
 echo "load after: $uptime_after"

@@ -346,6 +346,33 @@ TEST(LevelSetReference, TilesAndInactiveValuesCount) {
   EXPECT_EQ(ref::first_crossing(*empty, r, 2.0, 3.0), 3.0);
 }
 
+TEST(LevelSetReference, HugeSparseGridUsesCoarserBlocks) {
+  // Two small blobs 20000 voxels apart: the dense block bounds need blocks coarser than a leaf.
+  openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(1.0f);
+  for (int base : {0, 20000})
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j)
+        for (int k = 0; k < 4; ++k) grid->tree().setValue(openvdb::Coord(base + i, base + j, base + k), -1.0f);
+  // And a tile of -1 in between (leaf-sized, inactive).
+  grid->fill(openvdb::CoordBBox(openvdb::Coord(10000), openvdb::Coord(10007)), -1.0f, false);
+  const ref::LevelSetReference lsr(*grid);
+  EXPECT_GT(lsr.block_size(), 8);
+  EXPECT_DOUBLE_EQ(lsr.first_crossing({dvec3(-10, 1.5, 1.5), dvec3(1, 0, 0)}, 0.0), 9.5);
+  EXPECT_DOUBLE_EQ(lsr.first_crossing({dvec3(19990, 20001.5, 20002.5), dvec3(1, 0, 0)}, 0.0), 9.5);
+  EXPECT_DOUBLE_EQ(lsr.first_crossing({dvec3(20010, 20001.5, 20002.5), dvec3(-1, 0, 0)}, 0.0), 20010 - 20003.5);
+  EXPECT_DOUBLE_EQ(lsr.first_crossing({dvec3(10003.5, 10002.5, 20000), dvec3(0, 0, -1)}, 0.0), 20000 - 10007.5);
+  // The long diagonal through all three, from outside. It enters each through a corner: in the
+  // cell before, only the far corner is -1, so f = 1 - 2 u^3 and the root is at u = 2^(-1/3).
+  const dvec3 d = glm::normalize(dvec3(1, 1, 1));
+  const double u = std::cbrt(0.5), s3 = std::sqrt(3.0);
+  EXPECT_NEAR(lsr.first_crossing({dvec3(-5.0), d}, 0.0), s3 * (4 + u), 1e-9);
+  // Past the first blob: the tile, then the second blob.
+  EXPECT_NEAR(lsr.first_crossing({dvec3(-5.0), d}, 0.0, 100.0), s3 * (5 + 9999 + u), 1e-6);
+  EXPECT_NEAR(lsr.first_crossing({dvec3(-5.0), d}, 0.0, s3 * 10015), s3 * (5 + 19999 + u), 1e-6);
+  // Between them, off the diagonal: nothing.
+  EXPECT_EQ(lsr.first_crossing({dvec3(-10, 5000.5, 5000.5), dvec3(1, 0, 0)}, 0.0), kInf);
+}
+
 TEST(LevelSetReference, RandomGridsAgainstADenseScan) {
   // Random voxel values in [-1, 1] in a 6^3 block (many crossings per ray), background 1: the
   // reference's t is a crossing, and no sample of a dense scan before it is inside.

@@ -1,9 +1,11 @@
 // Reading .vdb files: the info read from metadata alone matches the grids written, grids are read
 // by name and type, and every bad file or grid is a barcast::Error naming the file and the detail.
+// (The suite is named vdb_file so that `ctest -R vdb_file` selects it.)
 #include <gtest/gtest.h>
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -78,7 +80,7 @@ Vec3SGrid::Ptr velocity(const std::string& name) {
   return g;
 }
 
-class VdbFile : public ::testing::Test {
+class vdb_file : public ::testing::Test {
  protected:
   static void SetUpTestSuite() { openvdb::initialize(); }
   void SetUp() override {
@@ -115,7 +117,7 @@ class VdbFile : public ::testing::Test {
 
 }  // namespace
 
-TEST_F(VdbFile, LevelSetInfo) {
+TEST_F(vdb_file, LevelSetInfo) {
   auto g = sphere("sphere");
   std::string p = write("sphere.vdb", g);
   auto infos = barcast::read_vdb_info(p);
@@ -157,7 +159,7 @@ TEST_F(VdbFile, LevelSetInfo) {
   EXPECT_TRUE(barcast::read_float_grid(p, ""));  // "" : the first float grid
 }
 
-TEST_F(VdbFile, FogVolumeWithTilesNonUniformVoxelsAndMetadata) {
+TEST_F(vdb_file, FogVolumeWithTilesNonUniformVoxelsAndMetadata) {
   auto g = fog("density");
   ASSERT_GT(g->tree().activeTileCount(), 0u);
   std::string p = write("fog.vdb", g);
@@ -189,7 +191,7 @@ TEST_F(VdbFile, FogVolumeWithTilesNonUniformVoxelsAndMetadata) {
   EXPECT_EQ(r->tree().getValue(Coord(7, 7, 7)), 0.5f);
 }
 
-TEST_F(VdbFile, Vec3GridAndWrongTypes) {
+TEST_F(vdb_file, Vec3GridAndWrongTypes) {
   auto v = velocity("vel");
   std::string p = write("vel.vdb", v);
   auto infos = barcast::read_vdb_info(p);
@@ -215,7 +217,7 @@ TEST_F(VdbFile, Vec3GridAndWrongTypes) {
   EXPECT_NE(e.find(ps + ": grid 'ls': holds float values, expected vec3s"), std::string::npos) << e;
 }
 
-TEST_F(VdbFile, SeveralGridsInOneFile) {
+TEST_F(vdb_file, SeveralGridsInOneFile) {
   std::string p = write("three.vdb", sphere("b_sphere"), fog("a_fog"), velocity("c_vel"));
   auto infos = barcast::read_vdb_info(p);
   ASSERT_EQ(infos.size(), 3u);
@@ -235,7 +237,7 @@ TEST_F(VdbFile, SeveralGridsInOneFile) {
     EXPECT_NE(e.find(n), std::string::npos) << e;
 }
 
-TEST_F(VdbFile, RepeatedNamesAreAddressedWithAnIndex) {
+TEST_F(vdb_file, RepeatedNamesAreAddressedWithAnIndex) {
   auto v = velocity("d");
   auto f = fog("d");
   std::string p = write("dup.vdb", v, f);
@@ -250,7 +252,7 @@ TEST_F(VdbFile, RepeatedNamesAreAddressedWithAnIndex) {
   EXPECT_NE(e.find("grid 'd': holds vec3s values"), std::string::npos) << e;
 }
 
-TEST_F(VdbFile, EmptyGrid) {
+TEST_F(vdb_file, EmptyGrid) {
   auto g = FloatGrid::create(0.0f);
   g->setName("nothing");
   std::string p = write("empty.vdb", g);
@@ -266,7 +268,7 @@ TEST_F(VdbFile, EmptyGrid) {
   EXPECT_NE(barcast::format_info(p, infos).find("empty"), std::string::npos);
 }
 
-TEST_F(VdbFile, NonFiniteVoxelsAreFoundActiveOrNot) {
+TEST_F(vdb_file, NonFiniteVoxelsAreFoundActiveOrNot) {
   auto g = sphere("ls");
   // An inactive voxel in the first leaf and an active one in the last: the smaller coordinate is reported.
   Coord inactive, active;
@@ -297,7 +299,7 @@ TEST_F(VdbFile, NonFiniteVoxelsAreFoundActiveOrNot) {
   EXPECT_NE(e.find("at voxel [2, 3, 4]"), std::string::npos) << e;
 }
 
-TEST_F(VdbFile, NonFiniteTilesAndBackground) {
+TEST_F(vdb_file, NonFiniteTilesAndBackground) {
   auto g = fog("tiles");
   g->tree().addTile(1, Coord(800, 0, 0), kNaN, /*active=*/false);
   std::string p = write("nan_tile.vdb", g);
@@ -320,7 +322,7 @@ TEST_F(VdbFile, NonFiniteTilesAndBackground) {
   EXPECT_NE(e.find(p + ": grid 'bg': the background value is not finite"), std::string::npos) << e;
 }
 
-TEST_F(VdbFile, FrustumTransformsAreReportedNotRead) {
+TEST_F(vdb_file, FrustumTransformsAreReportedNotRead) {
   auto g = fog("frustum");
   g->setTransform(openvdb::math::Transform::createFrustumTransform(
       openvdb::BBoxd(openvdb::Vec3d(0), openvdb::Vec3d(63)), 0.5, 10.0, 1.0));
@@ -336,7 +338,7 @@ TEST_F(VdbFile, FrustumTransformsAreReportedNotRead) {
       << e;
 }
 
-TEST_F(VdbFile, MissingTextAndDirectoryPaths) {
+TEST_F(vdb_file, MissingTextAndDirectoryPaths) {
   std::string missing = path("missing.vdb");
   EXPECT_EQ(error_of([&] { barcast::read_vdb_info(missing); }), missing + ": no such file");
   EXPECT_EQ(error_of([&] { barcast::read_float_grid(missing, "x"); }), missing + ": no such file");
@@ -352,14 +354,16 @@ TEST_F(VdbFile, MissingTextAndDirectoryPaths) {
   EXPECT_EQ(error_of([&] { barcast::read_vdb_info(dir_.string()); }), dir_.string() + ": is a directory, not a .vdb file");
 }
 
-TEST_F(VdbFile, EveryTruncationIsAnError) {
+TEST_F(vdb_file, EveryTruncationIsAnError) {
   // Two small grids, so cuts fall in the header, the file metadata, either descriptor and either grid.
   std::string good = write("good.vdb", sphere("ls", 0.1, 0.3), velocity("vel"));
   const std::string bytes = bytes_of(good);
   ASSERT_GT(bytes.size(), 500u);
   ASSERT_EQ(barcast::read_vdb_info(good).size(), 2u);
   std::string cut = path("cut.vdb");
-  for (size_t n = 0; n < bytes.size(); n += (n < 600 ? 1 : 97)) {
+  // Every cut in the first 600 bytes (header, file metadata, first descriptor), then about 800 more.
+  const size_t step = std::max<size_t>(1, (bytes.size() - 600) / 800);
+  for (size_t n = 0; n < bytes.size(); n += (n < 600 ? 1 : step)) {
     put_bytes(cut, bytes.substr(0, n));
     std::string e = error_of([&] { barcast::read_vdb_info(cut); });
     ASSERT_EQ(e.rfind(cut + ": ", 0), 0u) << n << " bytes: " << e;
@@ -374,7 +378,7 @@ TEST_F(VdbFile, EveryTruncationIsAnError) {
   EXPECT_NE(e.find("but the file has " + std::to_string(bytes.size() - 1) + " bytes"), std::string::npos) << e;
 }
 
-TEST_F(VdbFile, UnregisteredGridTypeIsAnError) {
+TEST_F(vdb_file, UnregisteredGridTypeIsAnError) {
   std::string p = write("odd.vdb", sphere("ls", 0.1, 0.3));
   std::string bytes = bytes_of(p);
   size_t at = bytes.find("Tree_float_5_4_3");
@@ -386,7 +390,7 @@ TEST_F(VdbFile, UnregisteredGridTypeIsAnError) {
   EXPECT_NE(e.find("Tree_flaot_5_4_3"), std::string::npos) << e;
 }
 
-TEST_F(VdbFile, InfoReadsNoVoxels) {
+TEST_F(vdb_file, InfoReadsNoVoxels) {
   // A large level set whose voxel data (the back half of the file: leaf buffers follow the
   // topology) is then overwritten: the metadata-only read still gives the written grid's info.
   auto g = sphere("big", 0.01, 1.0);
@@ -408,7 +412,7 @@ TEST_F(VdbFile, InfoReadsNoVoxels) {
   EXPECT_EQ(e.rfind(p + ": grid 'big': cannot be read (OpenVDB: ", 0), 0u) << e;
 }
 
-TEST_F(VdbFile, JsonAndTable) {
+TEST_F(vdb_file, JsonAndTable) {
   auto empty = FloatGrid::create(0.0f);
   empty->setName("empty");
   auto s = sphere("sphere");
@@ -439,7 +443,7 @@ TEST_F(VdbFile, JsonAndTable) {
   EXPECT_EQ(t.back(), '\n');
 }
 
-TEST_F(VdbFile, FileWithoutGrids) {
+TEST_F(vdb_file, FileWithoutGrids) {
   std::string p = path("none.vdb");
   openvdb::io::File(p).write(openvdb::GridPtrVec{});
   auto infos = barcast::read_vdb_info(p);

@@ -45,7 +45,7 @@ constexpr int kEvenSteps = 2;
 // their rays are solved exactly (quadrics) or walked cell by cell (grids) for less than the slab
 // tests that would narrow their start.
 constexpr int kQuadricBlock = 8;
-constexpr int kGridBlock = 2;
+constexpr int kGridBlock = 1;
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;

@@ -160,8 +160,9 @@ LevelSetReference::LevelSetReference(const openvdb::FloatGrid& grid)
     block_dims_ = Coord(0);
     return;
   }
-  // Outside [min - 1, max + 1] every voxel is background; the cells with a corner in that range
-  // have lower corners in [min - 2, max + 1], i.e. the continuous box [min - 2, max + 2].
+  // Outside the nodes' box [min, max] every voxel is the background; the cells with a corner in it
+  // have lower corners in [min - 1, max]. Padding by 2 voxels (cells [min - 2, max + 1], the
+  // continuous box [min - 2, max + 2]) adds a layer of all-background cells on every side.
   cell_min_ = nodes.min().offsetBy(-2);
   cell_max_ = nodes.max().offsetBy(1);
   bounds_ = openvdb::BBoxd(Vec3d(cell_min_.x(), cell_min_.y(), cell_min_.z()),
@@ -172,7 +173,7 @@ LevelSetReference::LevelSetReference(const openvdb::FloatGrid& grid)
     const Coord hi(cell_max_.x() >> shift, cell_max_.y() >> shift, cell_max_.z() >> shift);
     return std::pair{lo, hi - lo + Coord(1)};
   };
-  constexpr uint64_t kMaxBlocks = uint64_t(1) << 24;
+  constexpr uint64_t kMaxBlocks = uint64_t(1) << 21;  // 8 MB of bounds, 64 MB while preparing
   for (;;) {
     const auto [lo, dims] = dims_for(block_shift_);
     if (uint64_t(dims.x()) * uint64_t(dims.y()) * uint64_t(dims.z()) <= kMaxBlocks || block_shift_ >= 30) {

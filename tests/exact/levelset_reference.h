@@ -33,7 +33,8 @@ inline constexpr double kNoHit = std::numeric_limits<double>::infinity();
 
 /// A grid prepared for many first-crossing queries: the index bounding box of every node that can
 /// hold a non-background value, padded by 2 voxels, and a dense lower bound of the interpolant per
-/// block of cells (8^3 cells, coarser for huge grids) so empty space is skipped block by block.
+/// block of cells (8^3 cells, leaf-aligned; coarser when the box spans more than 2^21 such blocks)
+/// so empty space is skipped block by block.
 /// Construction is O(number of leaf voxels + tiles). The grid must outlive this object and must not
 /// change while it is used; every const member is thread-safe (each call uses its own accessor).
 class LevelSetReference {
