@@ -29,8 +29,11 @@ barcast_fix_includes(OpenColorIO::OpenColorIO /usr/include)
 find_package(nlohmann_json CONFIG REQUIRED)
 # Debian ships OpenVDB's own find module, outside CMake's search path; it also needs Boost.IOStreams
 # (libboost-iostreams-dev), for delayed loading.
+# The module also sets BUILD_SHARED_LIBS ON in our scope; keep the caller's choice (static by default).
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+set(_barcast_build_shared "${BUILD_SHARED_LIBS}")
 find_package(OpenVDB REQUIRED)
+set(BUILD_SHARED_LIBS "${_barcast_build_shared}")
 if(BARCAST_BUILD_TOOLS)
   find_package(CLI11 CONFIG REQUIRED)
 endif()
