@@ -41,11 +41,9 @@ constexpr int kMaxDepth = 32;
 constexpr double kSlabPerWidth = 0.5;
 // Empty slabs a bar steps over evenly before it starts to gallop (see front()).
 constexpr int kEvenSteps = 2;
-// Bars at most this wide over quadrics, or over one grid, go straight to their pixels (see bar()):
-// their rays are solved exactly (quadrics) or walked cell by cell (grids) for less than the slab
-// tests that would narrow their start.
+// Bars at most this wide over quadrics go straight to their pixels (see bar()). Bars over one grid
+// subdivide down to single pixels: each pixel's cell walk is cheapest from its own front.
 constexpr int kQuadricBlock = 8;
-constexpr int kGridBlock = 1;
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;
@@ -128,11 +126,6 @@ class BarCaster {
         if (t->code.size() == 1 && lone_concave_row(x0, x1, j, z0, *t, c, scratch)) continue;
         for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch);
       }
-      return;
-    }
-    if (size <= kGridBlock && lone_grid(*t)) {
-      for (int j = y0; j < y1; ++j)
-        for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch);
       return;
     }
     double z = front(box, z0, *t, c, scratch, lone_leaf, level_of(size));
