@@ -178,9 +178,8 @@ bool GridRay::cell_entry(const Poly1& p, double za, double zb, double tolerance,
   if (a != 0) {
     const double disc = b * b - 4 * a * c;
     if (disc >= 0) {
-      const double t = -0.5 * (b + std::copysign(std::sqrt(disc), b));
-      double r1 = t / a, r2 = t != 0 ? c / t : r1;
-      if (r1 > r2) std::swap(r1, r2);
+      double r1, r2;
+      quadratic_roots(a, b, c, disc, r1, r2);
       if (r1 > za && r1 < zb) cuts[n++] = r1;
       if (r2 > za && r2 < zb && r2 != r1) cuts[n++] = r2;
     }

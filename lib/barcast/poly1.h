@@ -3,6 +3,7 @@
 /// ray is the line (x, y) = const (the seed's one-pixel "slice" test with fewer coefficients).
 #include <array>
 #include <cmath>
+#include <utility>
 
 #include "box.h"
 #include "interval.h"
@@ -32,6 +33,14 @@ struct Poly1 {
   /// whole widened by an a-posteriori bound of the rounding error.
   Interval bound(double a, double b) const;
 };
+
+/// The roots r1 <= r2 of a t^2 + b t + k (a != 0, discriminant disc = b^2 - 4ak >= 0), by the
+/// cancellation-free pair of formulas.
+inline void quadratic_roots(double a, double b, double k, double disc, double& r1, double& r2) {
+  const double t = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+  r1 = t / a, r2 = t != 0 ? k / t : r1;
+  if (r1 > r2) std::swap(r1, r2);
+}
 
 /// Exact range of g*d + q*d^2 over d in [-h, h]: the linear-plus-quadratic part of a centred form.
 inline void linear_quadratic_range(double g, double q, double h, double& lo, double& hi) {

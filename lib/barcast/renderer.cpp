@@ -310,14 +310,6 @@ class BarCaster {
 
   enum class Solve { Root, None, Uncertain };
 
-  /// The roots r1 <= r2 of a z^2 + b z + k (a != 0, discriminant disc >= 0), by the
-  /// cancellation-free pair of formulas.
-  static void quadratic_roots(double a, double b, double k, double disc, double& r1, double& r2) {
-    const double t = -0.5 * (b + std::copysign(std::sqrt(disc), b));
-    r1 = t / a, r2 = t != 0 ? k / t : r1;
-    if (r1 > r2) std::swap(r1, r2);
-  }
-
   /// First z in [z0, zmax] where the quadratic q becomes >= 0, in closed form, certified: the span before the root minus d must bound negative and the
   /// root plus d must be inside (d: the tolerance in M depth); "None" is certified by bounding the
   /// whole span. Uncertain when rounding defeats the certificate.
