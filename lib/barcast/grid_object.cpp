@@ -1,5 +1,6 @@
 #include "grid_object.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <glm/matrix.hpp>
@@ -24,6 +25,17 @@ glm::dmat4 index_to_world(const openvdb::math::Transform& t, const std::string& 
 }
 
 }  // namespace
+
+openvdb::CoordBBox voxels_read(const glm::dvec3& lo, const glm::dvec3& hi) {
+  constexpr double kLimit = double(1 << 30);
+  auto c = [&](double v, double pad) { return int(std::floor(std::clamp(v + pad, -kLimit, kLimit))); };
+  openvdb::Coord a, z;
+  for (int i = 0; i < 3; ++i) {
+    const double pad = 1e-9 * (1 + std::max(std::fabs(lo[i]), std::fabs(hi[i])));
+    a[i] = c(lo[i], -pad), z[i] = c(hi[i], pad) + 1;
+  }
+  return {a, z};
+}
 
 GridObject::GridObject(openvdb::FloatGrid::ConstPtr grid, Kind kind, double isovalue, std::string where)
     : grid_(std::move(grid)),

@@ -16,6 +16,10 @@ namespace barcast {
 
 using GridAccessor = openvdb::FloatGrid::ConstUnsafeAccessor;
 
+/// The voxels the trilinear interpolant reads anywhere in the index-space box [lo, hi]: every cell
+/// the box touches with its upper corners, widened for rounding, clamped to coordinates a tree holds.
+openvdb::CoordBBox voxels_read(const glm::dvec3& lo, const glm::dvec3& hi);
+
 class GridObject {
  public:
   enum class Kind { LevelSet, Density };

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <glm/common.hpp>
 #include <glm/geometric.hpp>
 
 namespace barcast {
@@ -33,7 +34,7 @@ class BlockCache {
   double value(const Coord& c, const GridObject& g) {
     const GridBounds::Block& b = at(c);
     if (!b.leaf) return b.tile;
-    return g.f(b.leaf->buffer().data()[(size_t(c.x() & 7) << 6) | (size_t(c.y() & 7) << 3) | size_t(c.z() & 7)]);
+    return g.f(b.leaf->buffer().data()[GridBounds::LeafT::coordToOffset(c)]);
   }
 
  private:
@@ -150,10 +151,7 @@ Interval GridRay::bound(double za, double zb, bool sign_only, GridAccessor& a) c
   }
   // Many cells: the hierarchy's range over every voxel the span's interpolant reads.
   const glm::dvec3 pa = point(za), pb = point(zb);
-  const openvdb::CoordBBox box(
-      Coord(to_coord(std::min(pa.x, pb.x)), to_coord(std::min(pa.y, pb.y)), to_coord(std::min(pa.z, pb.z))),
-      Coord(to_coord(std::max(pa.x, pb.x)) + 1, to_coord(std::max(pa.y, pb.y)) + 1, to_coord(std::max(pa.z, pb.z)) + 1));
-  return g_->bounds().range(box, sign_only);
+  return g_->bounds().range(voxels_read(glm::min(pa, pb), glm::max(pa, pb)), sign_only);
 }
 
 double GridRay::value(double z, GridAccessor& a) const { return g_->value(a, point(z)); }
@@ -270,7 +268,7 @@ bool GridRay::first_entry(double z0, double z1, double tolerance, GridAccessor& 
     }
     const int axis = next[0] <= next[1] ? (next[0] <= next[2] ? 0 : 2) : (next[1] <= next[2] ? 1 : 2);
     const double ze = std::max(next[axis], z);
-    const size_t local = (size_t(cell.x() & 7) << 6) | (size_t(cell.y() & 7) << 3) | size_t(cell.z() & 7);
+    const size_t local = GridBounds::LeafT::coordToOffset(cell);
     const bool maybe = !b.leaf || (b.cells[local >> 6] >> (local & 63) & 1);
     double v[8];
     if (!maybe) {
@@ -278,10 +276,9 @@ bool GridRay::first_entry(double z0, double z1, double tolerance, GridAccessor& 
     } else if (b.leaf && (cell.x() & 7) < 7 && (cell.y() & 7) < 7 && (cell.z() & 7) < 7) {
       // All eight corners in this leaf node: read its buffer directly.
       const float* data = b.leaf->buffer().data();
-      const size_t o = local;
       constexpr size_t dx = 64, dy = 8, dz = 1;
       const size_t offs[8] = {0, dz, dy, dy + dz, dx, dx + dz, dx + dy, dx + dy + dz};
-      for (int k = 0; k < 8; ++k) v[k] = g_->f(data[o + offs[k]]);
+      for (int k = 0; k < 8; ++k) v[k] = g_->f(data[local + offs[k]]);
     } else {
       for (int k = 0; k < 8; ++k) v[k] = blocks.value(cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1), *g_);
     }

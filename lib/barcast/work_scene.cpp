@@ -15,9 +15,9 @@ Interval power(Interval x, int k) {  // x > 0
   return r;
 }
 
-/// The voxels whose values the trilinear interpolant reads anywhere in the M box: the index-space
-/// hull of the box's corners (a projective image of a box in front of the camera is the hull of the
-/// corners' images), widened for rounding, each cell's upper corner included.
+/// The voxels whose values the trilinear interpolant reads anywhere in the M box: those of the
+/// index-space hull of the box's corners (a projective image of a box in front of the camera is the
+/// hull of the corners' images).
 openvdb::CoordBBox index_box(const glm::dmat4& m_to_index, const Box3& b) {
   glm::dvec3 lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
   for (int k = 0; k < 8; ++k) {
@@ -25,14 +25,7 @@ openvdb::CoordBBox index_box(const glm::dmat4& m_to_index, const Box3& b) {
     glm::dvec3 p = glm::dvec3(u) / u.w;
     lo = glm::min(lo, p), hi = glm::max(hi, p);
   }
-  constexpr double kLimit = double(1 << 30);
-  auto c = [&](double v, double pad) { return int(std::floor(std::clamp(v + pad, -kLimit, kLimit))); };
-  openvdb::Coord a, z;
-  for (int i = 0; i < 3; ++i) {
-    const double pad = 1e-9 * (1 + std::max(std::fabs(lo[i]), std::fabs(hi[i])));
-    a[i] = c(lo[i], -pad), z[i] = c(hi[i], pad) + 1;
-  }
-  return {a, z};
+  return voxels_read(lo, hi);
 }
 }  // namespace
 
