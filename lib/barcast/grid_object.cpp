@@ -51,30 +51,26 @@ void GridObject::corners(GridAccessor& a, const openvdb::Coord& c, double out[8]
       for (int dz = 0; dz < 2; ++dz) out[k++] = voxel(a, c.offsetBy(dx, dy, dz));
 }
 
-double GridObject::value(GridAccessor& a, const glm::dvec3& p) const {
-  const glm::dvec3 fl = glm::floor(p), t = p - fl;
+double GridObject::value(GridAccessor& a, const glm::dvec3& p, glm::dvec3* gradient) const {
+  const glm::dvec3 fl = glm::floor(p), t = p - fl, s = 1.0 - t;
   double v[8];
   corners(a, openvdb::Coord(int(fl.x), int(fl.y), int(fl.z)), v);
+  if (gradient) {
+    auto at = [&](int x, int y, int z) { return v[4 * x + 2 * y + z]; };
+    glm::dvec3& g = *gradient;
+    g = glm::dvec3(0);
+    for (int y = 0; y < 2; ++y)
+      for (int z = 0; z < 2; ++z) g.x += (at(1, y, z) - at(0, y, z)) * (y ? t.y : s.y) * (z ? t.z : s.z);
+    for (int x = 0; x < 2; ++x)
+      for (int z = 0; z < 2; ++z) g.y += (at(x, 1, z) - at(x, 0, z)) * (x ? t.x : s.x) * (z ? t.z : s.z);
+    for (int x = 0; x < 2; ++x)
+      for (int y = 0; y < 2; ++y) g.z += (at(x, y, 1) - at(x, y, 0)) * (x ? t.x : s.x) * (y ? t.y : s.y);
+  }
   // Along z, then y, then x: the order BoxSampler uses.
   double e[4];
   for (int k = 0; k < 4; ++k) e[k] = v[2 * k] + t.z * (v[2 * k + 1] - v[2 * k]);
   const double g0 = e[0] + t.y * (e[1] - e[0]), g1 = e[2] + t.y * (e[3] - e[2]);
   return g0 + t.x * (g1 - g0);
-}
-
-glm::dvec3 GridObject::gradient(GridAccessor& a, const glm::dvec3& p) const {
-  const glm::dvec3 fl = glm::floor(p), t = p - fl, s = 1.0 - t;
-  double v[8];
-  corners(a, openvdb::Coord(int(fl.x), int(fl.y), int(fl.z)), v);
-  auto at = [&](int x, int y, int z) { return v[4 * x + 2 * y + z]; };
-  glm::dvec3 g(0);
-  for (int y = 0; y < 2; ++y)
-    for (int z = 0; z < 2; ++z) g.x += (at(1, y, z) - at(0, y, z)) * (y ? t.y : s.y) * (z ? t.z : s.z);
-  for (int x = 0; x < 2; ++x)
-    for (int z = 0; z < 2; ++z) g.y += (at(x, 1, z) - at(x, 0, z)) * (x ? t.x : s.x) * (z ? t.z : s.z);
-  for (int x = 0; x < 2; ++x)
-    for (int y = 0; y < 2; ++y) g.z += (at(x, y, 1) - at(x, y, 0)) * (x ? t.x : s.x) * (y ? t.y : s.y);
-  return g;
 }
 
 }  // namespace barcast

@@ -41,9 +41,9 @@ class GridObject {
   double voxel(GridAccessor& a, const openvdb::Coord& c) const { return f(a.getValue(c)); }
   /// F at the 8 corners of the cell whose lowest corner is `c`, in the order (x, y, z) bits = 4x+2y+z.
   void corners(GridAccessor& a, const openvdb::Coord& c, double out[8]) const;
-  /// The trilinear interpolant of F and its gradient (per index unit) at an index-space point.
-  double value(GridAccessor& a, const glm::dvec3& ijk) const;
-  glm::dvec3 gradient(GridAccessor& a, const glm::dvec3& ijk) const;
+  /// The trilinear interpolant of F and its gradient (per index unit) at an index-space point; the
+  /// gradient is optional, both come from one read of the cell's corners.
+  double value(GridAccessor& a, const glm::dvec3& ijk, glm::dvec3* gradient = nullptr) const;
 
  private:
   openvdb::FloatGrid::ConstPtr grid_;

@@ -339,8 +339,9 @@ WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3
     const GridLeaf& gl = grid_[size_t(l.index)];
     GridAccessor a = gl.object->accessor();
     const glm::dvec3 ijk = glm::dvec3(gl.world_to_index * glm::dvec4(p, 1));
-    r.value = gl.object->value(a, ijk);
-    r.gradient = gl.gradient_to_world * gl.object->gradient(a, ijk);
+    glm::dvec3 g;
+    r.value = gl.object->value(a, ijk, &g);
+    r.gradient = gl.gradient_to_world * g;
     return r;
   }
   glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
