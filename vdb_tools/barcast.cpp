@@ -124,11 +124,14 @@ glm::dvec3 parse_vec3(const std::string& option, const std::string& s) {
   return {v[0], v[1], v[2]};
 }
 
-bool is_vdb(const std::string& path) {
+/// A file's extension in lower case (".EXR" and ".exr" are the same format).
+std::string lower_extension(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
   for (char& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
-  return ext == ".vdb";
+  return ext;
 }
+
+bool is_vdb(const std::string& path) { return lower_extension(path) == ".vdb"; }
 
 /// WIDTHxHEIGHT (vdb_render also takes WIDTH,HEIGHT).
 void parse_res(const std::string& res, int& width, int& height) {
@@ -174,8 +177,7 @@ barcast::Scene load_input(const RenderArgs& a) {
 
 /// --aovs: a comma-separated subset of rgba,z,n,p,id; empty means all for EXR, rgba otherwise.
 barcast::Aovs parse_aovs(const std::string& list, const std::string& output) {
-  std::string ext = std::filesystem::path(output).extension().string();
-  for (char& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+  const std::string ext = lower_extension(output);
   barcast::Aovs a;
   if (list.empty()) {
     if (ext != ".exr") a.depth = a.normal = a.position = a.id = false;
