@@ -102,6 +102,20 @@ corner = img.getpixel(0, 0)[z]
 sys.exit(0 if abs(centre - 3.0) < 0.02 and math.isinf(corner) and spec.width == 64 and spec.height == 48 else 1)
 PY
 check "the .vdb render sees the level set where it is" '/usr/bin/python3 "$dir/z.py" "$dir/ball.exr"'
+cat > "$dir/zc.py" <<'PY'
+import sys, OpenImageIO as oiio
+img = oiio.ImageBuf(sys.argv[1])
+centre = img.getpixel(img.spec().width // 2, img.spec().height // 2)[img.spec().channelindex("Z")]
+sys.exit(0 if abs(centre - float(sys.argv[2])) < 0.02 else 1)
+PY
+"$BARCAST" render "$dir/ball.vdb" "$dir/iso.exr" -res 64x48 -translate 0,0,4 -isovalue 0.03 -q; rc=$?
+check "-isovalue moves the surface out by that much (within the narrow band)" '[ $rc -eq 0 ] && /usr/bin/python3 "$dir/zc.py" "$dir/iso.exr" 2.97'
+"$BARCAST" render "$dir/ball.vdb" "$dir/rot.exr" -res 64x48 -translate 0,0,-4 -rotate 0,180,0 -q; rc=$?
+check "-rotate turns the camera (0,180,0 looks down +z)" '[ $rc -eq 0 ] && /usr/bin/python3 "$dir/zc.py" "$dir/rot.exr" 3.0'
+"$BARCAST" render "$dir/ball.vdb" "$dir/ortho.exr" -res 64x48 -translate 0,0,4 -camera ortho -frame 3 -q; rc=$?
+check "-camera ortho -frame renders the level set" '[ $rc -eq 0 ] && /usr/bin/python3 "$dir/zc.py" "$dir/ortho.exr" 3.0'
+"$BARCAST" render "$dir/ball.vdb" "$dir/badv.exr" -translate 0,x,4 2> "$dir/err.txt"; rc=$?
+check "a malformed -translate exits 2 and writes nothing" '[ $rc -eq 2 ] && grep -q "expected X,Y,Z" "$dir/err.txt" && [ ! -e "$dir/badv.exr" ]'
 check "stats report the grid bar tests" 'grep -q "\"grid_bar_tests_decided_above_leaf_level\"" "$dir/ball.json"'
 "$BARCAST" render "$dir/ball.vdb" "$dir/nogrid.exr" -name nosuch 2> "$dir/err.txt"; rc=$?
 check "an unknown grid exits 2, names the file and grid, writes nothing" '[ $rc -eq 2 ] && grep -q "ball.vdb" "$dir/err.txt" && grep -q "nosuch" "$dir/err.txt" && [ ! -e "$dir/nogrid.exr" ]'
