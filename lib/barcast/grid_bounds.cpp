@@ -135,15 +135,15 @@ void GridBounds::cell_masks(const LeafT& leaf, openvdb::FloatGrid::ConstUnsafeAc
   for (int x = 0; x < N; ++x)
     for (int y = 0; y < N; ++y)
       for (int z = 0; z < N; ++z) {
-        const bool own = x < LeafT::DIM && y < LeafT::DIM && z < LeafT::DIM;
+        const bool own = x < int(LeafT::DIM) && y < int(LeafT::DIM) && z < int(LeafT::DIM);
         const double value = own ? v[(x << 6) | (y << 3) | z] : acc.getValue(o.offsetBy(x, y, z));
         in[x][y][z] = f(value) >= 0;
       }
   l.any_cell = false;
-  for (int x = 0; x < LeafT::DIM; ++x) {
+  for (int x = 0; x < int(LeafT::DIM); ++x) {
     l.cells[x] = 0;
-    for (int y = 0; y < LeafT::DIM; ++y)
-      for (int z = 0; z < LeafT::DIM; ++z) {
+    for (int y = 0; y < int(LeafT::DIM); ++y)
+      for (int z = 0; z < int(LeafT::DIM); ++z) {
         bool any = false;
         for (int k = 0; k < 8; ++k) any |= in[x + (k >> 2)][y + ((k >> 1) & 1)][z + (k & 1)];
         if (any) l.cells[x] |= uint64_t(1) << ((y << 3) | z);

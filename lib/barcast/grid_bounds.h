@@ -97,4 +97,36 @@ class GridBounds {
   std::vector<LeafRange> leaves_;
 };
 
+/// The tree blocks (leaf nodes, tiles) a ray walks through, looked up once each: a ray crosses a
+/// block's cells one after another, and the cells on a block's upper faces read its neighbours.
+class BlockCache {
+ public:
+  explicit BlockCache(const GridBounds& gb) : gb_(gb) {}
+  const GridBounds::Block& at(const openvdb::Coord& c) {
+    const openvdb::Coord o(c.x() & ~7, c.y() & ~7, c.z() & ~7);
+    if (valid_[last_] && origin_[last_] == o) return block_[last_];  // the usual case: the same block
+    for (int k = 0; k < kSize; ++k)
+      if (valid_[k] && origin_[k] == o) return block_[last_ = k];
+    const int k = next_;
+    next_ = (next_ + 1) % kSize;
+    origin_[k] = o, block_[k] = gb_.block_at(c), valid_[k] = true;
+    return block_[last_ = k];
+  }
+  /// F at voxel c.
+  double value(const openvdb::Coord& c) {
+    const GridBounds::Block& b = at(c);
+    if (!b.leaf) return b.tile;
+    return gb_.scale() * double(b.leaf->buffer().data()[GridBounds::LeafT::coordToOffset(c)]) + gb_.offset();
+  }
+
+ private:
+  static constexpr int kSize = 8;
+  const GridBounds& gb_;
+  openvdb::Coord origin_[kSize];
+  GridBounds::Block block_[kSize];
+  bool valid_[kSize] = {};
+  int next_ = 0, last_ = 0;
+};
+
+
 }  // namespace barcast

@@ -15,37 +15,6 @@ using openvdb::Coord;
 constexpr double kCoordLimit = double(1 << 30);
 int to_coord(double v) { return int(std::floor(std::clamp(v, -kCoordLimit, kCoordLimit))); }
 
-/// The tree blocks (leaf nodes, tiles) a ray walks through, looked up once each: a ray crosses a
-/// block's cells one after another, and the cells on a block's upper faces read its neighbours.
-class BlockCache {
- public:
-  explicit BlockCache(const GridBounds& gb) : gb_(gb) {}
-  const GridBounds::Block& at(const Coord& c) {
-    const Coord o(c.x() & ~7, c.y() & ~7, c.z() & ~7);
-    if (valid_[last_] && origin_[last_] == o) return block_[last_];  // the usual case: the same block
-    for (int k = 0; k < kSize; ++k)
-      if (valid_[k] && origin_[k] == o) return block_[last_ = k];
-    const int k = next_;
-    next_ = (next_ + 1) % kSize;
-    origin_[k] = o, block_[k] = gb_.block_at(c), valid_[k] = true;
-    return block_[last_ = k];
-  }
-  /// F at voxel c.
-  double value(const Coord& c, const GridObject& g) {
-    const GridBounds::Block& b = at(c);
-    if (!b.leaf) return b.tile;
-    return g.f(b.leaf->buffer().data()[GridBounds::LeafT::coordToOffset(c)]);
-  }
-
- private:
-  static constexpr int kSize = 8;
-  const GridBounds& gb_;
-  Coord origin_[kSize];
-  GridBounds::Block block_[kSize];
-  bool valid_[kSize] = {};
-  int next_ = 0, last_ = 0;
-};
-
 }  // namespace
 
 GridRay::GridRay(const GridObject& g, const glm::dvec4& h0, const glm::dvec4& h1, const glm::dvec4& w0,
@@ -76,9 +45,13 @@ double GridRay::exit(const Coord& lo, const Coord& hi, double z, int& axis) cons
 
 const Poly1& GridRay::cubic(const Coord& c, GridAccessor& a, const double* corners) const {
   if (has_cached_ && c == cached_cell_) return cached_;
+  if (corners) return cell_cubic(c, corners);
   double v[8];
-  if (corners) std::copy(corners, corners + 8, v);
-  else g_->corners(a, c, v);
+  g_->corners(a, c, v);
+  return cell_cubic(c, v);
+}
+
+const Poly1& GridRay::cell_cubic(const Coord& c, const double v[8]) const {
   // Per axis, W times the local coordinate within the cell (l) and W times one minus it (m), linear in z.
   double l[3][2], m[3][2], mag = 1;
   for (int i = 0; i < 3; ++i) {
@@ -105,7 +78,7 @@ const Poly1& GridRay::cubic(const Coord& c, GridAccessor& a, const double* corne
   p.c[2] = q[0][1] * m[2][1] + q[0][2] * m[2][0] + q[1][1] * l[2][1] + q[1][2] * l[2][0];
   p.c[3] = q[0][2] * m[2][1] + q[1][2] * l[2][1];
   double vmax = 0;
-  for (double x : v) vmax = std::max(vmax, std::fabs(x));
+  for (int k = 0; k < 8; ++k) vmax = std::max(vmax, std::fabs(v[k]));
   // Each coefficient is a sum of 8 products of four factors, each formed with a few roundings.
   p.coefficient_error = 8 * vmax * mag * 0x1p-47;
   cached_cell_ = c;
@@ -217,78 +190,12 @@ bool GridRay::cell_entry(const Poly1& p, double za, double zb, double tolerance,
 }
 
 bool GridRay::first_entry(double z0, double z1, double tolerance, GridAccessor& a, double& z) const {
-  const GridBounds& gb = g_->bounds();
-  // Beyond the tree's extent (padded by the interpolant's reach) F is the background.
-  if (gb.background() < 0) {
-    const openvdb::CoordBBox& e = gb.extent();
-    if (e.empty()) return false;
-    for (int i = 0; i < 3; ++i) {
-      // lo <= u_i / u_w <= hi, with u_w > 0: two linear inequalities in z.
-      for (int side = 0; side < 2; ++side) {
-        const double plane = side == 0 ? double(e.min()[i]) - 1 : double(e.max()[i]) + 2;
-        const double sgn = side == 0 ? 1 : -1;
-        const double c0 = sgn * (h0_[i] - plane * h0_.w), c1 = sgn * (h1_[i] - plane * h1_.w);
-        if (c1 == 0) {
-          if (c0 < 0) return false;
-        } else if (c1 > 0) {
-          z0 = std::max(z0, -c0 / c1);
-        } else {
-          z1 = std::min(z1, -c0 / c1);
-        }
-      }
-    }
-    if (!(z0 <= z1)) return false;
-  }
-  z = z0;
-  BlockCache blocks(gb);
-  Coord cell = cell_at(z);
-  // Depth of the next crossing per axis (a DDA: one division per cell crossed).
-  double next[3];
-  auto aim = [&](int i) {
-    next[i] = dir_[i] == 0 ? std::numeric_limits<double>::infinity()
-                           : crossing(i, dir_[i] > 0 ? double(cell[i]) + 1 : double(cell[i]));
-  };
-  for (int i = 0; i < 3; ++i) aim(i);
-  for (int guard = 0; guard < (1 << 24) && z < z1; ++guard) {
-    // In a block of the tree (leaf node, tile, background) whose values are all outside, every cell
-    // with all its corners in it is outside: cross them all at once.
-    const GridBounds::Block& b = blocks.at(cell);
-    // A leaf node's cells all outside (its masks see the neighbours' voxels too), or a tile's.
-    const Coord t1 = b.origin.offsetBy(b.leaf ? b.dim - 1 : b.dim - 2);
-    const bool interior = cell.x() <= t1.x() && cell.y() <= t1.y() && cell.z() <= t1.z();
-    if (interior && (b.leaf ? !b.any_cell : b.range.negative())) {
-      int axis;
-      const double ze = exit(b.origin, t1, z, axis);
-      if (axis < 0 || ze >= z1) return false;
-      z = ze;
-      cell = cell_at(z);
-      cell[axis] = dir_[axis] > 0 ? t1[axis] + 1 : b.origin[axis] - 1;
-      for (int i = 0; i < 3; ++i) aim(i);
-      continue;
-    }
-    const int axis = next[0] <= next[1] ? (next[0] <= next[2] ? 0 : 2) : (next[1] <= next[2] ? 1 : 2);
-    const double ze = std::max(next[axis], z);
-    const size_t local = GridBounds::LeafT::coordToOffset(cell);
-    const bool maybe = !b.leaf || (b.cells[local >> 6] >> (local & 63) & 1);
-    double v[8];
-    if (!maybe) {
-      // No corner inside: the cell is outside throughout.
-    } else if (b.leaf && (cell.x() & 7) < 7 && (cell.y() & 7) < 7 && (cell.z() & 7) < 7) {
-      // All eight corners in this leaf node: read its buffer directly.
-      const float* data = b.leaf->buffer().data();
-      constexpr size_t dx = 64, dy = 8, dz = 1;
-      const size_t offs[8] = {0, dz, dy, dy + dz, dx, dx + dz, dx + dy, dx + dy + dz};
-      for (int k = 0; k < 8; ++k) v[k] = g_->f(data[local + offs[k]]);
-    } else {
-      for (int k = 0; k < 8; ++k) v[k] = blocks.value(cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1), *g_);
-    }
-    if (maybe && *std::max_element(v, v + 8) >= 0 && cell_entry(cubic(cell, a, v), z, std::min(ze, z1), tolerance, z)) return true;
-    if (std::isinf(ze)) return false;
-    z = ze;
-    cell[axis] += dir_[axis];
-    aim(axis);
-  }
-  return false;
+  bool found = false;
+  walk(z0, z1, [&](double za, double zb, const openvdb::Coord& cell, const double* v) {
+    found = cell_entry(cubic(cell, a, v), za, zb, tolerance, z);
+    return found;
+  });
+  return found;
 }
 
 }  // namespace barcast

@@ -7,6 +7,10 @@
 /// hierarchy's voxel ranges when a span crosses many cells), and the first entry is found cell by
 /// cell, each cell's cubic split where it turns so no feature between samples can be stepped over.
 /// Tiles and empty space are crossed a whole node at a time.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
 #include <glm/vec4.hpp>
 
 #include "grid_object.h"
@@ -28,6 +32,16 @@ class GridRay {
   /// The first depth in [z0, z1] where F >= 0, to within `tolerance` world units along the ray
   /// (refined far below it where that is cheap). False when there is none.
   bool first_entry(double z0, double z1, double tolerance, GridAccessor& a, double& z) const;
+
+  /// Visits, front to back, the cells along depths [z0, z1] where F may reach 0 (a corner does), as
+  /// visit(za, zb, cell, v) -> bool with the cell's span of depths and its 8 corner values v (order
+  /// 4x + 2y + z); true stops the walk. Cells, leaf nodes and tiles outside throughout, and space
+  /// beyond the tree, are crossed without a call. Fog integrates along this walk, level sets stop at
+  /// the first entry.
+  template <class Visit>
+  void walk(double z0, double z1, Visit&& visit) const;
+  /// W(z)^3 F along the ray inside cell c, from the cell's corner values (as walk() gives them).
+  const Poly1& cell_cubic(const openvdb::Coord& c, const double v[8]) const;
 
   glm::dvec3 point(double z) const {
     const glm::dvec4 u = h0_ + z * h1_;
@@ -55,5 +69,82 @@ class GridRay {
   mutable Poly1 cached_;
   mutable bool has_cached_ = false;
 };
+
+
+template <class Visit>
+void GridRay::walk(double z0, double z1, Visit&& visit) const {
+  using openvdb::Coord;
+  const GridBounds& gb = g_->bounds();
+  // Beyond the tree's extent (padded by the interpolant's reach) F is the background.
+  if (gb.background() < 0) {
+    const openvdb::CoordBBox& e = gb.extent();
+    if (e.empty()) return;
+    for (int i = 0; i < 3; ++i) {
+      // lo <= u_i / u_w <= hi, with u_w > 0: two linear inequalities in z.
+      for (int side = 0; side < 2; ++side) {
+        const double plane = side == 0 ? double(e.min()[i]) - 1 : double(e.max()[i]) + 2;
+        const double sgn = side == 0 ? 1 : -1;
+        const double c0 = sgn * (h0_[i] - plane * h0_.w), c1 = sgn * (h1_[i] - plane * h1_.w);
+        if (c1 == 0) {
+          if (c0 < 0) return;
+        } else if (c1 > 0) {
+          z0 = std::max(z0, -c0 / c1);
+        } else {
+          z1 = std::min(z1, -c0 / c1);
+        }
+      }
+    }
+    if (!(z0 <= z1)) return;
+  }
+  double z = z0;
+  BlockCache blocks(gb);
+  Coord cell = cell_at(z);
+  // Depth of the next crossing per axis (a DDA: one division per cell crossed).
+  double next[3];
+  auto aim = [&](int i) {
+    next[i] = dir_[i] == 0 ? std::numeric_limits<double>::infinity()
+                           : crossing(i, dir_[i] > 0 ? double(cell[i]) + 1 : double(cell[i]));
+  };
+  for (int i = 0; i < 3; ++i) aim(i);
+  for (int guard = 0; guard < (1 << 24) && z < z1; ++guard) {
+    // In a block of the tree (leaf node, tile, background) whose values are all outside, every cell
+    // with all its corners in it is outside: cross them all at once.
+    const GridBounds::Block& b = blocks.at(cell);
+    // A leaf node's cells all outside (its masks see the neighbours' voxels too), or a tile's.
+    const Coord t1 = b.origin.offsetBy(b.leaf ? b.dim - 1 : b.dim - 2);
+    const bool interior = cell.x() <= t1.x() && cell.y() <= t1.y() && cell.z() <= t1.z();
+    if (interior && (b.leaf ? !b.any_cell : b.range.negative())) {
+      int axis;
+      const double ze = exit(b.origin, t1, z, axis);
+      if (axis < 0 || ze >= z1) return;
+      z = ze;
+      cell = cell_at(z);
+      cell[axis] = dir_[axis] > 0 ? t1[axis] + 1 : b.origin[axis] - 1;
+      for (int i = 0; i < 3; ++i) aim(i);
+      continue;
+    }
+    const int axis = next[0] <= next[1] ? (next[0] <= next[2] ? 0 : 2) : (next[1] <= next[2] ? 1 : 2);
+    const double ze = std::max(next[axis], z);
+    const size_t local = GridBounds::LeafT::coordToOffset(cell);
+    const bool maybe = !b.leaf || (b.cells[local >> 6] >> (local & 63) & 1);
+    double v[8];
+    if (!maybe) {
+      // No corner inside: the cell is outside throughout.
+    } else if (b.leaf && (cell.x() & 7) < 7 && (cell.y() & 7) < 7 && (cell.z() & 7) < 7) {
+      // All eight corners in this leaf node: read its buffer directly.
+      const float* data = b.leaf->buffer().data();
+      constexpr size_t dx = 64, dy = 8, dz = 1;
+      const size_t offs[8] = {0, dz, dy, dy + dz, dx, dx + dz, dx + dy, dx + dy + dz};
+      for (int k = 0; k < 8; ++k) v[k] = g_->f(data[local + offs[k]]);
+    } else {
+      for (int k = 0; k < 8; ++k) v[k] = blocks.value(cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1));
+    }
+    if (maybe && *std::max_element(v, v + 8) >= 0 && visit(z, std::min(ze, z1), cell, static_cast<const double*>(v))) return;
+    if (std::isinf(ze)) return;
+    z = ze;
+    cell[axis] += dir_[axis];
+    aim(axis);
+  }
+}
 
 }  // namespace barcast
