@@ -1,5 +1,6 @@
 add_library(barcast
   barcast/camera.cpp
+  barcast/density_line.cpp
   barcast/frame_buffer.cpp
   barcast/grid_bounds.cpp
   barcast/grid_object.cpp
@@ -12,9 +13,12 @@ add_library(barcast
   barcast/renderer.cpp
   barcast/scene_json.cpp
   barcast/shading.cpp
+  barcast/shadow_cache.cpp
   barcast/tape.cpp
   barcast/vdb_file.cpp
   barcast/vdb_scene.cpp
+  barcast/volume_integrator.cpp
+  barcast/volume_render.cpp
   barcast/work_scene.cpp
 )
 add_library(barcast::barcast ALIAS barcast)

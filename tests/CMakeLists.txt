@@ -31,6 +31,7 @@ target_link_libraries(test_depth_exact PRIVATE barcast_exact_reference)
 barcast_test(test_scene_json test_scene_json.cpp)
 barcast_test(test_render test_render.cpp)
 barcast_test(test_vdb_file test_vdb_file.cpp)
+barcast_test(test_fog test_fog.cpp)
 
 # The command line end to end: exit codes, messages, nothing written on failure.
 add_test(NAME cli_end_to_end

@@ -79,16 +79,14 @@ echo "not voxels" > "$dir/text.vdb"
 "$BARCAST" info "$dir/text.vdb" 2> "$dir/err.txt"; rc=$?
 check "info on a text file exits 2 with its name" '[ $rc -eq 2 ] && grep -q "text.vdb: not a VDB file" "$dir/err.txt"'
 
-# barcast render FILE.vdb: vdb_render's command line, level sets only for now.
+# barcast render FILE.vdb: vdb_render's command line; level sets as surfaces, other grids as fog.
 /usr/bin/python3 - "$dir/ball.vdb" <<'PY'
 import sys, pyopenvdb as vdb
 ls = vdb.createLevelSetSphere(radius=1.0, voxelSize=0.02)
 ls.name = "ball"
-fog = vdb.createLevelSetSphere(radius=1.0, voxelSize=0.05)
-fog.name = "fog"
-fog.gridClass = vdb.GridClass.FOG_VOLUME
-vdb.write(sys.argv[1], grids=[ls, fog])
+vdb.write(sys.argv[1], grids=[ls])
 PY
+vdb_tool -sphere r=1.0 dim=40 -ls2fog -write "$dir/fog.vdb" > /dev/null 2>&1
 "$BARCAST" render "$dir/ball.vdb" "$dir/ball.exr" -res 64x48 -translate 0,0,4 -cpus 2 -q --stats "$dir/ball.json"; rc=$?
 check "render FILE.vdb OUT with vdb_render options writes an EXR" '[ $rc -eq 0 ] && [ -s "$dir/ball.exr" ]'
 cat > "$dir/z.py" <<'PY'
@@ -119,8 +117,34 @@ check "a malformed -translate exits 2 and writes nothing" '[ $rc -eq 2 ] && grep
 check "stats report the grid bar tests" 'grep -q "\"grid_bar_tests_decided_above_leaf_level\"" "$dir/ball.json"'
 "$BARCAST" render "$dir/ball.vdb" "$dir/nogrid.exr" -name nosuch 2> "$dir/err.txt"; rc=$?
 check "an unknown grid exits 2, names the file and grid, writes nothing" '[ $rc -eq 2 ] && grep -q "ball.vdb" "$dir/err.txt" && grep -q "nosuch" "$dir/err.txt" && [ ! -e "$dir/nogrid.exr" ]'
-"$BARCAST" render "$dir/ball.vdb" "$dir/fog.exr" -name fog 2> "$dir/err.txt"; rc=$?
-check "a fog volume is refused clearly" '[ $rc -eq 2 ] && grep -q "fog volume" "$dir/err.txt" && [ ! -e "$dir/fog.exr" ]'
+# Fog: lit from -light (towards the light, here +x), alpha from the transmittance.
+"$BARCAST" render "$dir/fog.vdb" "$dir/fog.exr" -res 48x48 -translate 0,0,4 -light 1,0,0 -absorb 0.05 -scatter 0.5 -gain 0 -q --stats "$dir/fog.json"; rc=$?
+cat > "$dir/fog.py" <<'PY'
+import sys, OpenImageIO as oiio
+img = oiio.ImageBuf(sys.argv[1])
+px = lambda x, y: img.getpixel(x, y)
+lit, dark, centre, corner = px(38, 24), px(9, 24), px(24, 24), px(0, 0)
+ok = centre[3] > 0.9 and corner[3] == 0 and corner[0] == 0 and lit[0] > 3 * dark[0] and lit[0] > 0.05
+sys.exit(0 if ok else 1)
+PY
+check "a fog volume renders, lit on the light's side, opaque at its centre, empty outside" '[ $rc -eq 0 ] && /usr/bin/python3 "$dir/fog.py" "$dir/fog.exr"'
+check "fog stats report the fog pass" 'grep -q "\"shadow_cache_bytes\"" "$dir/fog.json" && grep -q "\"bars_culled\"" "$dir/fog.json"'
+"$BARCAST" render "$dir/fog.vdb" "$dir/fogbad.exr" -light 1,0 2> "$dir/err.txt"; rc=$?
+check "a malformed -light exits 2 and writes nothing" '[ $rc -eq 2 ] && grep -q "expected X,Y,Z\[,R,G,B\]" "$dir/err.txt" && [ ! -e "$dir/fogbad.exr" ]'
+"$BARCAST" render "$dir/fog.vdb" "$dir/fogbad.exr" -absorb -1 2> "$dir/err.txt"; rc=$?
+check "negative -absorb exits 2" '[ $rc -eq 2 ] && grep -q "absorb" "$dir/err.txt" && [ ! -e "$dir/fogbad.exr" ]'
+cat > "$dir/fogscene.json" <<JSON
+{"camera": {"position": [0, 0, 4], "look_at": [0, 0, 0], "fov": 40, "near": 1, "far": 8},
+ "image": {"width": 40, "height": 40},
+ "lights": [{"type": "directional", "direction": [-1, 0, 0]}],
+ "objects": [{"type": "sphere", "center": [0, 0, 0], "radius": 0.4},
+             {"type": "fog", "file": "fog.vdb", "scatter": 0.5, "absorb": [0.05, 0.1, 0.2], "transform": {"translate": [0, 0, 0.5]}}]}
+JSON
+"$BARCAST" render "$dir/fogscene.json" -o "$dir/fogscene.exr" -q; rc=$?
+check "a scene with a sphere inside fog renders" '[ $rc -eq 0 ] && [ -s "$dir/fogscene.exr" ]'
+sed 's/"type": "fog", "file": "fog.vdb"/"type": "fog", "file": "ball.vdb"/' "$dir/fogscene.json" > "$dir/fogls.json"
+"$BARCAST" render "$dir/fogls.json" -o "$dir/fogls.exr" 2> "$dir/err.txt"; rc=$?
+check "a level set used as fog is refused, naming the scene path" '[ $rc -eq 2 ] && grep -q "objects\[1\].file" "$dir/err.txt" && grep -q "is a level set" "$dir/err.txt" && [ ! -e "$dir/fogls.exr" ]'
 "$BARCAST" render "$DATA/scenes/sphere.json" "$dir/j.exr" -translate 0,0,4 2> "$dir/err.txt"; rc=$?
 check "vdb_render options on a JSON scene are refused" '[ $rc -eq 2 ] && grep -q "only for .vdb inputs" "$dir/err.txt"'
 cat > "$dir/ls.json" <<JSON

@@ -88,7 +88,12 @@ struct RenderArgs {
   // vdb_render's options, for .vdb inputs (strings are parsed like vdb_render's "X,Y,Z").
   std::string camera, translate, rotate, lookat, up, name;
   double fov = 0, focal = 0, aperture = 0, frame = 0, near = 0, far = 0, isovalue = 0;
-  std::vector<std::string> volume_options;  ///< -absorb, -scatter, ...: fog volumes only
+  // Fog volumes (level sets ignore them, as in vdb_render).
+  std::string absorb, scatter, light;
+  double step = 0, shadow_step = 0, cutoff = -1, gain = -1;
+  bool volume_options() const {
+    return !absorb.empty() || !scatter.empty() || !light.empty() || step > 0 || shadow_step > 0 || cutoff >= 0 || gain >= 0;
+  }
 };
 
 /// vdb_render's single-dash long options, spelled the CLI11 way (and its short -t, -r, -cpus).
@@ -106,22 +111,36 @@ void translate_vdb_render_options(std::vector<std::string>& args) {
   }
 }
 
-/// "X,Y,Z" as vdb_render reads it: one number sets all three.
-glm::dvec3 parse_vec3(const std::string& option, const std::string& s) {
+/// A comma-separated list of numbers, as vdb_render writes vectors; empty when any item is not a number.
+std::vector<double> parse_numbers(const std::string& s) {
   std::vector<double> v;
   std::stringstream in(s);
   for (std::string item; std::getline(in, item, ',');) {
     try {
       size_t used = 0;
       v.push_back(std::stod(item, &used));
-      if (used != item.size()) throw std::invalid_argument(item);
+      if (used != item.size()) return {};
     } catch (const std::exception&) {
-      throw Error("--" + option + " " + s + ": expected X,Y,Z");
+      return {};
     }
   }
+  return v;
+}
+
+/// "X,Y,Z" as vdb_render reads it: one number sets all three.
+glm::dvec3 parse_vec3(const std::string& option, const std::string& s) {
+  const std::vector<double> v = parse_numbers(s);
   if (v.size() == 1) return glm::dvec3(v[0]);
   if (v.size() != 3) throw Error("--" + option + " " + s + ": expected X,Y,Z");
   return {v[0], v[1], v[2]};
+}
+
+/// vdb_render's -light X,Y,Z[,R,G,B]: the direction towards the light and optionally its colour.
+void parse_light(const std::string& s, glm::dvec3& dir, glm::dvec3& colour) {
+  const std::vector<double> v = parse_numbers(s);
+  if (v.size() != 3 && v.size() != 6) throw Error("--light " + s + ": expected X,Y,Z[,R,G,B]");
+  dir = {v[0], v[1], v[2]};
+  if (v.size() == 6) colour = {v[3], v[4], v[5]};
 }
 
 /// A file's extension in lower case (".EXR" and ".exr" are the same format).
@@ -150,7 +169,8 @@ barcast::Scene load_input(const RenderArgs& a) {
                                         {!a.rotate.empty(), "rotate"}, {!a.lookat.empty(), "lookat"}, {!a.up.empty(), "up"},
                                         {!a.name.empty(), "name"}, {a.fov > 0, "fov"}, {a.focal > 0, "focal"},
                                         {a.aperture > 0, "aperture"}, {a.frame > 0, "frame"}, {a.near > 0, "near"},
-                                        {a.far > 0, "far"}, {a.isovalue != 0, "isovalue"}, {!a.volume_options.empty(), "absorb"}})
+                                        {a.far > 0, "far"}, {a.isovalue != 0, "isovalue"},
+                                        {a.volume_options(), "absorb, --scatter, --light, --step, --shadowstep, --cutoff and --gain"}})
       if (given) throw Error(std::string("--") + option + ": only for .vdb inputs (a JSON scene sets its own camera and objects)");
     barcast::Scene scene = barcast::load_scene(a.scene);
     if (!a.res.empty()) parse_res(a.res, scene.width, scene.height);
@@ -172,7 +192,18 @@ barcast::Scene load_input(const RenderArgs& a) {
   if (a.far > 0) o.far = a.far;
   o.name = a.name;
   o.isovalue = a.isovalue;
-  return barcast::scene_from_vdb(a.scene, o);
+  if (!a.absorb.empty()) o.absorb = parse_vec3("absorb", a.absorb);
+  if (!a.scatter.empty()) o.scatter = parse_vec3("scatter", a.scatter);
+  if (!a.light.empty()) parse_light(a.light, o.light_dir, o.light_color);
+  if (a.step > 0) o.step = a.step;
+  if (a.shadow_step > 0) o.shadow_step = a.shadow_step;
+  if (a.cutoff >= 0) o.cutoff = a.cutoff;
+  if (a.gain >= 0) o.gain = a.gain;
+  barcast::Scene scene = barcast::scene_from_vdb(a.scene, o);
+  if (!scene.volumes.empty() && o.gain != 0 && !a.quiet)
+    std::cerr << "barcast: note: shadows in fog are physical; vdb_render's -gain " << o.gain
+              << " (weaker extinction along shadow rays) is not applied\n";
+  return scene;
 }
 
 /// --aovs: a comma-separated subset of rgba,z,n,p,id; empty means all for EXR, rgba otherwise.
@@ -250,6 +281,17 @@ int run_render(RenderArgs a) {
                         {"grid_bar_tests_decided_above_leaf_level",
                          st.grid_bar_tests ? double(st.grid_bar_tests_above_leaf) / double(st.grid_bar_tests) : 0.0},
                         {"threads", st.threads}};
+    if (!scene.volumes.empty()) {
+      const barcast::VolumeStats& v = st.volumes;
+      j["fog"] = {{"bar_tests", v.bar_tests},
+                  {"bars_culled", v.bars_culled},
+                  {"pixels_integrated", v.pixels},
+                  {"cells", v.counters.cells},
+                  {"substeps", v.counters.substeps},
+                  {"shadow_marches", v.counters.shadow_marches},
+                  {"shadow_cache_seconds", v.cache_seconds},
+                  {"shadow_cache_bytes", v.cache_bytes}};
+    }
     write_text_atomically(a.stats, j.dump(2) + "\n");
   }
   if (!a.quiet)
@@ -275,7 +317,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   RenderArgs ra;
   CLI::App* render = app.add_subcommand("render", "Render a JSON scene to an image (.exr AOVs or display-referred .png/.tif/.jpg)");
-  render->add_option("scene", ra.scene, "Scene file (.json, see docs/scene-format.md) or a .vdb file (its level set, framed as vdb_render does)")->required();
+  render->add_option("scene", ra.scene, "Scene file (.json, see docs/scene-format.md) or a .vdb file (a level set as a surface, other float grids as fog, framed as vdb_render does)")->required();
   render->add_option("output", ra.positional_output, "Output image, as vdb_render takes it (or -o)");
   render->add_option("-o,--output", ra.output, "Output image: .exr (R,G,B,A,Z,N,P,id float channels) or .png/.tif/.jpg");
   render->add_option("--res", ra.res, "Image size WIDTHxHEIGHT (default: the scene's; 1920x1080 for .vdb)");
@@ -306,9 +348,14 @@ int main(int argc, char** argv) {
   render->add_option("--far", ra.far, "Far plane depth (default: none; the grid's bounds limit it); " + vdb)->group("vdb_render options")->check(CLI::PositiveNumber);
   render->add_option("--name", ra.name, "Grid to render (default: the first float grid); " + vdb)->group("vdb_render options");
   render->add_option("--isovalue", ra.isovalue, "Level-set isovalue in world units (default: 0); " + vdb)->group("vdb_render options");
-  for (const char* o : {"--absorb", "--scatter", "--step", "--shadowstep", "--cutoff", "--gain", "--light"})
-    render->add_option(o, ra.volume_options, "Fog-volume option of vdb_render (fog volumes are not rendered yet; level sets ignore it, as vdb_render does)")
-        ->group("vdb_render options")->expected(1)->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  const std::string fog = "; fog volumes (level sets ignore it, as in vdb_render)";
+  render->add_option("--absorb", ra.absorb, "Absorption coefficients R,G,B per voxel (default: 0.1)" + fog)->group("vdb_render options");
+  render->add_option("--scatter", ra.scatter, "Scattering coefficients R,G,B per voxel (default: 1.5)" + fog)->group("vdb_render options");
+  render->add_option("--light", ra.light, "Direction towards the light X,Y,Z and optionally its colour ,R,G,B (default: 0.3,0.3,0,0.7,0.7,0.7)" + fog)->group("vdb_render options");
+  render->add_option("--step", ra.step, "Longest step between light samples along a ray, in voxels (default: 1; the optical depth is integrated exactly per cell)" + fog)->group("vdb_render options")->check(CLI::PositiveNumber);
+  render->add_option("--shadowstep", ra.shadow_step, "Spacing of the shadow cache's lattice in voxels (default: 1; vdb_render's shadow-ray step defaults to 3)" + fog)->group("vdb_render options")->check(CLI::PositiveNumber);
+  render->add_option("--cutoff", ra.cutoff, "Density below which cells are empty, and transmittance (|T|^2) at which rays stop (default: 0.005)" + fog)->group("vdb_render options")->check(CLI::NonNegativeNumber);
+  render->add_option("--gain", ra.gain, "Accepted for vdb_render command lines; barcast's shadows are physical (gain 0)" + fog)->group("vdb_render options")->check(CLI::NonNegativeNumber);
   // barcast info FILE.vdb [--json]
   std::string info_file;
   bool info_as_json = false;

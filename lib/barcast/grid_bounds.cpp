@@ -124,6 +124,21 @@ GridBounds::GridBounds(const openvdb::FloatGrid& grid, double scale, double offs
     if (e.child >= 0) e.lo = top_[size_t(e.child)].lo, e.hi = top_[size_t(e.child)].hi;
     extent_.expand(e.box);
   }
+  // The box of every leaf and tile that reaches F >= 0 (walks through fog or towards a light stop at
+  // its edge instead of crossing kilometres of empty root nodes).
+  auto slots = [&](const Slots& n, int child_dim, int dim_log2) {
+    for (size_t i = 0; i < n.child.size(); ++i) {
+      if (n.child[i] >= 0 || f_range(n.slot_lo[i], n.slot_hi[i]).hi < 0) continue;
+      const Coord c(int(i >> (2 * dim_log2)), int((i >> dim_log2) & ((1u << dim_log2) - 1)), int(i & ((1u << dim_log2) - 1)));
+      inside_extent_.expand(CoordBBox::createCube(n.origin.offsetBy(c.x() * child_dim, c.y() * child_dim, c.z() * child_dim), child_dim));
+    }
+  };
+  for (const LeafRange& l : leaves_)
+    if (f_range(l.lo, l.hi).hi >= 0) inside_extent_.expand(l.node->getNodeBoundingBox());
+  for (const Slots& m : mid_) slots(m, LeafT::DIM, MidT::LOG2DIM);
+  for (const Slots& t : top_) slots(t, MidT::DIM, TopT::LOG2DIM);
+  for (const RootEntry& e : root_)
+    if (e.child < 0 && f_range(e.lo, e.hi).hi >= 0) inside_extent_.expand(e.box);
 }
 
 void GridBounds::cell_masks(const LeafT& leaf, openvdb::FloatGrid::ConstUnsafeAccessor& acc, LeafRange& l) const {
@@ -234,6 +249,9 @@ GridBounds::Block GridBounds::block_at(const Coord& c) const {
     if (!e.box.isInside(c)) continue;
     if (e.child < 0) return {e.box.min(), TopT::DIM, f_range(e.lo, e.hi), nullptr, f(e.lo), nullptr, false};
     const Slots& top = top_[size_t(e.child)];
+    // A node whose values are all equal (a dense medium's inside, a level set's far field) is one
+    // constant block however it is stored, so walks cross it in one step.
+    if (top.lo == top.hi) return {top.origin, TopT::DIM, f_range(top.lo, top.hi), nullptr, f(top.lo), nullptr, false};
     const size_t n = TopT::coordToOffset(c);
     const int32_t mc = top.child[n];
     if (mc < 0) {
@@ -242,12 +260,14 @@ GridBounds::Block GridBounds::block_at(const Coord& c) const {
               f(top.slot_lo[n]), nullptr, false};
     }
     const Slots& mid = mid_[size_t(mc)];
+    if (mid.lo == mid.hi) return {mid.origin, MidT::DIM, f_range(mid.lo, mid.hi), nullptr, f(mid.lo), nullptr, false};
     const size_t k = MidT::coordToOffset(c);
     const int32_t lc = mid.child[k];
     constexpr int dim = LeafT::DIM;
     const Coord origin(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1));
     if (lc < 0) return {origin, dim, f_range(mid.slot_lo[k], mid.slot_hi[k]), nullptr, f(mid.slot_lo[k]), nullptr, false};
     const LeafRange& l = leaves_[size_t(lc)];
+    if (l.lo == l.hi) return {origin, dim, f_range(l.lo, l.hi), nullptr, f(l.lo), nullptr, false};
     return {origin, dim, f_range(l.lo, l.hi), l.node, 0.0, l.cells, l.any_cell};
   }
   constexpr int dim = TopT::DIM;

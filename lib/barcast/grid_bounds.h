@@ -38,8 +38,9 @@ class GridBounds {
   /// `sign_only`, the answer may stop widening once it holds both signs: its sign class (negative,
   /// non-negative, both) is still the exact range's.
   Interval range(const openvdb::CoordBBox& box, bool sign_only, Query* q = nullptr) const;
-  /// The smallest block of the tree holding voxel c: a leaf node (8^3), or a tile, or a root-sized
-  /// block of background; with the range of F over it.
+  /// The block of the tree holding voxel c: a leaf node (8^3), or a tile, or a root-sized block of
+  /// background, or a whole node (leaf or internal) whose values are all equal, which is then a
+  /// constant block like a tile; with the range of F over it.
   struct Block {
     openvdb::Coord origin;
     int dim;
@@ -56,6 +57,9 @@ class GridBounds {
   double background() const { return f(background_); }
   /// Voxels covered by some root entry (child or tile); beyond them F is the background.
   const openvdb::CoordBBox& extent() const { return extent_; }
+  /// Voxels of every leaf and tile whose range reaches F >= 0: outside it every voxel has F < 0
+  /// when the background does. Empty when no voxel is inside.
+  const openvdb::CoordBBox& inside_extent() const { return inside_extent_; }
   double scale() const { return scale_; }
   double offset() const { return offset_; }
   size_t memory_bytes() const;
@@ -91,7 +95,7 @@ class GridBounds {
 
   double scale_ = -1, offset_ = 0;
   float background_ = 0;
-  openvdb::CoordBBox extent_;
+  openvdb::CoordBBox extent_, inside_extent_;
   std::vector<RootEntry> root_;
   std::vector<Slots> top_, mid_;  ///< the two internal levels (4096^3 and 128^3 voxels)
   std::vector<LeafRange> leaves_;

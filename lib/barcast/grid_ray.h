@@ -36,12 +36,11 @@ class GridRay {
   /// Visits, front to back, the cells along depths [z0, z1] where F may reach 0 (a corner does), as
   /// visit(za, zb, cell, v) -> bool with the cell's span of depths and its 8 corner values v (order
   /// 4x + 2y + z); true stops the walk. Cells, leaf nodes and tiles outside throughout, and space
-  /// beyond the tree, are crossed without a call. Fog integrates along this walk, level sets stop at
+  /// beyond the tree, are crossed without a call; a tile that may be inside is one call for the
+  /// whole span across its interior cells (all corners its value). Fog integrates along this walk, level sets stop at
   /// the first entry.
   template <class Visit>
   void walk(double z0, double z1, Visit&& visit) const;
-  /// W(z)^3 F along the ray inside cell c, from the cell's corner values (as walk() gives them).
-  const Poly1& cell_cubic(const openvdb::Coord& c, const double v[8]) const;
 
   glm::dvec3 point(double z) const {
     const glm::dvec4 u = h0_ + z * h1_;
@@ -57,6 +56,7 @@ class GridRay {
   /// W(z)^3 * F along the ray inside cell c (the cached one when it is the same cell), from the
   /// cell's corner values when the caller has them.
   const Poly1& cubic(const openvdb::Coord& c, GridAccessor& a, const double* corners = nullptr) const;
+  const Poly1& cell_cubic(const openvdb::Coord& c, const double v[8]) const;
   Interval cubic_bound(const openvdb::Coord& c, double za, double zb, GridAccessor& a) const;
   /// First root of the cubic of cell c in [za, zb] where it becomes >= 0.
   bool cell_entry(const Poly1& p, double za, double zb, double tolerance, double& z) const;
@@ -75,9 +75,9 @@ template <class Visit>
 void GridRay::walk(double z0, double z1, Visit&& visit) const {
   using openvdb::Coord;
   const GridBounds& gb = g_->bounds();
-  // Beyond the tree's extent (padded by the interpolant's reach) F is the background.
+  // Beyond the voxels that reach F >= 0 (padded by the interpolant's reach) every cell is outside.
   if (gb.background() < 0) {
-    const openvdb::CoordBBox& e = gb.extent();
+    const openvdb::CoordBBox& e = gb.inside_extent();
     if (e.empty()) return;
     for (int i = 0; i < 3; ++i) {
       // lo <= u_i / u_w <= hi, with u_w > 0: two linear inequalities in z.
@@ -113,9 +113,17 @@ void GridRay::walk(double z0, double z1, Visit&& visit) const {
     // A leaf node's cells all outside (its masks see the neighbours' voxels too), or a tile's.
     const Coord t1 = b.origin.offsetBy(b.leaf ? b.dim - 1 : b.dim - 2);
     const bool interior = cell.x() <= t1.x() && cell.y() <= t1.y() && cell.z() <= t1.z();
-    if (interior && (b.leaf ? !b.any_cell : b.range.negative())) {
+    const bool outside = b.leaf ? !b.any_cell : b.range.negative();
+    if (interior && (outside || !b.leaf)) {
+      // Its interior cells all outside: crossed at once. A tile (or background) that may be inside:
+      // F is its value over all its interior cells, one span.
       int axis;
       const double ze = exit(b.origin, t1, z, axis);
+      if (!outside) {
+        double v[8];
+        std::fill(v, v + 8, b.tile);
+        if (visit(z, std::min(ze, z1), cell, static_cast<const double*>(v))) return;
+      }
       if (axis < 0 || ze >= z1) return;
       z = ze;
       cell = cell_at(z);

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include <glm/geometric.hpp>
 #include <oneapi/tbb/enumerable_thread_specific.h>
@@ -572,11 +573,21 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
   int threads = opt.threads > 0 ? opt.threads : tbb::info::default_concurrency();
   double tol = opt.tolerance > 0 ? opt.tolerance : scene.tolerance;
   View view(scene.camera, scene.width, scene.height);
-  WorkScene ws(scene.root, view);
+  // A scene of fog only has no surfaces to cast.
+  const bool surfaces = !(scene.root.kind == NodeKind::Union && scene.root.children.empty());
+  std::optional<WorkScene> ws;
+  if (surfaces) ws.emplace(scene.root, view);
   tbb::enumerable_thread_specific<Counters> counters;
+  // Fog is composited over the surfaces up to their distances: it needs the Z channel.
+  const bool fog = !scene.volumes.empty() && opt.aovs.colour;
+  Aovs aovs = opt.aovs;
+  aovs.depth |= fog;
+  VolumeStats volume_stats;
   auto cast = [&] {
-    fb.resize(scene.width, scene.height, opt.aovs, opt.double_depth);
-    BarCaster(scene, view, ws, tol, fb, counters, opt.progress).run();
+    fb.resize(scene.width, scene.height, aovs, opt.double_depth);
+    if (surfaces) BarCaster(scene, view, *ws, tol, fb, counters, opt.progress).run();
+    if (fog) composite_volumes(scene, view, opt.volume_quality, fb, volume_stats);
+    if (!opt.aovs.depth) fb.z = {};
   };
   // A thread count other than the cores': an arena of its own, so the count is this render's, not
   // the process's (a host application keeps its parallelism). All cores: the caller's arena, which
@@ -604,6 +615,7 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
       if (tests) s.tape_length_by_bar_size[1 << l] = double(instr) / double(tests);
       s.tape_instructions += instr;
     }
+    s.volumes = volume_stats;
     s.threads = threads;
     s.tolerance = tol;
     *stats = s;

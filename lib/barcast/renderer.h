@@ -15,6 +15,7 @@
 
 #include "frame_buffer.h"
 #include "scene.h"
+#include "volume_render.h"
 
 namespace barcast {
 
@@ -25,6 +26,7 @@ struct RenderOptions {
   Aovs aovs;                  ///< channels to produce; the others stay empty
   /// Called now and then from a worker thread with the fraction of pixels decided so far.
   std::function<void(double)> progress;
+  VolumeQuality volume_quality;  ///< fog integration beyond each volume's own settings
 };
 
 struct RenderStats {
@@ -36,9 +38,10 @@ struct RenderStats {
   uint64_t bars_culled = 0;   ///< bars dropped with all their pixels
   uint64_t tape_instructions = 0;  ///< sum of the tape lengths of all bar tests
   std::map<int, double> tape_length_by_bar_size;  ///< mean tape length of the bar tests at each bar size
-  uint64_t unreachable_tolerance = 0;
+  uint64_t unreachable_tolerance = 0;     ///< pixels whose depth resolution in M is coarser than the tolerance
   uint64_t grid_bar_tests = 0;             ///< bar tests that read a grid's tree
-  uint64_t grid_bar_tests_above_leaf = 0;  ///< ... and were decided without reading leaf voxels  ///< pixels whose depth resolution in M is coarser than the tolerance
+  uint64_t grid_bar_tests_above_leaf = 0;  ///< ... and were decided without reading leaf voxels
+  VolumeStats volumes;                     ///< the fog pass (empty without fog volumes)
   int threads = 0;
   double tolerance = 0;
 

@@ -1,5 +1,5 @@
 #pragma once
-/// A renderable scene: camera, image settings, materials, lights and the object tree.
+/// A renderable scene: camera, image settings, materials, lights, the object tree and fog volumes.
 #include <string>
 #include <vector>
 
@@ -7,6 +7,7 @@
 
 #include "camera.h"
 #include "node.h"
+#include "volume.h"
 
 namespace barcast {
 
@@ -34,6 +35,7 @@ struct Scene {
   std::vector<Material> materials;         ///< index 0 is the default material
   std::vector<Light> lights;
   Node root;                               ///< union of the scene's objects
+  std::vector<Volume> volumes;             ///< fog, composited over the surfaces
 };
 
 }  // namespace barcast

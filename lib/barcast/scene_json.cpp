@@ -10,6 +10,7 @@
 #include <set>
 #include <sstream>
 
+#include <glm/vector_relational.hpp>
 #include <glm/geometric.hpp>
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -316,9 +317,48 @@ struct Parser {
     return n.quadric.mapped(glm::inverse(n.to_parent));
   }
 
+  /// A top-level {"type": "fog", ...}: a fog volume composited over the surfaces.
+  Volume fog(const Value& v) {
+    v.expect_object({"type", "name", "file", "grid", "color_grid", "emission_grid", "absorb", "scatter", "emission",
+                     "phase", "step", "shadow_step", "cutoff", "transform"});
+    const double cutoff = v.has("cutoff") ? v["cutoff"].number() : 0.005;
+    if (cutoff < 0) v["cutoff"].fail("expected a number >= 0");
+    Volume fog;
+    try {
+      fog = load_fog_volume(resolve(v["file"].string()), v.has("grid") ? v["grid"].string() : "", cutoff,
+                            v.has("color_grid") ? v["color_grid"].string() : "",
+                            v.has("emission_grid") ? v["emission_grid"].string() : "");
+    } catch (const Error& e) {
+      v["file"].fail(e.what());
+    }
+    // Coefficients per voxel: one number for all channels, or [r, g, b].
+    auto coefficients = [&](const char* key, glm::dvec3& out) {
+      if (!v.has(key)) return;
+      Value c = v[key];
+      out = c.raw().is_number() ? glm::dvec3(c.number()) : c.color();
+      if (glm::any(glm::lessThan(out, glm::dvec3(0)))) c.fail("expected coefficients >= 0");
+    };
+    coefficients("absorb", fog.absorb);
+    coefficients("scatter", fog.scatter);
+    if (v.has("emission")) fog.emission_color = v["emission"].color();
+    if (v.has("phase")) {
+      fog.phase_g = v["phase"].number();
+      if (!(std::fabs(fog.phase_g) < 1)) v["phase"].fail("expected a Henyey-Greenstein asymmetry in (-1, 1)");
+    }
+    for (auto [key, out] : {std::pair{"step", &fog.step}, {"shadow_step", &fog.shadow_step}}) {
+      if (!v.has(key)) continue;
+      *out = v[key].number();
+      if (!(*out > 0)) v[key].fail("expected a positive number of voxels");
+    }
+    if (v.has("transform")) fog.to_world = parse_transform(v["transform"]);
+    fog.where = v.path();
+    return fog;
+  }
+
   Node object(const Value& v) {
     if (!v.raw().is_object()) v.fail("expected an object");
     std::string type = v["type"].string();
+    if (type == "fog") v["type"].fail("fog volumes are composited over the surfaces, not combined with them: list them in the scene's \"objects\" only");
     Node n;
     auto children = [&](size_t min) {
       Value c = v["children"];
@@ -503,7 +543,13 @@ Scene parse_scene(const json& doc, const std::string& source) {
   Value objs = root["objects"];
   objs.array(1);
   s.root.kind = NodeKind::Union;
-  for (size_t i = 0; i < objs.size(); ++i) s.root.children.push_back(p.object(objs.at(i)));
+  for (size_t i = 0; i < objs.size(); ++i) {
+    Value o = objs.at(i);
+    if (o.raw().is_object() && o.has("type") && o["type"].raw().is_string() && o["type"].string() == "fog")
+      s.volumes.push_back(p.fog(o));
+    else
+      s.root.children.push_back(p.object(o));
+  }
   // Ids tell objects apart in the id AOV: a default (index + 1) must not fall on an id given
   // explicitly anywhere, nor may two nodes be given the same one.
   std::map<int, std::string> taken;

@@ -6,18 +6,55 @@
 
 #include <glm/geometric.hpp>
 #include <glm/gtc/matrix_transform.hpp>
+#include <glm/vector_relational.hpp>
 
 #include "error.h"
 #include "vdb_file.h"
 
 namespace barcast {
 
-std::shared_ptr<const GridObject> load_level_set(const std::string& path, const std::string& name, double isovalue) {
-  openvdb::FloatGrid::Ptr grid = read_float_grid(path, name);
+namespace {
+
+std::shared_ptr<const GridObject> level_set_object(openvdb::FloatGrid::Ptr grid, const std::string& path, double isovalue) {
   const std::string where = path + ": grid '" + grid->getName() + "'";
   if (grid->getGridClass() == openvdb::GRID_FOG_VOLUME)
-    throw Error(where + ": is a fog volume, not a level set (volume rendering of fog is not implemented yet)");
+    throw Error(where + ": is a fog volume, not a level set (render it as a \"fog\" object)");
   return std::make_shared<const GridObject>(grid, GridObject::Kind::LevelSet, isovalue, where);
+}
+
+Volume fog_volume(openvdb::FloatGrid::Ptr grid, const std::string& path, double cutoff, const std::string& color,
+                  const std::string& emission) {
+  const std::string where = path + ": grid '" + grid->getName() + "'";
+  if (!(cutoff >= 0) || !std::isfinite(cutoff)) throw Error(where + ": the cutoff must be a number >= 0");
+  if (grid->getGridClass() == openvdb::GRID_LEVEL_SET)
+    throw Error(where + ": is a level set, not a fog volume (render it as a \"levelset\" object)");
+  if (!(grid->background() < cutoff))
+    throw Error(where + ": background density " + std::to_string(grid->background()) +
+                " is not below the cutoff " + std::to_string(cutoff) + " (the medium would fill all space)");
+  Volume v;
+  v.cutoff = cutoff;
+  v.where = where;
+  v.density = std::make_shared<const GridObject>(grid, GridObject::Kind::Density, cutoff, where);
+  if (!color.empty()) v.color = read_vec3_grid(path, color);
+  if (!emission.empty()) {
+    openvdb::FloatGrid::Ptr e = read_float_grid(path, emission);
+    if (!e->transform().isLinear()) throw Error(path + ": grid '" + emission + "': only affine transforms are supported");
+    v.emission = e;
+  }
+  if (v.color && !v.color->transform().isLinear())
+    throw Error(path + ": grid '" + color + "': only affine transforms are supported");
+  return v;
+}
+
+}  // namespace
+
+std::shared_ptr<const GridObject> load_level_set(const std::string& path, const std::string& name, double isovalue) {
+  return level_set_object(read_float_grid(path, name), path, isovalue);
+}
+
+Volume load_fog_volume(const std::string& path, const std::string& name, double cutoff, const std::string& color,
+                       const std::string& emission) {
+  return fog_volume(read_float_grid(path, name), path, cutoff, color, emission);
 }
 
 Scene scene_from_vdb(const std::string& path, const VdbRenderOptions& opt) {
@@ -27,7 +64,22 @@ Scene scene_from_vdb(const std::string& path, const VdbRenderOptions& opt) {
     throw Error("-camera " + opt.camera + ": expected perspective or orthographic");
   if (!(opt.near > 0) || !(opt.far > opt.near)) throw Error("-near and -far: expected 0 < near < far");
 
-  std::shared_ptr<const GridObject> object = load_level_set(path, opt.name, opt.isovalue);
+  openvdb::FloatGrid::Ptr read = read_float_grid(path, opt.name);
+  const bool level_set = read->getGridClass() == openvdb::GRID_LEVEL_SET;
+  std::shared_ptr<const GridObject> object;
+  Volume fog;
+  if (level_set) {
+    object = level_set_object(read, path, opt.isovalue);
+  } else {
+    fog = fog_volume(read, path, opt.cutoff, "", "");
+    fog.absorb = opt.absorb, fog.scatter = opt.scatter;
+    fog.step = opt.step, fog.shadow_step = opt.shadow_step;
+    for (auto [value, option] : {std::pair{opt.step, "-step"}, {opt.shadow_step, "-shadowstep"}})
+      if (!(value > 0) || !std::isfinite(value)) throw Error(std::string(option) + ": expected a positive number of voxels");
+    for (auto [value, option] : {std::pair{opt.absorb, "-absorb"}, {opt.scatter, "-scatter"}})
+      if (glm::any(glm::lessThan(value, glm::dvec3(0)))) throw Error(std::string(option) + ": expected coefficients >= 0");
+    object = fog.density;
+  }
   const openvdb::FloatGrid& grid = object->grid();
   // World bounds of the active voxels (padded by a voxel: the interpolant reaches that far).
   const openvdb::CoordBBox ib = grid.evalActiveVoxelBoundingBox();
@@ -83,6 +135,17 @@ Scene scene_from_vdb(const std::string& path, const VdbRenderOptions& opt) {
   m.color = {1, 1, 1};
   m.ambient = 0.05, m.diffuse = 0.95, m.specular = 0.15, m.shininess = 40;
   s.materials.push_back(m);
+  if (!level_set) {
+    if (!(glm::length(opt.light_dir) > 0)) throw Error("-light: the direction must not be zero");
+    Light sun;
+    sun.type = Light::Type::Directional;
+    sun.direction = -glm::normalize(opt.light_dir);  // vdb_render gives the direction towards the light
+    sun.color = opt.light_color;
+    s.lights.push_back(sun);
+    s.volumes.push_back(fog);
+    s.root.kind = NodeKind::Union;  // no surfaces
+    return s;
+  }
   Light headlight;
   headlight.type = Light::Type::Directional;
   headlight.direction = view;

@@ -1,0 +1,147 @@
+#include "shadow_cache.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include <glm/geometric.hpp>
+
+#include "density_line.h"
+#include "error.h"
+
+namespace barcast {
+
+namespace {
+using openvdb::Coord;
+
+// Lattice points before an entry into the medium that get the path's linear continuation.
+constexpr int kExtension = 4;
+constexpr int kLeafDim = 8;
+
+/// Along a column the path is flat until the light enters the medium and rises after: a kink that
+/// trilinear lookups would smear over a lattice spacing, at the lit surface, where the light that
+/// reaches the eye comes from. Continuing the rise linearly backwards over the flat points before
+/// each entry (below the flat value; lookups clamp at 0) makes the field smooth there, so lookups
+/// near the surface interpolate its actual slope.
+void extend_before_entries(std::vector<double>& path) {
+  const size_t n = path.size();
+  for (size_t k = 1; k + 1 < n; ++k) {
+    const double flat = path[k - 1];
+    if (!(path[k] > flat) || (k >= 2 && path[k - 1] > path[k - 2])) continue;  // not an entry
+    const double slope = path[k + 1] - path[k];
+    if (!(slope > 0)) continue;
+    for (size_t e = 1; e <= size_t(kExtension) && e <= k; ++e) {
+      if (e >= 2 && path[k - e] != flat) break;  // the flat run ended: an earlier rise
+      path[k - e] = path[k] - double(e) * slope;
+    }
+  }
+}
+
+uint64_t key_of(const Coord& origin) {
+  auto part = [](int v) { return uint64_t(uint32_t(v >> 3) & 0x1fffff); };
+  return part(origin.x()) << 42 | part(origin.y()) << 21 | part(origin.z());
+}
+}  // namespace
+
+ShadowCache::ShadowCache(const GridObject& density, const glm::dvec3& to_light, double spacing, double dark_path)
+    : density_(density), h_(spacing), dark_path_(dark_path) {
+  if (!(spacing > 0) || !std::isfinite(spacing)) throw Error("shadow step must be a positive number of voxels");
+  if (!(glm::length(to_light) > 0)) throw Error("a light direction must not be zero");
+  const glm::dvec3 l = glm::normalize(to_light);
+  a_ = 0;
+  for (int i = 1; i < 3; ++i)
+    if (std::fabs(l[i]) > std::fabs(l[a_])) a_ = i;
+  b_ = (a_ + 1) % 3, c_ = (a_ + 2) % 3;
+  sign_ = l[a_] > 0 ? 1 : -1;
+  rb_ = l[b_] / std::fabs(l[a_]), rc_ = l[c_] / std::fabs(l[a_]);
+  segment_ = h_ * std::sqrt(1 + rb_ * rb_ + rc_ * rc_);
+  away_ = glm::normalize(index_point(0, 0, 1) - index_point(0, 0, 0));  // q grows away from the light
+  to_light_ = -away_;
+}
+
+size_t ShadowCache::memory_bytes() const {
+  return sizeof(*this) + leaves_.size() * (kLeafDim * kLeafDim * kLeafDim * sizeof(float) + 64);
+}
+
+glm::dvec3 ShadowCache::lattice(const glm::dvec3& p) const {
+  const double pa = sign_ * p[a_];
+  return {(p[b_] - rb_ * pa) / h_, (p[c_] - rc_ * pa) / h_, -pa / h_};
+}
+
+glm::dvec3 ShadowCache::index_point(double u, double v, double q) const {
+  glm::dvec3 p;
+  p[a_] = -sign_ * h_ * q;
+  p[b_] = h_ * (u - rb_ * q);
+  p[c_] = h_ * (v - rc_ * q);
+  return p;
+}
+
+void ShadowCache::compute(const Coord& origin, float* out) const {
+  // Per column: the path at the first point (a march to the light), then the running integral over
+  // the leaf's layers and a margin on both sides, so entries near the leaf's ends extend correctly.
+  const int q0 = origin.z() - kExtension - 1, n = kLeafDim + 2 * (kExtension + 1);
+  std::vector<double> column(static_cast<size_t>(n));
+  for (int i = 0; i < kLeafDim; ++i)
+    for (int j = 0; j < kLeafDim; ++j) {
+      const glm::dvec3 start = index_point(origin.x() + i, origin.y() + j, q0);
+      double sum = DensityLine(density_, start, to_light_).path(0, std::numeric_limits<double>::max(), dark_path_);
+      const DensityLine line(density_, start, away_);
+      int q = 0;
+      auto store = [&](double t, auto at) {
+        for (; q < n && q * segment_ <= t; ++q) column[size_t(q)] = at(q * segment_);
+      };
+      line.walk(0, (n - 1) * segment_, [&](double ta, double tb, const CellCubic& c) {
+        store(ta, [&](double) { return sum; });
+        store(tb, [&](double t) { return sum + c.integral(t - ta); });
+        sum += c.integral(tb - ta);
+        return sum > dark_path_;
+      });
+      store(std::numeric_limits<double>::infinity(), [&](double) { return sum; });
+      extend_before_entries(column);
+      for (int k = 0; k < kLeafDim; ++k) out[(i * kLeafDim + j) * kLeafDim + k] = float(column[size_t(k + kExtension + 1)]);
+    }
+}
+
+const float* ShadowCache::leaf(const Coord& origin, Accessor& a) const {
+  const uint64_t key = key_of(origin);
+  for (int k = 0; k < Accessor::kSize; ++k)
+    if (a.data[k] && a.key[k] == key) return a.data[k];
+  const float* data;
+  {
+    decltype(leaves_)::const_accessor found;
+    if (leaves_.find(found, key)) {
+      data = found->second.get();
+    } else {
+      found.release();
+      decltype(leaves_)::accessor slot;
+      // The first thread to insert computes while holding the entry; the others wait for it.
+      if (leaves_.insert(slot, key)) {
+        auto values = std::make_unique<float[]>(kLeafDim * kLeafDim * kLeafDim);
+        compute(origin, values.get());
+        slot->second = std::move(values);
+      }
+      data = slot->second.get();
+    }
+  }
+  a.key[a.next] = key, a.data[a.next] = data;
+  a.next = (a.next + 1) % Accessor::kSize;
+  return data;
+}
+
+double ShadowCache::path(const glm::dvec3& p, Accessor& a) const {
+  const glm::dvec3 l = lattice(p), f = glm::floor(l), t = l - f;
+  const Coord c(int(f.x), int(f.y), int(f.z));
+  double v[8];
+  for (int k = 0; k < 8; ++k) {
+    const Coord q = c.offsetBy(k >> 2, (k >> 1) & 1, k & 1);
+    const Coord o(q.x() & ~(kLeafDim - 1), q.y() & ~(kLeafDim - 1), q.z() & ~(kLeafDim - 1));
+    v[k] = leaf(o, a)[((q.x() - o.x()) * kLeafDim + (q.y() - o.y())) * kLeafDim + (q.z() - o.z())];
+  }
+  double e[4];
+  for (int k = 0; k < 4; ++k) e[k] = v[2 * k] + t.z * (v[2 * k + 1] - v[2 * k]);
+  const double g0 = e[0] + t.y * (e[1] - e[0]), g1 = e[2] + t.y * (e[3] - e[2]);
+  return std::max(0.0, g0 + t.x * (g1 - g0));  // the extensions before entries go below 0
+}
+
+}  // namespace barcast

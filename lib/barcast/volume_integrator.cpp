@@ -1,0 +1,160 @@
+#include "volume_integrator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <glm/geometric.hpp>
+#include <glm/matrix.hpp>
+#include <oneapi/tbb/task_group.h>
+#include <openvdb/tools/Interpolation.h>
+
+#include "density_line.h"
+#include "error.h"
+
+namespace barcast {
+
+namespace {
+// A sub-step's light sample moves by this fraction of a sub-step from one sub-step to the next
+// (the golden ratio's fraction: consecutive offsets spread evenly), starting at the pixel's jitter.
+constexpr double kGolden = 0.6180339887498949;
+// Sub-steps per cell at most (a cell is at most sqrt(3) voxels long).
+constexpr int kMaxSubsteps = 256;
+// Shadow marches stop once the light is attenuated below this.
+constexpr double kDark = 1e-6;
+
+glm::dvec3 exp3(const glm::dvec3& v) { return {std::exp(v.x), std::exp(v.y), std::exp(v.z)}; }
+}  // namespace
+
+VolumeIntegrator::VolumeIntegrator(const Volume& v, const std::vector<Light>& lights, const VolumeQuality& q)
+    : v_(v), q_(q) {
+  if (!v.density) throw Error(v.where + ": a fog volume needs a density grid");
+  world_to_index_ = v.density->local_to_index() * glm::inverse(v.to_world);
+  index_to_world_ = glm::inverse(world_to_index_);
+  dir_to_index_ = glm::dmat3(world_to_index_);
+  extinction_ = v.absorb + v.scatter;
+  for (int i = 0; i < 3; ++i) albedo_[i] = extinction_[i] > 0 ? v.scatter[i] / extinction_[i] : 0.0;
+  max_extinction_ = std::max({extinction_.x, extinction_.y, extinction_.z});
+  const double min_extinction = std::min({extinction_.x, extinction_.y, extinction_.z});
+  dark_path_ = min_extinction > 0 ? -std::log(kDark) / min_extinction : std::numeric_limits<double>::infinity();
+  step_ = v.step * q.step_scale;
+  if (!(step_ > 0)) throw Error(v.where + ": step must be a positive number of voxels");
+  std::vector<glm::dvec3> cache_dirs;
+  for (const Light& l : lights) {
+    PreparedLight p;
+    p.directional = l.type == Light::Type::Directional;
+    p.radiance = l.color * l.intensity;
+    p.position = l.position;
+    p.to_light = p.directional ? -glm::normalize(l.direction) : glm::dvec3(0);
+    if (p.directional && q.cache_shadows) {
+      p.cache = int(cache_dirs.size());
+      cache_dirs.push_back(dir_to_index_ * p.to_light);
+    }
+    lights_.push_back(p);
+  }
+  caches_.resize(cache_dirs.size());
+  tbb::task_group g;
+  for (size_t k = 0; k < cache_dirs.size(); ++k)
+    g.run([&, k] { caches_[k] = std::make_unique<ShadowCache>(*v.density, cache_dirs[k], v.shadow_step, dark_path_); });
+  g.wait();
+}
+
+std::unique_ptr<VolumeIntegrator::Scratch> VolumeIntegrator::scratch() const {
+  auto s = std::make_unique<Scratch>();
+  for (const auto& c : caches_) s->caches.push_back(c->accessor());
+  if (v_.color) s->color = std::make_unique<openvdb::Vec3SGrid::ConstAccessor>(v_.color->getConstAccessor());
+  if (v_.emission) s->emission = std::make_unique<openvdb::FloatGrid::ConstAccessor>(v_.emission->getConstAccessor());
+  return s;
+}
+
+size_t VolumeIntegrator::cache_bytes() const {
+  size_t n = 0;
+  for (const auto& c : caches_) n += c->memory_bytes();
+  return n;
+}
+
+double VolumeIntegrator::shadow_path(const PreparedLight& l, const glm::dvec3& p, Scratch& s, VolumeCounters& c) const {
+  if (l.cache >= 0) return caches_[size_t(l.cache)]->path(p, s.caches[size_t(l.cache)]);
+  ++c.shadow_marches;
+  // Directional: to where the grid's extent ends (the walk stops there); point: to the light.
+  const glm::dvec3 d = l.directional ? dir_to_index_ * l.to_light : glm::dvec3(world_to_index_ * glm::dvec4(l.position, 1)) - p;
+  const double n = glm::length(d);
+  if (!(n > 0)) return 0;
+  return DensityLine(*v_.density, p, d / n).path(0, l.directional ? std::numeric_limits<double>::max() : n, dark_path_);
+}
+
+glm::dvec3 VolumeIntegrator::source(const glm::dvec3& p, const glm::dvec3& ray_dir, Scratch& s, VolumeCounters& c) const {
+  const glm::dvec3 pw(index_to_world_ * glm::dvec4(p, 1));
+  glm::dvec3 albedo = albedo_;
+  // The optional grids live in the density grid's world frame, each with its own transform.
+  const openvdb::Vec3d grid_world = v_.density->grid().indexToWorld(openvdb::Vec3d(p.x, p.y, p.z));
+  if (s.color) {
+    openvdb::Vec3s tint;
+    openvdb::tools::BoxSampler::sample(*s.color, v_.color->worldToIndex(grid_world), tint);
+    albedo *= glm::dvec3(tint.x(), tint.y(), tint.z());
+  }
+  glm::dvec3 out(0);
+  const double g = v_.phase_g;
+  for (const PreparedLight& l : lights_) {
+    glm::dvec3 to_light = l.to_light, radiance = l.radiance;
+    if (!l.directional) {
+      const glm::dvec3 d = l.position - pw;
+      const double d2 = glm::dot(d, d);
+      if (!(d2 > 0)) continue;
+      to_light = d / std::sqrt(d2);
+      radiance /= d2;
+    }
+    // Henyey-Greenstein relative to the isotropic phase (which is what vdb_render's albedo assumes).
+    double phase = 1;
+    if (g != 0) {
+      const double cos_theta = glm::dot(to_light, ray_dir);
+      phase = (1 - g * g) / std::pow(1 + g * g - 2 * g * cos_theta, 1.5);
+    }
+    const double path = shadow_path(l, p, s, c);
+    out += albedo * radiance * exp3(-extinction_ * path) * phase;
+  }
+  if (s.emission) {
+    float e;
+    openvdb::tools::BoxSampler::sample(*s.emission, v_.emission->worldToIndex(grid_world), e);
+    out += v_.emission_color * double(e);
+  }
+  return out;
+}
+
+VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& b, double jitter, Scratch& s,
+                                         VolumeCounters& c) const {
+  VolumeSample out;
+  const glm::dvec3 ia(world_to_index_ * glm::dvec4(a, 1)), ib(world_to_index_ * glm::dvec4(b, 1));
+  const double len = glm::length(ib - ia);
+  if (!(len > 0) || !(max_extinction_ > 0 || v_.emission)) return out;
+  const glm::dvec3 u = (ib - ia) / len, ray_dir = glm::normalize(b - a);
+  const DensityLine line(*v_.density, ia, u);
+  glm::dvec3& T = out.transmittance;
+  glm::dvec3& L = out.radiance;
+  double offset = jitter;
+  line.walk(0, len, [&](double ta, double tb, const CellCubic& cubic) {
+    ++c.cells;
+    const double seg = tb - ta, path = cubic.integral(seg);
+    if (!(path > 0)) return false;
+    const int n = int(std::clamp(std::ceil(std::max(seg / step_, max_extinction_ * path / q_.max_optical_step)), 1.0,
+                                 double(kMaxSubsteps)));
+    double before = 0;
+    for (int m = 0; m < n; ++m) {
+      const double s0 = seg * m / n, s1 = seg * (m + 1) / n, after = cubic.integral(s1), d = after - before;
+      before = after;
+      if (!(d > 0)) continue;
+      ++c.substeps;
+      const glm::dvec3 dT = exp3(-extinction_ * d);
+      const double ts = ta + s0 + offset * (s1 - s0);
+      offset += kGolden;
+      offset -= std::floor(offset);
+      L += T * (1.0 - dT) * source(line.point(ts), ray_dir, s, c);
+      T *= dT;
+      if (glm::dot(T, T) < v_.cutoff) return true;  // vdb_render's transmittance cutoff
+    }
+    return false;
+  });
+  return out;
+}
+
+}  // namespace barcast

@@ -1,0 +1,89 @@
+#pragma once
+/// Radiance and transmittance of a fog volume along one ray segment.
+///
+/// The ray is walked cell by cell over the density's non-empty cells (tiles and empty leaves crossed
+/// whole). In each cell the density is a cubic along the ray, so the optical depth of any piece is
+/// exact; a cell is cut into sub-steps no longer than `step` voxels and no thicker than a quarter of
+/// optical depth, and each sub-step adds T (1 - e^-tau) S, where the source S (light scattered
+/// towards the eye, plus emission) is sampled at a point of the sub-step set by a per-pixel jitter.
+/// With constant S this is the exact solution of the emission-absorption equation over the
+/// sub-step; the jitter turns what is left (S varying within a sub-step) into fine noise, not bands.
+///
+/// Light reaching a point is attenuated by the optical path to the light: from a ShadowCache for
+/// directional lights (one lookup), by an exact march towards it for point lights (or for every
+/// light in reference renders).
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <glm/mat4x4.hpp>
+#include <glm/vec3.hpp>
+
+#include "scene.h"
+#include "shadow_cache.h"
+#include "volume.h"
+
+namespace barcast {
+
+/// How finely to integrate, beyond a volume's own settings; the defaults are what renders use.
+struct VolumeQuality {
+  bool cache_shadows = true;       ///< false: march every light sample's shadow ray exactly
+  double max_optical_step = 0.25;  ///< optical depth of one sub-step, in its densest channel
+  double step_scale = 1;           ///< multiplies Volume::step
+};
+
+struct VolumeSample {
+  glm::dvec3 radiance{0};       ///< light leaving the segment towards the eye
+  glm::dvec3 transmittance{1};  ///< of the whole segment, per channel
+};
+
+struct VolumeCounters {
+  uint64_t cells = 0, substeps = 0, shadow_marches = 0;
+};
+
+class VolumeIntegrator {
+ public:
+  /// Prepares the lights (and builds a shadow cache per directional light, in parallel).
+  VolumeIntegrator(const Volume& v, const std::vector<Light>& lights, const VolumeQuality& q = {});
+
+  /// Per-thread state: accessors of the caches and optional grids.
+  struct Scratch {
+    std::vector<ShadowCache::Accessor> caches;
+    std::unique_ptr<openvdb::Vec3SGrid::ConstAccessor> color;
+    std::unique_ptr<openvdb::FloatGrid::ConstAccessor> emission;
+  };
+  std::unique_ptr<Scratch> scratch() const;
+
+  /// Integrates along the world segment from a to b (a nearer the eye); `jitter` in [0, 1) places
+  /// the light samples within their sub-steps.
+  VolumeSample integrate(const glm::dvec3& a, const glm::dvec3& b, double jitter, Scratch& s, VolumeCounters& c) const;
+
+  const Volume& volume() const { return v_; }
+  /// Scene world to the density grid's index space (affine).
+  const glm::dmat4& world_to_index() const { return world_to_index_; }
+  size_t cache_bytes() const;
+
+ private:
+  struct PreparedLight {
+    bool directional;
+    glm::dvec3 to_light;  ///< world, unit (directional)
+    glm::dvec3 position;  ///< world (point)
+    glm::dvec3 radiance;
+    int cache = -1;       ///< index into caches_
+  };
+  glm::dvec3 source(const glm::dvec3& p, const glm::dvec3& ray_dir, Scratch& s, VolumeCounters& c) const;
+  /// Optical path from index point p to the light.
+  double shadow_path(const PreparedLight& l, const glm::dvec3& p, Scratch& s, VolumeCounters& c) const;
+
+  const Volume& v_;
+  VolumeQuality q_;
+  glm::dmat4 world_to_index_, index_to_world_;
+  glm::dmat3 dir_to_index_;
+  glm::dvec3 extinction_, albedo_;
+  double max_extinction_, step_;
+  double dark_path_;  ///< optical path beyond which every channel's light is below kDark
+  std::vector<PreparedLight> lights_;
+  std::vector<std::unique_ptr<ShadowCache>> caches_;
+};
+
+}  // namespace barcast

@@ -1,0 +1,193 @@
+#include "volume_render.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include <glm/geometric.hpp>
+#include <glm/vector_relational.hpp>
+#include <oneapi/tbb/enumerable_thread_specific.h>
+#include <oneapi/tbb/task_group.h>
+
+#include "error.h"
+
+namespace barcast {
+
+namespace {
+
+constexpr int kMaxVolumes = 64;     // one bit each in a bar's mask of volumes it may see
+constexpr int kParallelSize = 64;   // bars at least this wide split into parallel tasks
+constexpr int kPixelBlock = 4;      // bars this small integrate their pixels without more tests
+
+/// Where pixel (i, j)'s light samples sit within their sub-steps: the R2 low-discrepancy sequence
+/// over the image, so neighbouring pixels sample at well spread offsets (noise, not bands), the
+/// same for any thread count.
+double jitter(int i, int j) {
+  const double v = 0.5 + 0.7548776662466927 * i + 0.5698402909980532 * j;
+  return v - std::floor(v);
+}
+
+class VolumePass {
+ public:
+  VolumePass(const View& view, const std::vector<std::unique_ptr<VolumeIntegrator>>& volumes, FrameBuffer& fb)
+      : view_(view), volumes_(volumes), fb_(fb) {
+    for (const auto& v : volumes_) {
+      const GridObject& d = *v->volume().density;
+      const openvdb::CoordBBox e = d.grid().evalActiveVoxelBoundingBox();
+      index_box_.push_back({glm::dvec3(e.min().x(), e.min().y(), e.min().z()) - 1.0,
+                            glm::dvec3(e.max().x(), e.max().y(), e.max().z()) + 2.0});
+    }
+  }
+
+  void run(VolumeStats& stats) {
+    int size = 1;
+    while (size < std::max(view_.width(), view_.height())) size *= 2;
+    const uint64_t all = volumes_.size() >= 64 ? ~uint64_t(0) : (uint64_t(1) << volumes_.size()) - 1;
+    bar(0, 0, size, all);
+    for (const Local& l : local_) {
+      stats.bar_tests += l.bar_tests, stats.bars_culled += l.bars_culled, stats.pixels += l.pixels;
+      stats.counters.cells += l.c.cells, stats.counters.substeps += l.c.substeps;
+      stats.counters.shadow_marches += l.c.shadow_marches;
+    }
+  }
+
+ private:
+  struct Local {
+    uint64_t bar_tests = 0, bars_culled = 0, pixels = 0;
+    VolumeCounters c;
+    std::vector<std::unique_ptr<VolumeIntegrator::Scratch>> scratch;
+  };
+  struct Box {
+    glm::dvec3 lo, hi;
+  };
+
+  Local& local() {
+    Local& l = local_.local();
+    if (l.scratch.empty())
+      for (const auto& v : volumes_) l.scratch.push_back(v->scratch());
+    return l;
+  }
+
+  void bar(int x0, int y0, int size, uint64_t mask) {
+    const int x1 = std::min(x0 + size, view_.width()), y1 = std::min(y0 + size, view_.height());
+    if (x0 >= x1 || y0 >= y1) return;
+    Local& l = local();
+    // The bar's frustum piece (the hull of its pixel rays, near to far plane): its 8 corners in
+    // world space bound it, being the vertices of its image under the projective map.
+    glm::dvec3 corner[8];
+    for (int k = 0; k < 8; ++k)
+      corner[k] = view_.to_world(view_.pixel_x(k & 1 ? x1 - 1 : x0), view_.pixel_y(k & 2 ? y1 - 1 : y0), k & 4 ? 1 : -1);
+    uint64_t seen = 0;
+    for (size_t v = 0; v < volumes_.size(); ++v) {
+      if (!(mask >> v & 1)) continue;
+      ++l.bar_tests;
+      const glm::dmat4& w2i = volumes_[v]->world_to_index();
+      glm::dvec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
+      for (const glm::dvec3& c : corner) {
+        const glm::dvec3 p(w2i * glm::dvec4(c, 1));
+        lo = glm::min(lo, p), hi = glm::max(hi, p);
+      }
+      const Box& e = index_box_[v];
+      if (glm::any(glm::lessThan(hi, e.lo)) || glm::any(glm::greaterThan(lo, e.hi))) continue;
+      lo = glm::max(lo, e.lo), hi = glm::min(hi, e.hi);
+      if (!volumes_[v]->volume().density->bounds().range(voxels_read(lo, hi), true).negative()) seen |= uint64_t(1) << v;
+    }
+    if (!seen) {
+      ++l.bars_culled;
+      return;
+    }
+    if (size <= kPixelBlock) {
+      for (int j = y0; j < y1; ++j)
+        for (int i = x0; i < x1; ++i) pixel(i, j, seen, l);
+      return;
+    }
+    const int h = size / 2;
+    if (size >= kParallelSize) {
+      tbb::task_group g;
+      g.run([=, this] { bar(x0, y0, h, seen); });
+      g.run([=, this] { bar(x0 + h, y0, h, seen); });
+      g.run([=, this] { bar(x0, y0 + h, h, seen); });
+      bar(x0 + h, y0 + h, h, seen);
+      g.wait();
+    } else {
+      bar(x0, y0, h, seen);
+      bar(x0 + h, y0, h, seen);
+      bar(x0, y0 + h, h, seen);
+      bar(x0 + h, y0 + h, h, seen);
+    }
+  }
+
+  void pixel(int i, int j, uint64_t mask, Local& l) {
+    const size_t k = fb_.index(i, j);
+    const double x = view_.pixel_x(i), y = view_.pixel_y(j);
+    const glm::dvec3 a = view_.to_world(x, y, -1);
+    const double z = fb_.z[k];
+    const glm::dvec3 b = std::isfinite(z) ? view_.to_world(x, y, view_.z_at_distance(x, y, z)) : view_.to_world(x, y, 1);
+    // Volumes front to back by where the ray enters their bounding boxes.
+    struct Entry {
+      double t;
+      size_t v;
+    };
+    Entry order[kMaxVolumes];
+    int n = 0;
+    for (size_t v = 0; v < volumes_.size(); ++v) {
+      if (!(mask >> v & 1)) continue;
+      const glm::dmat4& w2i = volumes_[v]->world_to_index();
+      const glm::dvec3 ia(w2i * glm::dvec4(a, 1)), d = glm::dvec3(w2i * glm::dvec4(b, 1)) - ia;
+      double t0 = 0, t1 = 1;
+      for (int c = 0; c < 3 && t0 <= t1; ++c) {
+        if (d[c] == 0) {
+          if (ia[c] < index_box_[v].lo[c] || ia[c] > index_box_[v].hi[c]) t0 = 2;
+          continue;
+        }
+        double ta = (index_box_[v].lo[c] - ia[c]) / d[c], tb = (index_box_[v].hi[c] - ia[c]) / d[c];
+        if (ta > tb) std::swap(ta, tb);
+        t0 = std::max(t0, ta), t1 = std::min(t1, tb);
+      }
+      if (t0 <= t1) order[n++] = {t0, v};
+    }
+    if (n == 0) return;
+    std::sort(order, order + n, [](const Entry& p, const Entry& q) { return p.t < q.t || (p.t == q.t && p.v < q.v); });
+    ++l.pixels;
+    glm::dvec3 radiance(0), transmittance(1);
+    const double u = jitter(i, j);
+    for (int e = 0; e < n; ++e) {
+      const VolumeSample s = volumes_[order[e].v]->integrate(a, b, u, *l.scratch[order[e].v], l.c);
+      radiance += transmittance * s.radiance;
+      transmittance *= s.transmittance;
+    }
+    if (!fb_.r.empty()) {
+      fb_.r[k] = float(radiance.r + transmittance.r * fb_.r[k]);
+      fb_.g[k] = float(radiance.g + transmittance.g * fb_.g[k]);
+      fb_.b[k] = float(radiance.b + transmittance.b * fb_.b[k]);
+      const double t = (transmittance.r + transmittance.g + transmittance.b) / 3;
+      fb_.a[k] = float(1 - t * (1 - fb_.a[k]));
+    }
+  }
+
+  const View& view_;
+  const std::vector<std::unique_ptr<VolumeIntegrator>>& volumes_;
+  FrameBuffer& fb_;
+  std::vector<Box> index_box_;
+  tbb::enumerable_thread_specific<Local> local_;
+};
+
+}  // namespace
+
+void composite_volumes(const Scene& scene, const View& view, const VolumeQuality& q, FrameBuffer& fb, VolumeStats& stats) {
+  if (scene.volumes.empty() || fb.r.empty()) return;
+  if (scene.volumes.size() > size_t(kMaxVolumes)) throw Error("at most 64 fog volumes per scene");
+  auto t0 = std::chrono::steady_clock::now();
+  std::vector<std::unique_ptr<VolumeIntegrator>> volumes(scene.volumes.size());
+  tbb::task_group g;
+  for (size_t v = 0; v < volumes.size(); ++v)
+    g.run([&, v] { volumes[v] = std::make_unique<VolumeIntegrator>(scene.volumes[v], scene.lights, q); });
+  g.wait();
+  stats.cache_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  for (const auto& v : volumes) stats.cache_bytes += v->cache_bytes();
+  VolumePass(view, volumes, fb).run(stats);
+}
+
+}  // namespace barcast

@@ -1,0 +1,28 @@
+#pragma once
+/// The fog pass of a frame: every fog volume composited over the surfaces already rendered.
+///
+/// Like the surface pass, the screen is a quadtree of bars: a bar's frustum piece is mapped to each
+/// volume's index space and its box asked of the density's per-node bounds; a bar where no volume
+/// reaches the cutoff is dropped with all its pixels. Each remaining pixel integrates the volumes it
+/// crosses from the near plane to its surface (or the far plane), front to back.
+#include <cstdint>
+
+#include "camera.h"
+#include "frame_buffer.h"
+#include "scene.h"
+#include "volume_integrator.h"
+
+namespace barcast {
+
+struct VolumeStats {
+  uint64_t bar_tests = 0, bars_culled = 0, pixels = 0;  ///< pixels: rays integrated through a volume
+  VolumeCounters counters;
+  double cache_seconds = 0;  ///< building the shadow caches
+  size_t cache_bytes = 0;
+};
+
+/// Composites scene.volumes over `fb`, whose colour is premultiplied and whose z channel (required)
+/// holds the surface distances (+inf where there is none).
+void composite_volumes(const Scene& scene, const View& view, const VolumeQuality& q, FrameBuffer& fb, VolumeStats& stats);
+
+}  // namespace barcast
