@@ -100,5 +100,139 @@ TEST(ShadowCache, TransmittanceMatchesExactShadowMarches) {
   }
 }
 
+/// A scene of one fog volume seen by an orthographic or perspective camera from +z.
+Scene fog_scene(Volume v, bool perspective, int size = 64) {
+  Scene s;
+  s.width = s.height = size;
+  s.camera.type = perspective ? Camera::Type::Perspective : Camera::Type::Orthographic;
+  s.camera.position = {0, 0, 4};
+  s.camera.look_at = {0, 0, 0};
+  s.camera.fov_y = 40;
+  s.camera.height = 2.6;
+  s.camera.near = 1;
+  s.camera.far = 7;
+  s.materials.push_back(Material{"default"});
+  s.volumes.push_back(std::move(v));
+  return s;
+}
+
+Volume volume_of(openvdb::FloatGrid::Ptr g, glm::dvec3 absorb, glm::dvec3 scatter) {
+  Volume v;
+  v.density = density(g, v.cutoff);
+  v.absorb = absorb, v.scatter = scatter;
+  v.where = "test fog";
+  return v;
+}
+
+RenderOptions colour_only() {
+  RenderOptions o;
+  o.aovs = Aovs{true, false, false, false, false};
+  return o;
+}
+
+TEST(Fog, HomogeneousSlabLitFromTheEyeMatchesItsClosedForm) {
+  // A slab 12 voxels deep, wide beyond the view, lit along the view direction: the light reaching
+  // a point has crossed the same path P(z) as the view ray, so L = light * s/(2t) (1 - e^(-2 t P))
+  // and T = e^(-t P) for any density profile, with P the whole slab's path (rho * 12: the one-voxel
+  // ramps of the interpolant at both faces add half a voxel each).
+  const double rho = 0.7, voxel = 0.1;
+  auto g = openvdb::FloatGrid::create(0.0f);
+  g->setTransform(openvdb::math::Transform::createLinearTransform(voxel));
+  g->denseFill(openvdb::CoordBBox(openvdb::Coord(-40, -40, -6), openvdb::Coord(40, 40, 5)), float(rho), true);
+  const glm::dvec3 absorb(0.05, 0.1, 0.2), scatter(0.3, 0.2, 0.1), light(0.9, 1.0, 0.8);
+  Scene s = fog_scene(volume_of(g, absorb, scatter), false, 16);
+  s.camera.height = 4;
+  Light l;
+  l.direction = {0, 0, -1}, l.color = light;
+  s.lights = {l};
+  const double path = rho * 12;
+  // Default settings; 16 times finer with exact shadow marches; as fine with the shadow cache,
+  // whose linear interpolation of the path across the front face's ramp cell is what remains.
+  const double limit[3] = {1e-2, 2e-4, 4e-3};
+  for (int mode = 0; mode < 3; ++mode) {
+    const bool fine = mode > 0;
+    RenderOptions o = colour_only();
+    if (fine) o.volume_quality.max_optical_step = 0.01, o.volume_quality.step_scale = 1.0 / 16;
+    o.volume_quality.cache_shadows = mode != 1;
+    FrameBuffer fb = render(s, o);
+    double worst = 0;
+    for (int c = 0; c < 3; ++c) {
+      const double t = absorb[c] + scatter[c];
+      const double L = light[c] * scatter[c] / (2 * t) * (1 - std::exp(-2 * t * path));
+      const std::vector<float>& ch = c == 0 ? fb.r : c == 1 ? fb.g : fb.b;
+      for (float v : ch) worst = std::max(worst, std::fabs(v - L) / L);
+    }
+    const glm::dvec3 t = absorb + scatter;
+    const double T = (std::exp(-t.x * path) + std::exp(-t.y * path) + std::exp(-t.z * path)) / 3;
+    for (float a : fb.a) EXPECT_NEAR(a, 1 - T, 1e-5);
+    EXPECT_LT(worst, limit[mode]) << "mode " << mode;
+  }
+}
+
+/// RMS difference of the colour channels.
+double rmse(const FrameBuffer& a, const FrameBuffer& b) {
+  double sum = 0;
+  for (auto ch : {&FrameBuffer::r, &FrameBuffer::g, &FrameBuffer::b})
+    for (size_t k = 0; k < (a.*ch).size(); ++k) sum += std::pow(double((a.*ch)[k]) - double((b.*ch)[k]), 2);
+  return std::sqrt(sum / (3.0 * double(a.r.size())));
+}
+
+Scene lit_ball() {
+  Scene s = fog_scene(volume_of(fog_ball(0.04), glm::dvec3(0.1), glm::dvec3(1.5)), true, 64);
+  Light l;
+  l.direction = -glm::normalize(glm::dvec3(0.3, 0.3, 0));  // vdb_render's default light
+  l.color = glm::dvec3(0.7);
+  s.lights = {l};
+  return s;
+}
+
+TEST(Fog, DefaultSettingsAreWithinTheTargetRmseOfAConvergedReference) {
+  // vdb_render's default coefficients (dense: 1.6 per voxel), a rippled density and its shadows:
+  // the reference integrates 16 times finer and marches every shadow ray exactly.
+  Scene s = lit_ball();
+  RenderOptions fine = colour_only();
+  fine.volume_quality.cache_shadows = false;
+  fine.volume_quality.step_scale = 1.0 / 16, fine.volume_quality.max_optical_step = 0.02;
+  const FrameBuffer ref = render(s, fine);
+  const FrameBuffer fb = render(s, colour_only());
+  double mean = 0;
+  for (float v : ref.r) mean += v / double(ref.r.size());
+  const double e = rmse(fb, ref);
+  std::printf("RMSE %.4f (reference mean %.4f)\n", e, mean);
+  EXPECT_GT(mean, 0.01);
+  EXPECT_LT(e, 0.01);
+}
+
+TEST(Fog, CullingNeverDropsAPixelWithDensity) {
+  Scene s = lit_ball();
+  s.camera.position = {0, 0, 6}, s.camera.look_at = {1.4, 0.9, 0}, s.camera.far = 10;  // the ball in a corner
+  RenderStats st;
+  const FrameBuffer fb = render(s, colour_only(), &st);
+  EXPECT_GT(st.volumes.bars_culled, 0u);
+  const View view(s.camera, s.width, s.height);
+  const VolumeIntegrator vi(s.volumes[0], s.lights);
+  auto scratch = vi.scratch();
+  VolumeCounters c;
+  int checked = 0;
+  for (int j = 0; j < s.height; ++j)
+    for (int i = 0; i < s.width; ++i) {
+      if (fb.a[fb.index(i, j)] != 0) continue;
+      const double x = view.pixel_x(i), y = view.pixel_y(j);
+      const VolumeSample v = vi.integrate(view.to_world(x, y, -1), view.to_world(x, y, 1), 0.5, *scratch, c);
+      EXPECT_EQ(v.transmittance, glm::dvec3(1)) << "pixel " << i << "," << j;
+      ++checked;
+    }
+  EXPECT_GT(checked, 1000);
+}
+
+TEST(Fog, ImageDoesNotDependOnTheThreadCount) {
+  Scene s = lit_ball();
+  RenderOptions one = colour_only(), two = colour_only();
+  one.threads = 1, two.threads = 2;
+  const FrameBuffer a = render(s, one), b = render(s, two);
+  EXPECT_EQ(a.r, b.r);
+  EXPECT_EQ(a.a, b.a);
+}
+
 }  // namespace
 }  // namespace barcast

@@ -289,7 +289,7 @@ int run_render(RenderArgs a) {
                   {"cells", v.counters.cells},
                   {"substeps", v.counters.substeps},
                   {"shadow_marches", v.counters.shadow_marches},
-                  {"shadow_cache_seconds", v.cache_seconds},
+                  {"setup_seconds", v.setup_seconds},
                   {"shadow_cache_bytes", v.cache_bytes}};
     }
     write_text_atomically(a.stats, j.dump(2) + "\n");

@@ -133,10 +133,20 @@ double ShadowCache::path(const glm::dvec3& p, Accessor& a) const {
   const glm::dvec3 l = lattice(p), f = glm::floor(l), t = l - f;
   const Coord c(int(f.x), int(f.y), int(f.z));
   double v[8];
-  for (int k = 0; k < 8; ++k) {
-    const Coord q = c.offsetBy(k >> 2, (k >> 1) & 1, k & 1);
-    const Coord o(q.x() & ~(kLeafDim - 1), q.y() & ~(kLeafDim - 1), q.z() & ~(kLeafDim - 1));
-    v[k] = leaf(o, a)[((q.x() - o.x()) * kLeafDim + (q.y() - o.y())) * kLeafDim + (q.z() - o.z())];
+  constexpr int m = kLeafDim - 1;
+  if ((c.x() & m) < m && (c.y() & m) < m && (c.z() & m) < m) {
+    // All eight in one leaf (343 of 512 cells): one lookup.
+    const Coord o(c.x() & ~m, c.y() & ~m, c.z() & ~m);
+    const float* d = leaf(o, a) + ((c.x() - o.x()) * kLeafDim + (c.y() - o.y())) * kLeafDim + (c.z() - o.z());
+    constexpr int dx = kLeafDim * kLeafDim, dy = kLeafDim;
+    const int offs[8] = {0, 1, dy, dy + 1, dx, dx + 1, dx + dy, dx + dy + 1};
+    for (int k = 0; k < 8; ++k) v[k] = d[offs[k]];
+  } else {
+    for (int k = 0; k < 8; ++k) {
+      const Coord q = c.offsetBy(k >> 2, (k >> 1) & 1, k & 1);
+      const Coord o(q.x() & ~m, q.y() & ~m, q.z() & ~m);
+      v[k] = leaf(o, a)[((q.x() - o.x()) * kLeafDim + (q.y() - o.y())) * kLeafDim + (q.z() - o.z())];
+    }
   }
   double e[4];
   for (int k = 0; k < 4; ++k) e[k] = v[2 * k] + t.z * (v[2 * k + 1] - v[2 * k]);

@@ -23,7 +23,11 @@ constexpr int kMaxSubsteps = 256;
 // Shadow marches stop once the light is attenuated below this.
 constexpr double kDark = 1e-6;
 
-glm::dvec3 exp3(const glm::dvec3& v) { return {std::exp(v.x), std::exp(v.y), std::exp(v.z)}; }
+/// e^v per channel; one exp when the channels agree (grey media, the usual case).
+glm::dvec3 exp3(const glm::dvec3& v) {
+  if (v.x == v.y && v.y == v.z) return glm::dvec3(std::exp(v.x));
+  return {std::exp(v.x), std::exp(v.y), std::exp(v.z)};
+}
 }  // namespace
 
 VolumeIntegrator::VolumeIntegrator(const Volume& v, const std::vector<Light>& lights, const VolumeQuality& q)
@@ -132,6 +136,9 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
   glm::dvec3& T = out.transmittance;
   glm::dvec3& L = out.radiance;
   double offset = jitter;
+  // Linear source: S at both ends of each sub-step (the end of one is the start of the next).
+  glm::dvec3 s_end(0);
+  double t_end = -1;
   line.walk(0, len, [&](double ta, double tb, const CellCubic& cubic) {
     ++c.cells;
     const double seg = tb - ta, path = cubic.integral(seg);
@@ -144,11 +151,23 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
       before = after;
       if (!(d > 0)) continue;
       ++c.substeps;
-      const glm::dvec3 dT = exp3(-extinction_ * d);
-      const double ts = ta + s0 + offset * (s1 - s0);
-      offset += kGolden;
-      offset -= std::floor(offset);
-      L += T * (1.0 - dT) * source(line.point(ts), ray_dir, s, c);
+      const glm::dvec3 tau = extinction_ * d, dT = exp3(-tau);
+      if (q_.jittered_source) {
+        const double ts = ta + s0 + offset * (s1 - s0);
+        offset += kGolden;
+        offset -= std::floor(offset);
+        L += T * (1.0 - dT) * source(line.point(ts), ray_dir, s, c);
+      } else {
+        // With S linear over the sub-step and the extinction uniform in it, the emission-absorption
+        // integral is T (S0 (1 - e^-tau) + (S1 - S0) ((1 - e^-tau) / tau - e^-tau)).
+        const double t0 = ta + s0, t1 = ta + s1;
+        const glm::dvec3 s_start = std::fabs(t0 - t_end) <= 1e-9 * (1 + std::fabs(t0)) ? s_end : source(line.point(t0), ray_dir, s, c);
+        s_end = source(line.point(t1), ray_dir, s, c), t_end = t1;
+        glm::dvec3 w;
+        for (int k = 0; k < 3; ++k)
+          w[k] = tau[k] > 1e-4 ? (1 - dT[k]) / tau[k] - dT[k] : tau[k] * (0.5 - tau[k] / 3);
+        L += T * (s_start * (1.0 - dT) + (s_end - s_start) * w);
+      }
       T *= dT;
       if (glm::dot(T, T) < v_.cutoff) return true;  // vdb_render's transmittance cutoff
     }

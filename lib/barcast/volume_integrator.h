@@ -4,10 +4,13 @@
 /// The ray is walked cell by cell over the density's non-empty cells (tiles and empty leaves crossed
 /// whole). In each cell the density is a cubic along the ray, so the optical depth of any piece is
 /// exact; a cell is cut into sub-steps no longer than `step` voxels and no thicker than a quarter of
-/// optical depth, and each sub-step adds T (1 - e^-tau) S, where the source S (light scattered
-/// towards the eye, plus emission) is sampled at a point of the sub-step set by a per-pixel jitter.
-/// With constant S this is the exact solution of the emission-absorption equation over the
-/// sub-step; the jitter turns what is left (S varying within a sub-step) into fine noise, not bands.
+/// optical depth. The source S (light scattered towards the eye, plus emission) is evaluated at the
+/// sub-steps' ends and taken as linear in between, which makes each sub-step's contribution a
+/// closed form (exact for a linear source in uniform extinction); what is left is second order in
+/// the sub-step and smooth. Sub-steps follow the cells the ray crosses, not a fixed spacing along
+/// it, so neighbouring pixels never sample in lock step: there is nothing to band. (A jittered
+/// one-point rule, VolumeQuality::jittered_source, is kept for comparison: it turns the same error
+/// into noise several times larger.)
 ///
 /// Light reaching a point is attenuated by the optical path to the light: from a ShadowCache for
 /// directional lights (one lookup), by an exact march towards it for point lights (or for every
@@ -30,6 +33,9 @@ struct VolumeQuality {
   bool cache_shadows = true;       ///< false: march every light sample's shadow ray exactly
   double max_optical_step = 0.25;  ///< optical depth of one sub-step, in its densest channel
   double step_scale = 1;           ///< multiplies Volume::step
+  /// Sample the source once per sub-step at a jittered point instead of treating it as linear
+  /// between the sub-step's ends: noise instead of a smooth (and smaller) error; for comparison.
+  bool jittered_source = false;
 };
 
 struct VolumeSample {

@@ -20,6 +20,7 @@ namespace {
 constexpr int kMaxVolumes = 64;     // one bit each in a bar's mask of volumes it may see
 constexpr int kParallelSize = 64;   // bars at least this wide split into parallel tasks
 constexpr int kPixelBlock = 4;      // bars this small integrate their pixels without more tests
+constexpr int kSlabs = 8;           // depth slabs per bar test
 
 /// Where pixel (i, j)'s light samples sit within their sub-steps: the R2 low-discrepancy sequence
 /// over the image, so neighbouring pixels sample at well spread offsets (noise, not bands), the
@@ -74,25 +75,29 @@ class VolumePass {
     const int x1 = std::min(x0 + size, view_.width()), y1 = std::min(y0 + size, view_.height());
     if (x0 >= x1 || y0 >= y1) return;
     Local& l = local();
-    // The bar's frustum piece (the hull of its pixel rays, near to far plane): its 8 corners in
-    // world space bound it, being the vertices of its image under the projective map.
-    glm::dvec3 corner[8];
-    for (int k = 0; k < 8; ++k)
-      corner[k] = view_.to_world(view_.pixel_x(k & 1 ? x1 - 1 : x0), view_.pixel_y(k & 2 ? y1 - 1 : y0), k & 4 ? 1 : -1);
+    // The bar's frustum piece (the hull of its pixel rays, near to far plane), in depth slabs: each
+    // slab's 8 corners bound it, being the vertices of its image under the projective map, and a
+    // long thin pyramid's box would hold much more than the pyramid.
     uint64_t seen = 0;
-    for (size_t v = 0; v < volumes_.size(); ++v) {
-      if (!(mask >> v & 1)) continue;
-      ++l.bar_tests;
-      const glm::dmat4& w2i = volumes_[v]->world_to_index();
-      glm::dvec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
-      for (const glm::dvec3& c : corner) {
-        const glm::dvec3 p(w2i * glm::dvec4(c, 1));
-        lo = glm::min(lo, p), hi = glm::max(hi, p);
+    for (int slab = 0; slab < kSlabs; ++slab) {
+      glm::dvec3 corner[8];
+      const double za = -1 + 2.0 * slab / kSlabs, zb = -1 + 2.0 * (slab + 1) / kSlabs;
+      for (int k = 0; k < 8; ++k)
+        corner[k] = view_.to_world(view_.pixel_x(k & 1 ? x1 - 1 : x0), view_.pixel_y(k & 2 ? y1 - 1 : y0), k & 4 ? zb : za);
+      for (size_t v = 0; v < volumes_.size(); ++v) {
+        if (!(mask >> v & 1) || (seen >> v & 1)) continue;
+        ++l.bar_tests;
+        const glm::dmat4& w2i = volumes_[v]->world_to_index();
+        glm::dvec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
+        for (const glm::dvec3& c : corner) {
+          const glm::dvec3 p(w2i * glm::dvec4(c, 1));
+          lo = glm::min(lo, p), hi = glm::max(hi, p);
+        }
+        const Box& e = index_box_[v];
+        if (glm::any(glm::lessThan(hi, e.lo)) || glm::any(glm::greaterThan(lo, e.hi))) continue;
+        lo = glm::max(lo, e.lo), hi = glm::min(hi, e.hi);
+        if (!volumes_[v]->volume().density->bounds().range(voxels_read(lo, hi), true).negative()) seen |= uint64_t(1) << v;
       }
-      const Box& e = index_box_[v];
-      if (glm::any(glm::lessThan(hi, e.lo)) || glm::any(glm::greaterThan(lo, e.hi))) continue;
-      lo = glm::max(lo, e.lo), hi = glm::min(hi, e.hi);
-      if (!volumes_[v]->volume().density->bounds().range(voxels_read(lo, hi), true).negative()) seen |= uint64_t(1) << v;
     }
     if (!seen) {
       ++l.bars_culled;
@@ -185,9 +190,9 @@ void composite_volumes(const Scene& scene, const View& view, const VolumeQuality
   for (size_t v = 0; v < volumes.size(); ++v)
     g.run([&, v] { volumes[v] = std::make_unique<VolumeIntegrator>(scene.volumes[v], scene.lights, q); });
   g.wait();
-  stats.cache_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  for (const auto& v : volumes) stats.cache_bytes += v->cache_bytes();
+  stats.setup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   VolumePass(view, volumes, fb).run(stats);
+  for (const auto& v : volumes) stats.cache_bytes += v->cache_bytes();  // filled lazily by the pass
 }
 
 }  // namespace barcast

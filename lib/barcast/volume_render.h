@@ -17,8 +17,8 @@ namespace barcast {
 struct VolumeStats {
   uint64_t bar_tests = 0, bars_culled = 0, pixels = 0;  ///< pixels: rays integrated through a volume
   VolumeCounters counters;
-  double cache_seconds = 0;  ///< building the shadow caches
-  size_t cache_bytes = 0;
+  double setup_seconds = 0;  ///< preparing the volumes (shadow caches fill lazily, during the pass)
+  size_t cache_bytes = 0;    ///< shadow caches at the end of the pass
 };
 
 /// Composites scene.volumes over `fb`, whose colour is premultiplied and whose z channel (required)
