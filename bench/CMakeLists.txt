@@ -51,3 +51,8 @@ target_compile_options(bench_levelset_peer PRIVATE -Wall -Wextra)
 add_executable(bench_levelset bench_levelset.cpp)
 target_link_libraries(bench_levelset PRIVATE barcast::barcast barcast_levelset_peer CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(bench_levelset PRIVATE -Wall -Wextra)
+
+# Fog volumes against vdb_render (run as a process) and barcast's converged image (bench/README.md).
+add_executable(bench_fog bench_fog.cpp)
+target_link_libraries(bench_fog PRIVATE barcast::barcast barcast_levelset_peer CLI11::CLI11 nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO)
+target_compile_options(bench_fog PRIVATE -Wall -Wextra)

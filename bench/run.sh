@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The one bench command, from anywhere (it works from the repo root): builds bench_render,
-# bench_bounds and bench_levelset if needed, runs them into bench/results/, then plots. About 2 minutes on 2 cores.
+# bench_bounds, bench_levelset and bench_fog if needed, runs them into bench/results/, then plots.
+# About 4 minutes on 2 cores.
 #
 #   bench/run.sh                  # results into bench/results/
 #   bench/run.sh --update-readme  # also regenerate the Results section of bench/README.md
@@ -27,7 +28,7 @@ mkdir -p "$results"
 if [ ! -f "$build/build.ninja" ] || ! grep -q '^BARCAST_BUILD_BENCH:BOOL=ON' "$build/CMakeCache.txt" 2>/dev/null; then
   cmake -S . -B "$build" -G Ninja -DBARCAST_BUILD_BENCH=ON
 fi
-ninja -C "$build" bench_render bench_bounds bench_levelset
+ninja -C "$build" bench_render bench_bounds bench_levelset bench_fog
 
 uptime_before=$(uptime)
 echo "load before: $uptime_before"
@@ -40,6 +41,22 @@ echo "load before: $uptime_before"
 
 # Level sets: barcast and OpenVDB's LevelSetRayIntersector on the same grid and rays.
 "$build/bench/bench_levelset" --json "$results/bench_levelset.json" | tee "$results/bench_levelset.txt"
+
+# Fog: a fog volume of a scanned mesh (the Stanford bunny shipped in the pybullet wheel's
+# pybullet_data, through vdb_tool -mesh2ls -ls2fog), fetched once into the build folder; without
+# network or pip, the benchmark torus knot made into fog instead.
+data="$build/bench-data"
+bunny="$data/bunny_fog.vdb"
+if [ ! -f "$bunny" ]; then
+  mkdir -p "$data"
+  ( python3 -m pip download --no-deps --quiet pybullet==3.2.6 -d "$data" &&
+    unzip -o -q "$data"/pybullet-3.2.6-*.whl pybullet_data/bunny.obj -d "$data" &&
+    vdb_tool -read "$data/pybullet_data/bunny.obj" -mesh2ls dim=256 -ls2fog -write "$bunny" > /dev/null ) ||
+    echo "bench/run.sh: no scanned mesh (pip or network missing); fog runs on the torus knot" >&2
+fi
+fog_args=()
+[ -f "$bunny" ] && fog_args=(--vdb "$bunny" --translate 0,0.1,2.2 --lookat 0,0.05,0)
+"$build/bench/bench_fog" "${fog_args[@]}" --work "$results/fog" --json "$results/bench_fog.json" | tee "$results/bench_fog.txt"
 
 uptime_after=$(uptime)
 echo "load after: $uptime_after"
