@@ -105,8 +105,9 @@ void ShadowCache::compute(const Coord& origin, float* out) const {
 
 const float* ShadowCache::leaf(const Coord& origin, Accessor& a) const {
   const uint64_t key = key_of(origin);
+  if (a.data[a.last] && a.key[a.last] == key) return a.data[a.last];  // the usual case: the same leaf
   for (int k = 0; k < Accessor::kSize; ++k)
-    if (a.data[k] && a.key[k] == key) return a.data[k];
+    if (a.data[k] && a.key[k] == key) return a.data[a.last = k];
   const float* data;
   {
     decltype(leaves_)::const_accessor found;
@@ -124,7 +125,7 @@ const float* ShadowCache::leaf(const Coord& origin, Accessor& a) const {
       data = slot->second.get();
     }
   }
-  a.key[a.next] = key, a.data[a.next] = data;
+  a.key[a.next] = key, a.data[a.next] = data, a.last = a.next;
   a.next = (a.next + 1) % Accessor::kSize;
   return data;
 }

@@ -32,7 +32,7 @@ class ShadowCache {
     static constexpr int kSize = 8;
     uint64_t key[kSize] = {};
     const float* data[kSize] = {};
-    int next = 0;
+    int next = 0, last = 0;
   };
 
   /// `to_light`: the direction towards the light in the density grid's index space (any length);

@@ -88,10 +88,10 @@ double VolumeIntegrator::shadow_path(const PreparedLight& l, const glm::dvec3& p
 }
 
 glm::dvec3 VolumeIntegrator::source(const glm::dvec3& p, const glm::dvec3& ray_dir, Scratch& s, VolumeCounters& c) const {
-  const glm::dvec3 pw(index_to_world_ * glm::dvec4(p, 1));
   glm::dvec3 albedo = albedo_;
   // The optional grids live in the density grid's world frame, each with its own transform.
-  const openvdb::Vec3d grid_world = v_.density->grid().indexToWorld(openvdb::Vec3d(p.x, p.y, p.z));
+  openvdb::Vec3d grid_world;
+  if (s.color || s.emission) grid_world = v_.density->grid().indexToWorld(openvdb::Vec3d(p.x, p.y, p.z));
   if (s.color) {
     openvdb::Vec3s tint;
     openvdb::tools::BoxSampler::sample(*s.color, v_.color->worldToIndex(grid_world), tint);
@@ -102,7 +102,7 @@ glm::dvec3 VolumeIntegrator::source(const glm::dvec3& p, const glm::dvec3& ray_d
   for (const PreparedLight& l : lights_) {
     glm::dvec3 to_light = l.to_light, radiance = l.radiance;
     if (!l.directional) {
-      const glm::dvec3 d = l.position - pw;
+      const glm::dvec3 d = l.position - glm::dvec3(index_to_world_ * glm::dvec4(p, 1));
       const double d2 = glm::dot(d, d);
       if (!(d2 > 0)) continue;
       to_light = d / std::sqrt(d2);
