@@ -12,6 +12,7 @@
 #include <openvdb/tools/LevelSetUtil.h>
 
 #include "barcast/density_line.h"
+#include "barcast/quadric.h"
 #include "barcast/renderer.h"
 #include "barcast/shadow_cache.h"
 
@@ -232,6 +233,40 @@ TEST(Fog, ImageDoesNotDependOnTheThreadCount) {
   const FrameBuffer a = render(s, one), b = render(s, two);
   EXPECT_EQ(a.r, b.r);
   EXPECT_EQ(a.a, b.a);
+}
+
+TEST(Fog, CompositesOverTheSurfacesBehindIt) {
+  // A slab of fog in front of an opaque sphere: the pixel is the fog's light plus its
+  // transmittance times the sphere's colour, and the surface AOVs stay the sphere's.
+  auto g = openvdb::FloatGrid::create(0.0f);
+  g->setTransform(openvdb::math::Transform::createLinearTransform(0.1));
+  g->denseFill(openvdb::CoordBBox(openvdb::Coord(-40, -40, 10), openvdb::Coord(40, 40, 14)), 0.5f, true);  // z 0.9 to 1.5 with its ramps
+  Scene fog = fog_scene(volume_of(g, glm::dvec3(0.05), glm::dvec3(0.3)), true, 24);
+  Scene surface = fog;
+  surface.volumes.clear();
+  Node ball;
+  ball.kind = NodeKind::Quadric;
+  ball.quadric = Quadric::from_coefficients({-1, -1, -1, 0, 0, 0, 0, 0, 0, 0.64});  // radius 0.8
+  ball.material = 0, ball.id = 1;
+  surface.root.children.push_back(ball);
+  Scene both = surface;
+  both.volumes = fog.volumes;
+  RenderOptions o;
+  const FrameBuffer f = render(fog, o), sf = render(surface, o), b = render(both, o);
+  int covered = 0;
+  for (size_t k = 0; k < b.r.size(); ++k) {
+    EXPECT_EQ(b.z[k], sf.z[k]);
+    EXPECT_EQ(b.id[k], sf.id[k]);
+    if (sf.a[k] == 0) {
+      EXPECT_NEAR(b.r[k], f.r[k], 1e-6);
+      continue;
+    }
+    ++covered;
+    const double t = 1 - f.a[k];  // grey fog: the transmittance of every channel
+    EXPECT_NEAR(b.r[k], f.r[k] + t * sf.r[k], 1e-5);
+    EXPECT_NEAR(b.a[k], 1.0, 1e-6);
+  }
+  EXPECT_GT(covered, 50);
 }
 
 }  // namespace

@@ -316,7 +316,7 @@ int main(int argc, char** argv) {
   CLI::App app{"barcast: recursive multi-level ray casting of freeform surfaces, CSG and OpenVDB volumes"};
   app.require_subcommand(1);
   RenderArgs ra;
-  CLI::App* render = app.add_subcommand("render", "Render a JSON scene to an image (.exr AOVs or display-referred .png/.tif/.jpg)");
+  CLI::App* render = app.add_subcommand("render", "Render a JSON scene or a .vdb file to an image (.exr AOVs or display-referred .png/.tif/.jpg)");
   render->add_option("scene", ra.scene, "Scene file (.json, see docs/scene-format.md) or a .vdb file (a level set as a surface, other float grids as fog, framed as vdb_render does)")->required();
   render->add_option("output", ra.positional_output, "Output image, as vdb_render takes it (or -o)");
   render->add_option("-o,--output", ra.output, "Output image: .exr (R,G,B,A,Z,N,P,id float channels) or .png/.tif/.jpg");
