@@ -27,24 +27,6 @@ CoordBBox intersection(CoordBBox a, const CoordBBox& b) {
   return a;
 }
 
-/// Fills a node's slots from its table: tile values, or the range of the child at `child_index(c)`.
-template <class NodeT, class ChildRange>
-void fill_slots(const NodeT& node, std::vector<float>& lo, std::vector<float>& hi, std::vector<int32_t>& child,
-                float& node_lo, float& node_hi, ChildRange child_range) {
-  constexpr size_t n = NodeT::NUM_VALUES;
-  lo.resize(n), hi.resize(n);
-  node_lo = std::numeric_limits<float>::infinity(), node_hi = -node_lo;
-  const auto* table = node.getTable();
-  for (size_t i = 0; i < n; ++i) {
-    if (node.isChildMaskOn(openvdb::Index(i))) {
-      child_range(child[i], lo[i], hi[i]);
-    } else {
-      lo[i] = hi[i] = table[i].getValue();
-    }
-    node_lo = std::min(node_lo, lo[i]), node_hi = std::max(node_hi, hi[i]);
-  }
-}
-
 }  // namespace
 
 struct GridBounds::Accumulator {
@@ -54,6 +36,34 @@ struct GridBounds::Accumulator {
   void add(Interval r) { lo = std::min(lo, r.lo), hi = std::max(hi, r.hi); }
   bool done() const { return sign_only && lo < 0 && hi >= 0; }
 };
+
+template <int Level>
+float GridBounds::tile_value(const Slots& s, size_t n) const {
+  using NodeT = std::conditional_t<Level == 1, TopT, MidT>;
+  return static_cast<const typename NodeT::UnionType*>(s.table)[n].getValue();
+}
+
+template <int Level>
+void GridBounds::slot_range(const Slots& s, size_t n, float& lo, float& hi) const {
+  const int32_t c = s.child[n];
+  if (c < 0) {
+    lo = hi = tile_value<Level>(s, n);
+  } else if constexpr (Level == 1) {
+    lo = mid_[size_t(c)].lo, hi = mid_[size_t(c)].hi;
+  } else {
+    lo = leaves_[size_t(c)].lo, hi = leaves_[size_t(c)].hi;
+  }
+}
+
+template <int Level>
+void GridBounds::node_range(Slots& s) const {
+  s.lo = std::numeric_limits<float>::infinity(), s.hi = -s.lo;
+  for (size_t n = 0; n < s.child.size(); ++n) {
+    float lo, hi;
+    slot_range<Level>(s, n, lo, hi);
+    s.lo = std::min(s.lo, lo), s.hi = std::max(s.hi, hi);
+  }
+}
 
 GridBounds::GridBounds(const openvdb::FloatGrid& grid, double scale, double offset) : scale_(scale), offset_(offset) {
   const RootT& root = grid.tree().root();
@@ -80,6 +90,7 @@ GridBounds::GridBounds(const openvdb::FloatGrid& grid, double scale, double offs
   for (size_t t = 0; t < tops.size(); ++t) {
     Slots& s = top_[t];
     s.origin = tops[t]->origin();
+    s.table = tops[t]->getTable();
     s.child.assign(TopT::NUM_VALUES, -1);
     for (auto it = tops[t]->cbeginChildOn(); it; ++it) {
       s.child[it.pos()] = int32_t(mids.size());
@@ -90,6 +101,7 @@ GridBounds::GridBounds(const openvdb::FloatGrid& grid, double scale, double offs
   for (size_t m = 0; m < mids.size(); ++m) {
     Slots& s = mid_[m];
     s.origin = mids[m]->origin();
+    s.table = mids[m]->getTable();
     s.child.assign(MidT::NUM_VALUES, -1);
     for (auto it = mids[m]->cbeginChildOn(); it; ++it) {
       s.child[it.pos()] = int32_t(leaf_nodes.size());
@@ -108,35 +120,25 @@ GridBounds::GridBounds(const openvdb::FloatGrid& grid, double scale, double offs
       cell_masks(*leaf_nodes[i], acc, l);
     }
   });
-  tbb::parallel_for(size_t(0), mids.size(), [&](size_t m) {
-    Slots& s = mid_[m];
-    fill_slots(*mids[m], s.slot_lo, s.slot_hi, s.child, s.lo, s.hi, [&](int32_t c, float& lo, float& hi) {
-      lo = leaves_[size_t(c)].lo, hi = leaves_[size_t(c)].hi;
-    });
-  });
-  tbb::parallel_for(size_t(0), tops.size(), [&](size_t t) {
-    Slots& s = top_[t];
-    fill_slots(*tops[t], s.slot_lo, s.slot_hi, s.child, s.lo, s.hi, [&](int32_t c, float& lo, float& hi) {
-      lo = mid_[size_t(c)].lo, hi = mid_[size_t(c)].hi;
-    });
-  });
+  tbb::parallel_for(size_t(0), mids.size(), [&](size_t m) { node_range<2>(mid_[m]); });
+  tbb::parallel_for(size_t(0), tops.size(), [&](size_t t) { node_range<1>(top_[t]); });
   for (RootEntry& e : root_) {
     if (e.child >= 0) e.lo = top_[size_t(e.child)].lo, e.hi = top_[size_t(e.child)].hi;
     extent_.expand(e.box);
   }
   // The box of every leaf and tile that reaches F >= 0 (walks through fog or towards a light stop at
   // its edge instead of crossing kilometres of empty root nodes).
-  auto slots = [&](const Slots& n, int child_dim, int dim_log2) {
+  auto slots = [&](const Slots& n, int child_dim, int dim_log2, auto level) {
     for (size_t i = 0; i < n.child.size(); ++i) {
-      if (n.child[i] >= 0 || f_range(n.slot_lo[i], n.slot_hi[i]).hi < 0) continue;
+      if (n.child[i] >= 0 || f(tile_value<decltype(level)::value>(n, i)) < 0) continue;
       const Coord c(int(i >> (2 * dim_log2)), int((i >> dim_log2) & ((1u << dim_log2) - 1)), int(i & ((1u << dim_log2) - 1)));
       inside_extent_.expand(CoordBBox::createCube(n.origin.offsetBy(c.x() * child_dim, c.y() * child_dim, c.z() * child_dim), child_dim));
     }
   };
   for (const LeafRange& l : leaves_)
     if (f_range(l.lo, l.hi).hi >= 0) inside_extent_.expand(l.node->getNodeBoundingBox());
-  for (const Slots& m : mid_) slots(m, LeafT::DIM, MidT::LOG2DIM);
-  for (const Slots& t : top_) slots(t, MidT::DIM, TopT::LOG2DIM);
+  for (const Slots& m : mid_) slots(m, LeafT::DIM, MidT::LOG2DIM, std::integral_constant<int, 2>{});
+  for (const Slots& t : top_) slots(t, MidT::DIM, TopT::LOG2DIM, std::integral_constant<int, 1>{});
   for (const RootEntry& e : root_)
     if (e.child < 0 && f_range(e.lo, e.hi).hi >= 0) inside_extent_.expand(e.box);
 }
@@ -215,7 +217,8 @@ void GridBounds::descend(const Slots& node, const CoordBBox& box, Accumulator& a
     for (int y = a.y(); y <= b.y(); ++y)
       for (int z = a.z(); z <= b.z(); ++z) {
         const size_t n = (size_t(x) << (2 * kLog2)) | (size_t(y) << kLog2) | size_t(z);
-        const float lo = node.slot_lo[n], hi = node.slot_hi[n];
+        float lo, hi;
+        slot_range<Level>(node, n, lo, hi);
         const int32_t child = node.child[n];
         const CoordBBox slot = CoordBBox::createCube(node.origin + (Coord(x, y, z) << kChildLog2), 1 << kChildLog2);
         if (child < 0 || !straddles(lo, hi) || box.isInside(slot)) {
@@ -256,8 +259,8 @@ GridBounds::Block GridBounds::block_at(const Coord& c) const {
     const int32_t mc = top.child[n];
     if (mc < 0) {
       constexpr int dim = MidT::DIM;
-      return {Coord(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1)), dim, f_range(top.slot_lo[n], top.slot_hi[n]), nullptr,
-              f(top.slot_lo[n]), nullptr, false};
+      const float v = tile_value<1>(top, n);
+      return {Coord(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1)), dim, f_range(v, v), nullptr, f(v), nullptr, false};
     }
     const Slots& mid = mid_[size_t(mc)];
     if (mid.lo == mid.hi) return {mid.origin, MidT::DIM, f_range(mid.lo, mid.hi), nullptr, f(mid.lo), nullptr, false};
@@ -265,7 +268,10 @@ GridBounds::Block GridBounds::block_at(const Coord& c) const {
     const int32_t lc = mid.child[k];
     constexpr int dim = LeafT::DIM;
     const Coord origin(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1));
-    if (lc < 0) return {origin, dim, f_range(mid.slot_lo[k], mid.slot_hi[k]), nullptr, f(mid.slot_lo[k]), nullptr, false};
+    if (lc < 0) {
+      const float v = tile_value<2>(mid, k);
+      return {origin, dim, f_range(v, v), nullptr, f(v), nullptr, false};
+    }
     const LeafRange& l = leaves_[size_t(lc)];
     if (l.lo == l.hi) return {origin, dim, f_range(l.lo, l.hi), nullptr, f(l.lo), nullptr, false};
     return {origin, dim, f_range(l.lo, l.hi), l.node, 0.0, l.cells, l.any_cell};
@@ -278,7 +284,7 @@ size_t GridBounds::memory_bytes() const {
   size_t bytes = sizeof(*this) + root_.capacity() * sizeof(RootEntry) + leaves_.capacity() * sizeof(LeafRange);
   for (const auto* level : {&top_, &mid_})
     for (const Slots& s : *level)
-      bytes += sizeof(Slots) + s.slot_lo.capacity() * sizeof(float) * 2 + s.child.capacity() * sizeof(int32_t);
+      bytes += sizeof(Slots) + s.child.capacity() * sizeof(int32_t);
   return bytes;
 }
 

@@ -65,11 +65,13 @@ class GridBounds {
   size_t memory_bytes() const;
 
  private:
-  struct Slots {  ///< an internal node's slots: child range or tile value, and the child's index
+  /// An internal node: its range, and per slot the index of its child in the next level (-1 for a
+  /// tile, whose value is read from the node's own table: no copy of 32768 top-level slots).
+  struct Slots {
     openvdb::Coord origin;
     float lo, hi;
-    std::vector<float> slot_lo, slot_hi;
-    std::vector<int32_t> child;  ///< index into the next level, -1 for a tile
+    std::vector<int32_t> child;
+    const void* table = nullptr;  ///< the OpenVDB node's NodeUnion table (TopT or MidT by level)
   };
   struct LeafRange {
     const LeafT* node;
@@ -87,6 +89,13 @@ class GridBounds {
   Interval f_range(float lo, float hi) const;
   /// True when the F range of raw values [lo, hi] has both signs.
   bool straddles(float lo, float hi) const;
+
+  template <int Level>
+  float tile_value(const Slots& s, size_t n) const;
+  template <int Level>
+  void slot_range(const Slots& s, size_t n, float& lo, float& hi) const;
+  template <int Level>
+  void node_range(Slots& s) const;
 
   struct Accumulator;
   template <int Level>
