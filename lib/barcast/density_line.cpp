@@ -34,12 +34,15 @@ DensityLine::DensityLine(const GridObject& density, const glm::dvec3& origin, co
       cutoff_(-density.bounds().offset()),
       ray_(density, glm::dvec4(origin, 1), glm::dvec4(unit_dir, 0), glm::dvec4(origin, 1), glm::dvec4(unit_dir, 0)) {}
 
-double DensityLine::path(double t0, double t1, double limit) const {
+double DensityLine::path(double t0, double t1, double limit, BlockCache* blocks) const {
   double sum = 0;
-  walk(t0, t1, [&](double ta, double tb, const CellCubic& c) {
-    sum += c.integral(tb - ta);
-    return sum > limit;
-  });
+  walk(
+      t0, t1,
+      [&](double ta, double tb, const CellCubic& c) {
+        sum += c.integral(tb - ta);
+        return sum > limit;
+      },
+      blocks);
   return sum;
 }
 

@@ -30,10 +30,11 @@ class DensityLine {
   DensityLine(const GridObject& density, const glm::dvec3& origin, const glm::dvec3& unit_dir);
   /// Visits the non-empty cells along t in [t0, t1] front to back as visit(ta, tb, cubic) with the
   /// cell's density in s = t - ta; true stops the walk.
+  /// `blocks`: see GridRay::walk.
   template <class Visit>
-  void walk(double t0, double t1, Visit&& visit) const;
+  void walk(double t0, double t1, Visit&& visit, BlockCache* blocks = nullptr) const;
   /// The optical path (integral of density over t) along [t0, t1]; stops adding once it exceeds `limit`.
-  double path(double t0, double t1, double limit) const;
+  double path(double t0, double t1, double limit, BlockCache* blocks = nullptr) const;
   glm::dvec3 point(double t) const { return o_ + t * u_; }
 
  private:
@@ -44,13 +45,16 @@ class DensityLine {
 };
 
 template <class Visit>
-void DensityLine::walk(double t0, double t1, Visit&& visit) const {
-  ray_.walk(t0, t1, [&](double ta, double tb, const openvdb::Coord& cell, const double* f) {
-    double v[8];
-    for (int k = 0; k < 8; ++k) v[k] = f[k] + cutoff_;
-    const glm::dvec3 p = o_ + ta * u_ - glm::dvec3(cell.x(), cell.y(), cell.z());
-    return visit(ta, tb, CellCubic(v, p, u_));
-  });
+void DensityLine::walk(double t0, double t1, Visit&& visit, BlockCache* blocks) const {
+  ray_.walk(
+      t0, t1,
+      [&](double ta, double tb, const openvdb::Coord& cell, const double* f) {
+        double v[8];
+        for (int k = 0; k < 8; ++k) v[k] = f[k] + cutoff_;
+        const glm::dvec3 p = o_ + ta * u_ - glm::dvec3(cell.x(), cell.y(), cell.z());
+        return visit(ta, tb, CellCubic(v, p, u_));
+      },
+      blocks);
 }
 
 }  // namespace barcast

@@ -115,15 +115,14 @@ class GridBounds {
 class BlockCache {
  public:
   explicit BlockCache(const GridBounds& gb) : gb_(gb) {}
+  const GridBounds& bounds() const { return gb_; }
   const GridBounds::Block& at(const openvdb::Coord& c) {
     const openvdb::Coord o(c.x() & ~7, c.y() & ~7, c.z() & ~7);
-    if (valid_[last_] && origin_[last_] == o) return block_[last_];  // the usual case: the same block
-    for (int k = 0; k < kSize; ++k)
-      if (valid_[k] && origin_[k] == o) return block_[last_ = k];
-    const int k = next_;
-    next_ = (next_ + 1) % kSize;
-    origin_[k] = o, block_[k] = gb_.block_at(c), valid_[k] = true;
-    return block_[last_ = k];
+    // Direct-mapped by the parity of the 8^3 block in each axis: the up to 8 blocks a cell's
+    // corners fall in (a 2x2x2 group) never evict each other, and a lookup is one comparison.
+    const int k = ((o.x() >> 3) & 1) | ((o.y() >> 3) & 1) << 1 | ((o.z() >> 3) & 1) << 2;
+    if (!valid_[k] || !(origin_[k] == o)) origin_[k] = o, block_[k] = gb_.block_at(c), valid_[k] = true;
+    return block_[k];
   }
   /// F at voxel c.
   double value(const openvdb::Coord& c) {
@@ -138,7 +137,6 @@ class BlockCache {
   openvdb::Coord origin_[kSize];
   GridBounds::Block block_[kSize];
   bool valid_[kSize] = {};
-  int next_ = 0, last_ = 0;
 };
 
 

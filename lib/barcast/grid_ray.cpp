@@ -189,12 +189,15 @@ bool GridRay::cell_entry(const Poly1& p, double za, double zb, double tolerance,
   return false;
 }
 
-bool GridRay::first_entry(double z0, double z1, double tolerance, GridAccessor& a, double& z) const {
+bool GridRay::first_entry(double z0, double z1, double tolerance, GridAccessor& a, double& z, BlockCache* blocks) const {
   bool found = false;
-  walk(z0, z1, [&](double za, double zb, const openvdb::Coord& cell, const double* v) {
-    found = cell_entry(cubic(cell, a, v), za, zb, tolerance, z);
-    return found;
-  });
+  walk(
+      z0, z1,
+      [&](double za, double zb, const openvdb::Coord& cell, const double* v) {
+        found = cell_entry(cubic(cell, a, v), za, zb, tolerance, z);
+        return found;
+      },
+      blocks);
   return found;
 }
 

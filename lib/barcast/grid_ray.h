@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include <glm/vec4.hpp>
 
@@ -31,7 +32,7 @@ class GridRay {
   double value(double z, GridAccessor& a) const;
   /// The first depth in [z0, z1] where F >= 0, to within `tolerance` world units along the ray
   /// (refined far below it where that is cheap). False when there is none.
-  bool first_entry(double z0, double z1, double tolerance, GridAccessor& a, double& z) const;
+  bool first_entry(double z0, double z1, double tolerance, GridAccessor& a, double& z, BlockCache* blocks = nullptr) const;
 
   /// Visits, front to back, the cells along depths [z0, z1] where F may reach 0 (a corner does), as
   /// visit(za, zb, cell, v) -> bool with the cell's span of depths and its 8 corner values v (order
@@ -39,8 +40,10 @@ class GridRay {
   /// beyond the tree, are crossed without a call; a tile that may be inside is one call for the
   /// whole span across its interior cells (all corners its value). Fog integrates along this walk, level sets stop at
   /// the first entry.
+  /// `blocks`: a cache of tree blocks to share between walks (neighbouring rays cross the same
+  /// blocks); by default the walk has its own.
   template <class Visit>
-  void walk(double z0, double z1, Visit&& visit) const;
+  void walk(double z0, double z1, Visit&& visit, BlockCache* blocks = nullptr) const;
 
   glm::dvec3 point(double z) const {
     const glm::dvec4 u = h0_ + z * h1_;
@@ -72,7 +75,7 @@ class GridRay {
 
 
 template <class Visit>
-void GridRay::walk(double z0, double z1, Visit&& visit) const {
+void GridRay::walk(double z0, double z1, Visit&& visit, BlockCache* shared) const {
   using openvdb::Coord;
   const GridBounds& gb = g_->bounds();
   // Beyond the voxels that reach F >= 0 (padded by the interpolant's reach) every cell is outside.
@@ -97,7 +100,8 @@ void GridRay::walk(double z0, double z1, Visit&& visit) const {
     if (!(z0 <= z1)) return;
   }
   double z = z0;
-  BlockCache blocks(gb);
+  std::optional<BlockCache> own;
+  BlockCache& blocks = shared ? *shared : own.emplace(gb);
   Coord cell = cell_at(z);
   // Depth of the next crossing per axis (a DDA: one division per cell crossed).
   double next[3];
@@ -118,7 +122,8 @@ void GridRay::walk(double z0, double z1, Visit&& visit) const {
       // Its interior cells all outside: crossed at once. A tile (or background) that may be inside:
       // F is its value over all its interior cells, one span.
       int axis;
-      const double ze = exit(b.origin, t1, z, axis);
+      const Coord origin = b.origin;  // `b` may be evicted by what the visit does
+      const double ze = exit(origin, t1, z, axis);
       if (!outside) {
         double v[8];
         std::fill(v, v + 8, b.tile);
@@ -127,7 +132,7 @@ void GridRay::walk(double z0, double z1, Visit&& visit) const {
       if (axis < 0 || ze >= z1) return;
       z = ze;
       cell = cell_at(z);
-      cell[axis] = dir_[axis] > 0 ? t1[axis] + 1 : b.origin[axis] - 1;
+      cell[axis] = dir_[axis] > 0 ? t1[axis] + 1 : origin[axis] - 1;
       for (int i = 0; i < 3; ++i) aim(i);
       continue;
     }

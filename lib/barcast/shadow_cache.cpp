@@ -82,10 +82,11 @@ void ShadowCache::compute(const Coord& origin, float* out) const {
   // the leaf's layers and a margin on both sides, so entries near the leaf's ends extend correctly.
   const int q0 = origin.z() - kExtension - 1, n = kLeafDim + 2 * (kExtension + 1);
   std::vector<double> column(static_cast<size_t>(n));
+  BlockCache blocks(density_.bounds());  // the 64 columns cross the same blocks
   for (int i = 0; i < kLeafDim; ++i)
     for (int j = 0; j < kLeafDim; ++j) {
       const glm::dvec3 start = index_point(origin.x() + i, origin.y() + j, q0);
-      double sum = DensityLine(density_, start, to_light_).path(0, std::numeric_limits<double>::max(), dark_path_);
+      double sum = DensityLine(density_, start, to_light_).path(0, std::numeric_limits<double>::max(), dark_path_, &blocks);
       const DensityLine line(density_, start, away_);
       int q = 0;
       auto store = [&](double t, auto at) {
@@ -96,7 +97,7 @@ void ShadowCache::compute(const Coord& origin, float* out) const {
         store(tb, [&](double t) { return sum + c.integral(t - ta); });
         sum += c.integral(tb - ta);
         return sum > dark_path_;
-      });
+      }, &blocks);
       store(std::numeric_limits<double>::infinity(), [&](double) { return sum; });
       extend_before_entries(column);
       for (int k = 0; k < kLeafDim; ++k) out[(i * kLeafDim + j) * kLeafDim + k] = float(column[size_t(k + kExtension + 1)]);

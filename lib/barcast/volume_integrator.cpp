@@ -64,7 +64,7 @@ VolumeIntegrator::VolumeIntegrator(const Volume& v, const std::vector<Light>& li
 }
 
 std::unique_ptr<VolumeIntegrator::Scratch> VolumeIntegrator::scratch() const {
-  auto s = std::make_unique<Scratch>();
+  auto s = std::make_unique<Scratch>(v_.density->bounds());
   for (const auto& c : caches_) s->caches.push_back(c->accessor());
   if (v_.color) s->color = std::make_unique<openvdb::Vec3SGrid::ConstAccessor>(v_.color->getConstAccessor());
   if (v_.emission) s->emission = std::make_unique<openvdb::FloatGrid::ConstAccessor>(v_.emission->getConstAccessor());
@@ -84,7 +84,7 @@ double VolumeIntegrator::shadow_path(const PreparedLight& l, const glm::dvec3& p
   const glm::dvec3 d = l.directional ? dir_to_index_ * l.to_light : glm::dvec3(world_to_index_ * glm::dvec4(l.position, 1)) - p;
   const double n = glm::length(d);
   if (!(n > 0)) return 0;
-  return DensityLine(*v_.density, p, d / n).path(0, l.directional ? std::numeric_limits<double>::max() : n, dark_path_);
+  return DensityLine(*v_.density, p, d / n).path(0, l.directional ? std::numeric_limits<double>::max() : n, dark_path_, &s.shadow_blocks);
 }
 
 glm::dvec3 VolumeIntegrator::source(const glm::dvec3& p, const glm::dvec3& ray_dir, Scratch& s, VolumeCounters& c) const {
@@ -172,7 +172,7 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
       if (glm::dot(T, T) < v_.cutoff) return true;  // vdb_render's transmittance cutoff
     }
     return false;
-  });
+  }, &s.blocks);
   return out;
 }
 

@@ -54,6 +54,9 @@ class VolumeIntegrator {
 
   /// Per-thread state: accessors of the caches and optional grids.
   struct Scratch {
+    explicit Scratch(const GridBounds& b) : blocks(b), shadow_blocks(b) {}
+    BlockCache blocks;         ///< shared by this thread's primary walks: neighbours cross the same blocks
+    BlockCache shadow_blocks;  ///< the same for shadow marches, which run inside a primary walk
     std::vector<ShadowCache::Accessor> caches;
     std::unique_ptr<openvdb::Vec3SGrid::ConstAccessor> color;
     std::unique_ptr<openvdb::FloatGrid::ConstAccessor> emission;

@@ -233,7 +233,7 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
   out.poly_.resize(t.code.size());
   out.grid_.resize(t.code.size());
   out.grid_index_.resize(t.code.size());
-  if (out.accessors_.size() < grid_.size()) out.accessors_.resize(grid_.size());
+  if (out.accessors_.size() < grid_.size()) out.accessors_.resize(grid_.size()), out.blocks_.resize(grid_.size());
   out.terms_at_.resize(t.code.size());
   out.terms_.clear();
   out.iv_.resize(t.code.size());
@@ -248,6 +248,8 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
       out.grid_index_[s] = gi;
       if (!out.accessors_[size_t(gi)] || &out.accessors_[size_t(gi)]->tree() != &g.object->grid().tree())
         out.accessors_[size_t(gi)] = std::make_unique<GridAccessor>(g.object->accessor());
+      if (!out.blocks_[size_t(gi)] || &out.blocks_[size_t(gi)]->bounds() != &g.object->bounds())
+        out.blocks_[size_t(gi)] = std::make_unique<BlockCache>(g.object->bounds());
     } else if (ins.op == Op::Quadric) {
       quadric_m_[leaves_[ins.leaf].index].along_z(x, y, out.poly_[s]);
     } else if (ins.op == Op::Polynomial) {
@@ -328,7 +330,7 @@ double PixelProgram::value(double z) const {
 GridAccessor& PixelProgram::accessor(size_t s) const { return *accessors_[size_t(grid_index_[s])]; }
 
 bool PixelProgram::lone_grid_entry(double z0, double z1, double tolerance, double& z) const {
-  return grid_[0].first_entry(z0, z1, tolerance, accessor(0), z);
+  return grid_[0].first_entry(z0, z1, tolerance, accessor(0), z, blocks_[size_t(grid_index_[0])].get());
 }
 
 WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3& p) const {

@@ -64,6 +64,8 @@ class PixelProgram {
   std::vector<int> grid_index_;    ///< per instruction: the WorkScene grid of a grid leaf
   /// Per WorkScene grid, this thread's accessor (made on first use, kept across pixels).
   mutable std::vector<std::unique_ptr<GridAccessor>> accessors_;
+  /// Per WorkScene grid, this thread's cache of tree blocks (neighbouring pixels cross the same).
+  mutable std::vector<std::unique_ptr<BlockCache>> blocks_;
   std::vector<uint32_t> terms_at_; ///< per instruction: first freeform term
   std::vector<Term> terms_;
   bool projective_ = false, negated_ = false;
