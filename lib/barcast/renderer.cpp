@@ -42,9 +42,12 @@ constexpr int kMaxDepth = 32;
 constexpr double kSlabPerWidth = 0.5;
 // Empty slabs a bar steps over evenly before it starts to gallop (see front()).
 constexpr int kEvenSteps = 2;
-// Bars at most this wide over quadrics go straight to their pixels (see bar()). Bars over one grid
-// subdivide down to single pixels: each pixel's cell walk is cheapest from its own front.
+// Bars at most this wide over quadrics go straight to their pixels (see bar()), and so do 2x2 bars
+// over one grid: their pixels' cell walks from the bar's front cost less than the bar tests that
+// would find each pixel's own front (measured on the benchmark level set: 1x1 0.33 s, 2x2 0.22 s,
+// 4x4 0.25 s, 8x8 0.39 s).
 constexpr int kQuadricBlock = 8;
+constexpr int kGridBlock = 2;
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;
@@ -120,11 +123,11 @@ class BarCaster {
       Tape& pruned = size >= kParallelSize ? local : scratch.pool[depth];
       if (simplify(tape, scratch.ranges, pruned)) t = &pruned;
     }
-    if (size <= kQuadricBlock && quadric_union(*t)) {
+    if ((size <= kQuadricBlock && quadric_union(*t)) || (size <= kGridBlock && lone_grid(*t))) {
       // Pixels over quadrics solve their own rays exactly; below this size the slab tests that
       // would narrow their start cost more than they save.
       for (int j = y0; j < y1; ++j) {
-        if (t->code.size() == 1 && lone_concave_row(x0, x1, j, z0, *t, c, scratch)) continue;
+        if (t->code.size() == 1 && t->code[0].op == Op::Quadric && lone_concave_row(x0, x1, j, z0, *t, c, scratch)) continue;
         for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch);
       }
       return;
