@@ -85,6 +85,8 @@ int main(int argc, char** argv) {
   app.add_option("--vdb-render", vdb_render, "the vdb_render to compare with");
   app.add_option("--work", work, "folder for the images");
   app.add_option("--json", json_out, "also write the results as JSON");
+  bool barcast_only = false;
+  app.add_flag("--barcast-only", barcast_only, "time barcast's default render only (for tuning)");
   barcast::VolumeQuality quality;
   app.add_option("--max-optical-step", quality.max_optical_step, "barcast's sub-step optical depth (default: the renderer's)");
   CLI11_PARSE(app, argc, argv);
@@ -138,6 +140,10 @@ int main(int argc, char** argv) {
   const double rss_before = peak_rss_mb();
   auto [t_ours, img_ours] = time_barcast(scene, quality, st);
   const double rss_ours = peak_rss_mb();
+  if (barcast_only) {
+    std::printf("barcast (defaults) %.4f s\n", t_ours);
+    return 0;
+  }
   barcast::VolumeQuality jitter = quality;
   jitter.jittered_source = true;
   auto [t_jitter, img_jitter] = time_barcast(scene, jitter, st_jitter);
