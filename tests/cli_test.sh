@@ -160,4 +160,15 @@ sed 's/ball.vdb/missing.vdb/' "$dir/ls.json" > "$dir/bad.json"
 "$BARCAST" render "$dir/bad.json" -o "$dir/bad.exr" 2> "$dir/err.txt"; rc=$?
 check "a missing .vdb in a scene names the scene path and the file" '[ $rc -eq 2 ] && grep -q "(root).objects\[0\].children\[0\].file" "$dir/err.txt" && grep -q "missing.vdb" "$dir/err.txt"'
 
+# The cloud scene in data/: fog over surfaces, from a .vdb next to the scene.
+"$BARCAST" render "$DATA/scenes/cloud.json" -o "$dir/cloud.exr" --res 160x90 -q --stats "$dir/cloud.json"; rc=$?
+cat > "$dir/cloud.py" <<'PY'
+import sys, OpenImageIO as oiio
+img = oiio.ImageBuf(sys.argv[1])
+a = [img.getpixel(x, y)[3] for y in range(0, 90, 3) for x in range(0, 160, 3)]
+# Some pixels only fog (translucent), some surfaces (opaque), the sky empty.
+sys.exit(0 if any(0.05 < v < 0.95 for v in a) and any(v > 0.999 for v in a) and any(v == 0 for v in a) else 1)
+PY
+check "data/scenes/cloud.json renders fog over surfaces" '[ $rc -eq 0 ] && /usr/bin/python3 "$dir/cloud.py" "$dir/cloud.exr" && grep -q "\"peak_rss_mb\"" "$dir/cloud.json"'
+
 exit $fail

@@ -1,4 +1,5 @@
 /// The `barcast` command: thin front end over the library (render a scene, report stats).
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -143,6 +144,13 @@ void parse_light(const std::string& s, glm::dvec3& dir, glm::dvec3& colour) {
   if (v.size() == 6) colour = {v[3], v[4], v[5]};
 }
 
+/// The process's peak resident memory so far (loading, rendering and the frame), in MB.
+double peak_rss_mb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return double(u.ru_maxrss) / 1024.0;
+}
+
 /// A file's extension in lower case (".EXR" and ".exr" are the same format).
 std::string lower_extension(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
@@ -280,7 +288,8 @@ int run_render(RenderArgs a) {
                         {"grid_bar_tests", st.grid_bar_tests},
                         {"grid_bar_tests_decided_above_leaf_level",
                          st.grid_bar_tests ? double(st.grid_bar_tests_above_leaf) / double(st.grid_bar_tests) : 0.0},
-                        {"threads", st.threads}};
+                        {"threads", st.threads},
+                        {"peak_rss_mb", peak_rss_mb()}};
     if (!scene.volumes.empty()) {
       const barcast::VolumeStats& v = st.volumes;
       j["fog"] = {{"bar_tests", v.bar_tests},
