@@ -16,7 +16,7 @@ namespace {
 using openvdb::Coord;
 
 // Lattice points before an entry into the medium that get the path's linear continuation.
-constexpr int kExtension = 4;
+constexpr int kExtension = 2;  // 4 gave the same images and errors
 constexpr int kLeafDim = 8;
 
 /// Along a column the path is flat until the light enters the medium and rises after: a kink that
