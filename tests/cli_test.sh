@@ -160,6 +160,35 @@ sed 's/ball.vdb/missing.vdb/' "$dir/ls.json" > "$dir/bad.json"
 "$BARCAST" render "$dir/bad.json" -o "$dir/bad.exr" 2> "$dir/err.txt"; rc=$?
 check "a missing .vdb in a scene names the scene path and the file" '[ $rc -eq 2 ] && grep -q "(root).objects\[0\].children\[0\].file" "$dir/err.txt" && grep -q "missing.vdb" "$dir/err.txt"'
 
+# Fog with a colour grid and an emission grid from the same file (JSON names them).
+/usr/bin/python3 - "$dir/fogc.vdb" <<'PY'
+import sys, pyopenvdb as vdb
+d = vdb.FloatGrid(0.0); d.name = "density"; d.gridClass = vdb.GridClass.FOG_VOLUME
+d.fill((-10, -10, -10), (10, 10, 10), 1.0)
+c = vdb.Vec3SGrid((0, 0, 0)); c.name = "Cd"; c.fill((-12, -12, -12), (12, 12, 12), (1, 0, 0))
+e = vdb.FloatGrid(0.0); e.name = "heat"; e.fill((-12, -12, -12), (12, 12, 12), 1.0)
+for g in (d, c, e): g.transform = vdb.createLinearTransform(voxelSize=0.05)
+vdb.write(sys.argv[1], grids=[d, c, e])
+PY
+cat > "$dir/fogc.json" <<JSON
+{"camera": {"position": [0, 0, 4], "look_at": [0, 0, 0], "fov": 30, "near": 1, "far": 8},
+ "image": {"width": 16, "height": 16},
+ "lights": [{"type": "directional", "direction": [0, 0, -1]}],
+ "objects": [{"type": "fog", "file": "fogc.vdb", "grid": "density", "color_grid": "Cd", "emission_grid": "heat",
+              "emission": [0, 0, 2], "absorb": 0.1, "scatter": 0.5}]}
+JSON
+"$BARCAST" render "$dir/fogc.json" -o "$dir/fogc.exr" -q; rc=$?
+cat > "$dir/fogc.py" <<'PY'
+import sys, OpenImageIO as oiio
+r, g, b, a = oiio.ImageBuf(sys.argv[1]).getpixel(8, 8)[:4]
+# Red scattered light (the tint removes green and blue), blue emission, no green at all.
+sys.exit(0 if r > 0.05 and b > 0.05 and g == 0 and a > 0.9 else 1)
+PY
+check "fog colour and emission grids come from the same file" '[ $rc -eq 0 ] && /usr/bin/python3 "$dir/fogc.py" "$dir/fogc.exr"'
+sed 's/"color_grid": "Cd"/"color_grid": "nosuch"/' "$dir/fogc.json" > "$dir/fogc_bad.json"
+"$BARCAST" render "$dir/fogc_bad.json" -o "$dir/fogc_bad.exr" 2> "$dir/err.txt"; rc=$?
+check "an unknown colour grid is an error naming it" '[ $rc -eq 2 ] && grep -q "nosuch" "$dir/err.txt" && [ ! -e "$dir/fogc_bad.exr" ]'
+
 # The cloud scene in data/: fog over surfaces, from a .vdb next to the scene.
 "$BARCAST" render "$DATA/scenes/cloud.json" -o "$dir/cloud.exr" --res 160x90 -q --stats "$dir/cloud.json"; rc=$?
 cat > "$dir/cloud.py" <<'PY'

@@ -269,5 +269,51 @@ TEST(Fog, CompositesOverTheSurfacesBehindIt) {
   EXPECT_GT(covered, 50);
 }
 
+TEST(Fog, ColourGridTintsTheAlbedoAndEmissionGlowsByOpticalDepth) {
+  // The slab of the closed-form test, with no light: an emission grid of constant value e (colour
+  // c) gives L = c e (1 - e^-tP) exactly (a constant source). Then lit, with a colour grid of
+  // constant (1, 0.5, 0): each channel of the lit image scales by its tint.
+  const double rho = 0.7, voxel = 0.1;
+  auto g = openvdb::FloatGrid::create(0.0f);
+  g->setTransform(openvdb::math::Transform::createLinearTransform(voxel));
+  const openvdb::CoordBBox box(openvdb::Coord(-40, -40, -6), openvdb::Coord(40, 40, 5));
+  g->denseFill(box, float(rho), true);
+  auto emission = openvdb::FloatGrid::create(0.0f);
+  emission->setTransform(openvdb::math::Transform::createLinearTransform(voxel));
+  emission->denseFill(box.expandBy(2), 0.8f, true);
+  auto tint = openvdb::Vec3SGrid::create(openvdb::Vec3s(0));
+  tint->setTransform(openvdb::math::Transform::createLinearTransform(voxel / 2));  // a transform of its own
+  tint->denseFill(openvdb::CoordBBox(openvdb::Coord(-90, -90, -20), openvdb::Coord(90, 90, 20)), openvdb::Vec3s(1, 0.5f, 0), true);
+
+  Volume glow = volume_of(g, glm::dvec3(0.1), glm::dvec3(0.2));
+  glow.emission = emission;
+  glow.emission_color = {1, 0.5, 0.25};
+  Scene s = fog_scene(glow, false, 8);
+  s.camera.height = 4;
+  s.lights.clear();
+  const FrameBuffer fb = render(s, colour_only());
+  const double expected = 0.8 * (1 - std::exp(-0.3 * rho * 12));
+  for (size_t k = 0; k < fb.r.size(); ++k) {
+    EXPECT_NEAR(fb.r[k], expected, 1e-4 * expected);
+    EXPECT_NEAR(fb.g[k], 0.5 * expected, 1e-4 * expected);
+    EXPECT_NEAR(fb.b[k], 0.25 * expected, 1e-4 * expected);
+  }
+
+  Scene lit = fog_scene(volume_of(g, glm::dvec3(0.1), glm::dvec3(0.2)), false, 8);
+  lit.camera.height = 4;
+  Light l;
+  l.direction = {0, 0, -1};
+  lit.lights = {l};
+  Scene tinted = lit;
+  tinted.volumes[0].color = tint;
+  const FrameBuffer plain = render(lit, colour_only()), coloured = render(tinted, colour_only());
+  for (size_t k = 0; k < plain.r.size(); ++k) {
+    EXPECT_GT(plain.r[k], 0.1f);
+    EXPECT_NEAR(coloured.r[k], plain.r[k], 1e-6);
+    EXPECT_NEAR(coloured.g[k], 0.5 * plain.g[k], 1e-6);
+    EXPECT_EQ(coloured.b[k], 0.0f);
+  }
+}
+
 }  // namespace
 }  // namespace barcast
