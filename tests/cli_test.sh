@@ -117,6 +117,8 @@ check "a malformed -translate exits 2 and writes nothing" '[ $rc -eq 2 ] && grep
 check "stats report the grid bar tests" 'grep -q "\"grid_bar_tests_decided_above_leaf_level\"" "$dir/ball.json"'
 "$BARCAST" render "$dir/ball.vdb" "$dir/nogrid.exr" -name nosuch 2> "$dir/err.txt"; rc=$?
 check "an unknown grid exits 2, names the file and grid, writes nothing" '[ $rc -eq 2 ] && grep -q "ball.vdb" "$dir/err.txt" && grep -q "nosuch" "$dir/err.txt" && [ ! -e "$dir/nogrid.exr" ]'
+"$BARCAST" render "$dir/ball.vdb" "$dir/iso2.exr" -isovalue 0.5 2> "$dir/err.txt"; rc=$?
+check "an isovalue outside the narrow band exits 2 and says so" '[ $rc -eq 2 ] && grep -q "outside the narrow band" "$dir/err.txt" && [ ! -e "$dir/iso2.exr" ]'
 # Fog: lit from -light (towards the light, here +x), alpha from the transmittance.
 "$BARCAST" render "$dir/fog.vdb" "$dir/fog.exr" -res 48x48 -translate 0,0,4 -light 1,0,0 -absorb 0.05 -scatter 0.5 -gain 0 -q --stats "$dir/fog.json"; rc=$?
 cat > "$dir/fog.py" <<'PY'

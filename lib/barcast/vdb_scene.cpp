@@ -19,6 +19,12 @@ std::shared_ptr<const GridObject> level_set_object(openvdb::FloatGrid::Ptr grid,
   const std::string where = path + ": grid '" + grid->getName() + "'";
   if (grid->getGridClass() == openvdb::GRID_FOG_VOLUME)
     throw Error(where + ": is a fog volume, not a level set (render it as a \"fog\" object)");
+  // A narrow band holds distances up to its background; beyond it every value is clamped, so a
+  // level outside the band is not a surface of the grid (OpenVDB's intersector refuses it too).
+  const double band = std::fabs(double(grid->background()));
+  if (band > 0 && !(std::fabs(isovalue) < band))
+    throw Error(where + ": isovalue " + std::to_string(isovalue) + " is outside the narrow band (|phi| < " +
+                std::to_string(band) + "), where the level set holds no surface");
   return std::make_shared<const GridObject>(grid, GridObject::Kind::LevelSet, isovalue, where);
 }
 
