@@ -315,5 +315,42 @@ TEST(Fog, ColourGridTintsTheAlbedoAndEmissionGlowsByOpticalDepth) {
   }
 }
 
+TEST(Fog, ShadowsTheSurfacesBeneathIt) {
+  // A slab of fog between the sun (straight above) and a floor, the camera beneath the slab: the
+  // floor's diffuse light is the sun's times e^(-t P), P the slab's whole path (rho * 6 voxels).
+  const double rho = 0.5;
+  auto g = openvdb::FloatGrid::create(0.0f);
+  g->setTransform(openvdb::math::Transform::createLinearTransform(0.1));
+  g->denseFill(openvdb::CoordBBox(openvdb::Coord(-60, 15, -60), openvdb::Coord(60, 20, 60)), float(rho), true);
+  Scene s = fog_scene(volume_of(g, glm::dvec3(0.1, 0.2, 0.3), glm::dvec3(0.2)), true, 32);
+  s.camera.position = {0, 0.8, 3}, s.camera.look_at = {0, 0, 0};
+  Light sun;
+  sun.direction = {0, -1, 0};
+  s.lights = {sun};
+  Material floor{"floor"};
+  floor.ambient = 0.1, floor.specular = 0;
+  s.materials = {floor};
+  Node ground;
+  ground.kind = NodeKind::Quadric;
+  ground.quadric = Quadric::from_coefficients({0, 0, 0, 0, 0, 0, 0, -1, 0, 0});  // y <= 0
+  ground.material = 0, ground.id = 1;
+  s.root.children.push_back(ground);
+  Scene clear = s;
+  clear.volumes.clear();
+  const FrameBuffer shaded = render(s, RenderOptions{}), open = render(clear, RenderOptions{});
+  const glm::dvec3 t = glm::dvec3(0.3, 0.4, 0.5) * (rho * 6);
+  int floor_pixels = 0;
+  for (size_t k = 0; k < open.r.size(); ++k) {
+    if (open.a[k] == 0) continue;
+    ++floor_pixels;
+    const double ambient = 0.1 * 0.8;  // ambient weight times the default colour, white ambient light
+    const float* ch[3] = {&shaded.r[k], &shaded.g[k], &shaded.b[k]};
+    const float* op[3] = {&open.r[k], &open.g[k], &open.b[k]};
+    for (int c = 0; c < 3; ++c)
+      EXPECT_NEAR(*ch[c] - ambient, (*op[c] - ambient) * std::exp(-t[c]), 2e-3) << "pixel " << k << " channel " << c;
+  }
+  EXPECT_GT(floor_pixels, 300);
+}
+
 }  // namespace
 }  // namespace barcast

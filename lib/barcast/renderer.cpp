@@ -57,8 +57,9 @@ constexpr int kPixelStepBudget = 4096;
 class BarCaster {
  public:
   BarCaster(const Scene& s, const View& v, const WorkScene& ws, double tol, FrameBuffer& fb,
-            tbb::enumerable_thread_specific<Counters>& counters, const std::function<void(double)>& progress)
-      : scene_(s), view_(v), ws_(ws), shader_(s), tol_(tol), fb_(fb), counters_(counters), progress_(progress),
+            tbb::enumerable_thread_specific<Counters>& counters, const std::function<void(double)>& progress,
+            const FogFrame* fog)
+      : scene_(s), view_(v), ws_(ws), shader_(s), tol_(tol), fb_(fb), counters_(counters), progress_(progress), fog_(fog),
         ortho_to_eye_(glm::normalize(v.camera().position - v.camera().look_at)) {}
 
   void run() {
@@ -74,6 +75,7 @@ class BarCaster {
     PixelProgram pixel;
     std::vector<WorkScene::PointSample> samples;
     Tape pool[kMaxDepth];
+    std::unique_ptr<FogFrame::Scratch> fog;  ///< made on the first surface shaded under fog
   };
   struct Worker {
     Counters& c;
@@ -529,7 +531,15 @@ class BarCaster {
     double gl = glm::length(gradient);
     out.normal = gl > 0 ? gradient * (-1 / gl) : to_eye;
     glm::dvec3 facing = glm::dot(out.normal, to_eye) < 0 ? -out.normal : out.normal;
-    out.colour = fb_.r.empty() ? glm::dvec3(0) : shader_.shade(m, out.position, facing, to_eye);
+    if (fb_.r.empty()) {
+      out.colour = glm::dvec3(0);
+    } else if (fog_) {
+      if (!s.fog) s.fog = fog_->scratch();
+      out.colour = shader_.shade(m, out.position, facing, to_eye,
+                                 [&](size_t k) { return fog_->transmittance_to_light(k, out.position, *s.fog); });
+    } else {
+      out.colour = shader_.shade(m, out.position, facing, to_eye);
+    }
     out.alpha = m.opacity;
     out.distance = view_.distance(x, y, h.z);
     out.id = l.id;
@@ -559,6 +569,7 @@ class BarCaster {
   tbb::enumerable_thread_specific<Counters>& counters_;
   mutable tbb::enumerable_thread_specific<ThreadScratch> scratch_;
   const std::function<void(double)>& progress_;
+  const FogFrame* fog_;
   std::atomic<uint64_t> done_{0};
   const glm::dvec3 ortho_to_eye_;
 };
@@ -588,8 +599,11 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
   VolumeStats volume_stats;
   auto cast = [&] {
     fb.resize(scene.width, scene.height, aovs, opt.double_depth);
-    if (surfaces) BarCaster(scene, view, *ws, tol, fb, counters, opt.progress).run();
-    if (fog) composite_volumes(scene, view, opt.volume_quality, fb, volume_stats);
+    // Fog first prepared, so surfaces under it get the light that passes through it.
+    std::optional<FogFrame> fog_frame;
+    if (fog) fog_frame.emplace(scene, opt.volume_quality);
+    if (surfaces) BarCaster(scene, view, *ws, tol, fb, counters, opt.progress, fog_frame ? &*fog_frame : nullptr).run();
+    if (fog) fog_frame->composite(view, fb, volume_stats);
     if (!opt.aovs.depth) fb.z = {};
   };
   // A thread count other than the cores': an arena of its own, so the count is this render's, not

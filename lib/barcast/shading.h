@@ -1,5 +1,6 @@
 #pragma once
-/// Phong shading of a surface point under the scene's lights (no shadows).
+/// Phong shading of a surface point under the scene's lights (no shadows of surfaces; fog may
+/// attenuate the light, see VolumeIntegrator::transmittance_to_light).
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -16,8 +17,14 @@ namespace barcast {
 class PhongShader {
  public:
   explicit PhongShader(const Scene& scene);
-  /// `n` is the unit normal facing the viewer, `to_eye` the unit vector towards the viewer.
-  glm::dvec3 shade(const Material& m, const glm::dvec3& p, const glm::dvec3& n, const glm::dvec3& to_eye) const;
+  /// `n` is the unit normal facing the viewer, `to_eye` the unit vector towards the viewer;
+  /// `transmittance(k)`, when given, is what reaches p of light k (fog in between).
+  template <class Transmittance>
+  glm::dvec3 shade(const Material& m, const glm::dvec3& p, const glm::dvec3& n, const glm::dvec3& to_eye,
+                   Transmittance&& transmittance) const;
+  glm::dvec3 shade(const Material& m, const glm::dvec3& p, const glm::dvec3& n, const glm::dvec3& to_eye) const {
+    return shade(m, p, n, to_eye, [](size_t) { return glm::dvec3(1); });
+  }
 
  private:
   struct PreparedLight {
@@ -41,10 +48,12 @@ inline double specular_power(double x, double e) {
   return std::pow(x, e);
 }
 
-inline glm::dvec3 PhongShader::shade(const Material& m, const glm::dvec3& p, const glm::dvec3& n,
-                              const glm::dvec3& to_eye) const {
+template <class Transmittance>
+glm::dvec3 PhongShader::shade(const Material& m, const glm::dvec3& p, const glm::dvec3& n, const glm::dvec3& to_eye,
+                              Transmittance&& transmittance) const {
   glm::dvec3 c = m.ambient * m.color * ambient_;
-  for (const PreparedLight& l : lights_) {
+  for (size_t k = 0; k < lights_.size(); ++k) {
+    const PreparedLight& l = lights_[k];
     glm::dvec3 to_light = l.to_light, radiance = l.radiance;
     if (!l.directional) {
       glm::dvec3 d = l.position - p;
@@ -56,7 +65,7 @@ inline glm::dvec3 PhongShader::shade(const Material& m, const glm::dvec3& p, con
     if (ndl <= 0) continue;
     double rv = glm::dot(2 * ndl * n - to_light, to_eye);
     double spec = rv > 0 && m.specular > 0 ? specular_power(rv, m.shininess) : 0.0;
-    c += radiance * (m.diffuse * ndl * m.color + m.specular * spec);
+    c += transmittance(k) * radiance * (m.diffuse * ndl * m.color + m.specular * spec);
   }
   return c;
 }

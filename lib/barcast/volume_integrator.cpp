@@ -42,6 +42,9 @@ VolumeIntegrator::VolumeIntegrator(const Volume& v, const std::vector<Light>& li
   const double min_extinction = std::min({extinction_.x, extinction_.y, extinction_.z});
   dark_path_ = min_extinction > 0 ? -std::log(kDark) / min_extinction : std::numeric_limits<double>::infinity();
   step_ = v.step * q.step_scale;
+  const openvdb::CoordBBox e = v.density->bounds().inside_extent();
+  box_lo_ = glm::dvec3(e.min().x(), e.min().y(), e.min().z()) - 1.0;
+  box_hi_ = glm::dvec3(e.max().x(), e.max().y(), e.max().z()) + 2.0;
   if (!(step_ > 0)) throw Error(v.where + ": step must be a positive number of voxels");
   std::vector<glm::dvec3> cache_dirs;
   for (const Light& l : lights) {
@@ -85,6 +88,26 @@ double VolumeIntegrator::shadow_path(const PreparedLight& l, const glm::dvec3& p
   const double n = glm::length(d);
   if (!(n > 0)) return 0;
   return DensityLine(*v_.density, p, d / n).path(0, l.directional ? std::numeric_limits<double>::max() : n, dark_path_, &s.shadow_blocks);
+}
+
+glm::dvec3 VolumeIntegrator::transmittance_to_light(size_t k, const glm::dvec3& pw, Scratch& s, VolumeCounters& c) const {
+  const PreparedLight& l = lights_[k];
+  if (!(max_extinction_ > 0) || !(box_lo_.x <= box_hi_.x)) return glm::dvec3(1);
+  const glm::dvec3 p(world_to_index_ * glm::dvec4(pw, 1));
+  // The way to the light, p + t d for t in [0, t1], against the box of the voxels with density.
+  const glm::dvec3 d = l.directional ? dir_to_index_ * l.to_light : glm::dvec3(world_to_index_ * glm::dvec4(l.position, 1)) - p;
+  double t0 = 0, t1 = l.directional ? std::numeric_limits<double>::infinity() : 1;
+  for (int i = 0; i < 3 && t0 <= t1; ++i) {
+    if (d[i] == 0) {
+      if (p[i] < box_lo_[i] || p[i] > box_hi_[i]) return glm::dvec3(1);
+      continue;
+    }
+    double a = (box_lo_[i] - p[i]) / d[i], b = (box_hi_[i] - p[i]) / d[i];
+    if (a > b) std::swap(a, b);
+    t0 = std::max(t0, a), t1 = std::min(t1, b);
+  }
+  if (!(t0 <= t1)) return glm::dvec3(1);
+  return exp3(-extinction_ * shadow_path(l, p, s, c));
 }
 
 glm::dvec3 VolumeIntegrator::source(const glm::dvec3& p, const glm::dvec3& ray_dir, Scratch& s, VolumeCounters& c) const {

@@ -67,6 +67,10 @@ class VolumeIntegrator {
   /// the light samples within their sub-steps.
   VolumeSample integrate(const glm::dvec3& a, const glm::dvec3& b, double jitter, Scratch& s, VolumeCounters& c) const;
 
+  /// What reaches world point p of light k (the scene's k-th light) through this volume, per
+  /// channel: for surfaces inside or beneath fog. 1 where the way to the light misses the volume.
+  glm::dvec3 transmittance_to_light(size_t k, const glm::dvec3& p, Scratch& s, VolumeCounters& c) const;
+
   const Volume& volume() const { return v_; }
   /// Scene world to the density grid's index space (affine).
   const glm::dmat4& world_to_index() const { return world_to_index_; }
@@ -89,6 +93,7 @@ class VolumeIntegrator {
   glm::dmat4 world_to_index_, index_to_world_;
   glm::dmat3 dir_to_index_;
   glm::dvec3 extinction_, albedo_;
+  glm::dvec3 box_lo_, box_hi_;  ///< index box of the voxels that reach the cutoff, padded by a voxel
   double max_extinction_, step_;
   double dark_path_;  ///< optical path beyond which every channel's light is below kDark
   std::vector<PreparedLight> lights_;

@@ -181,18 +181,34 @@ class VolumePass {
 
 }  // namespace
 
-void composite_volumes(const Scene& scene, const View& view, const VolumeQuality& q, FrameBuffer& fb, VolumeStats& stats) {
-  if (scene.volumes.empty() || fb.r.empty()) return;
+FogFrame::FogFrame(const Scene& scene, const VolumeQuality& q) {
   if (scene.volumes.size() > size_t(kMaxVolumes)) throw Error("at most 64 fog volumes per scene");
   auto t0 = std::chrono::steady_clock::now();
-  std::vector<std::unique_ptr<VolumeIntegrator>> volumes(scene.volumes.size());
+  volumes_.resize(scene.volumes.size());
   tbb::task_group g;
-  for (size_t v = 0; v < volumes.size(); ++v)
-    g.run([&, v] { volumes[v] = std::make_unique<VolumeIntegrator>(scene.volumes[v], scene.lights, q); });
+  for (size_t v = 0; v < volumes_.size(); ++v)
+    g.run([&, v] { volumes_[v] = std::make_unique<VolumeIntegrator>(scene.volumes[v], scene.lights, q); });
   g.wait();
-  stats.setup_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  VolumePass(view, volumes, fb).run(stats);
-  for (const auto& v : volumes) stats.cache_bytes += v->cache_bytes();  // filled lazily by the pass
+  setup_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::unique_ptr<FogFrame::Scratch> FogFrame::scratch() const {
+  auto s = std::make_unique<Scratch>();
+  for (const auto& v : volumes_) s->volume.push_back(v->scratch());
+  return s;
+}
+
+glm::dvec3 FogFrame::transmittance_to_light(size_t k, const glm::dvec3& p, Scratch& s) const {
+  glm::dvec3 t(1);
+  for (size_t v = 0; v < volumes_.size(); ++v) t *= volumes_[v]->transmittance_to_light(k, p, *s.volume[v], s.counters);
+  return t;
+}
+
+void FogFrame::composite(const View& view, FrameBuffer& fb, VolumeStats& stats) const {
+  stats.setup_seconds = setup_seconds_;
+  if (volumes_.empty() || fb.r.empty()) return;
+  VolumePass(view, volumes_, fb).run(stats);
+  for (const auto& v : volumes_) stats.cache_bytes += v->cache_bytes();  // filled lazily by the passes
 }
 
 }  // namespace barcast
