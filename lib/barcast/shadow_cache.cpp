@@ -17,7 +17,10 @@ using openvdb::Coord;
 
 // Lattice points before an entry into the medium that get the path's linear continuation.
 constexpr int kExtension = 2;  // 4 gave the same images and errors
-constexpr int kLeafDim = 8;
+// A lattice brick: kColumns x kColumns columns of kLayers points. Its cost is one march per column
+// to the light, so narrow bricks waste less on the columns a shell of lookups never reaches.
+constexpr int kColumnsLog2 = 2, kLayersLog2 = 3;  // 4x4 columns measured faster than 8x8 and 2x2
+constexpr int kColumns = 1 << kColumnsLog2, kLayers = 1 << kLayersLog2, kBrick = kColumns * kColumns * kLayers;
 
 /// Along a column the path is flat until the light enters the medium and rises after: a kink that
 /// trilinear lookups would smear over a lattice spacing, at the lit surface, where the light that
@@ -39,8 +42,8 @@ void extend_before_entries(std::vector<double>& path) {
 }
 
 uint64_t key_of(const Coord& origin) {
-  auto part = [](int v) { return uint64_t(uint32_t(v >> 3) & 0x1fffff); };
-  return part(origin.x()) << 42 | part(origin.y()) << 21 | part(origin.z());
+  auto part = [](int v, int shift) { return uint64_t(uint32_t(v >> shift) & 0x1fffff); };
+  return part(origin.x(), kColumnsLog2) << 42 | part(origin.y(), kColumnsLog2) << 21 | part(origin.z(), kLayersLog2);
 }
 }  // namespace
 
@@ -61,7 +64,7 @@ ShadowCache::ShadowCache(const GridObject& density, const glm::dvec3& to_light, 
 }
 
 size_t ShadowCache::memory_bytes() const {
-  return sizeof(*this) + leaves_.size() * (kLeafDim * kLeafDim * kLeafDim * sizeof(float) + 64);
+  return sizeof(*this) + leaves_.size() * (kBrick * sizeof(float) + 64);
 }
 
 glm::dvec3 ShadowCache::lattice(const glm::dvec3& p) const {
@@ -80,11 +83,11 @@ glm::dvec3 ShadowCache::index_point(double u, double v, double q) const {
 void ShadowCache::compute(const Coord& origin, float* out) const {
   // Per column: the path at the first point (a march to the light), then the running integral over
   // the leaf's layers and a margin on both sides, so entries near the leaf's ends extend correctly.
-  const int q0 = origin.z() - kExtension - 1, n = kLeafDim + 2 * (kExtension + 1);
+  const int q0 = origin.z() - kExtension - 1, n = kLayers + 2 * (kExtension + 1);
   std::vector<double> column(static_cast<size_t>(n));
   BlockCache blocks(density_.bounds());  // the 64 columns cross the same blocks
-  for (int i = 0; i < kLeafDim; ++i)
-    for (int j = 0; j < kLeafDim; ++j) {
+  for (int i = 0; i < kColumns; ++i)
+    for (int j = 0; j < kColumns; ++j) {
       const glm::dvec3 start = index_point(origin.x() + i, origin.y() + j, q0);
       double sum = DensityLine(density_, start, to_light_).path(0, std::numeric_limits<double>::max(), dark_path_, &blocks);
       const DensityLine line(density_, start, away_);
@@ -100,7 +103,7 @@ void ShadowCache::compute(const Coord& origin, float* out) const {
       }, &blocks);
       store(std::numeric_limits<double>::infinity(), [&](double) { return sum; });
       extend_before_entries(column);
-      for (int k = 0; k < kLeafDim; ++k) out[(i * kLeafDim + j) * kLeafDim + k] = float(column[size_t(k + kExtension + 1)]);
+      for (int k = 0; k < kLayers; ++k) out[(i * kColumns + j) * kLayers + k] = float(column[size_t(k + kExtension + 1)]);
     }
 }
 
@@ -119,7 +122,7 @@ const float* ShadowCache::leaf(const Coord& origin, Accessor& a) const {
       decltype(leaves_)::accessor slot;
       // The first thread to insert computes while holding the entry; the others wait for it.
       if (leaves_.insert(slot, key)) {
-        auto values = std::make_unique<float[]>(kLeafDim * kLeafDim * kLeafDim);
+        auto values = std::make_unique<float[]>(kBrick);
         compute(origin, values.get());
         slot->second = std::move(values);
       }
@@ -135,19 +138,22 @@ double ShadowCache::path(const glm::dvec3& p, Accessor& a) const {
   const glm::dvec3 l = lattice(p), f = glm::floor(l), t = l - f;
   const Coord c(int(f.x), int(f.y), int(f.z));
   double v[8];
-  constexpr int m = kLeafDim - 1;
-  if ((c.x() & m) < m && (c.y() & m) < m && (c.z() & m) < m) {
-    // All eight in one leaf (343 of 512 cells): one lookup.
-    const Coord o(c.x() & ~m, c.y() & ~m, c.z() & ~m);
-    const float* d = leaf(o, a) + ((c.x() - o.x()) * kLeafDim + (c.y() - o.y())) * kLeafDim + (c.z() - o.z());
-    constexpr int dx = kLeafDim * kLeafDim, dy = kLeafDim;
+  constexpr int mc = kColumns - 1, ml = kLayers - 1;
+  auto brick = [](const Coord& q) { return Coord(q.x() & ~mc, q.y() & ~mc, q.z() & ~ml); };
+  auto offset = [](const Coord& q, const Coord& o) {
+    return ((q.x() - o.x()) * kColumns + (q.y() - o.y())) * kLayers + (q.z() - o.z());
+  };
+  if ((c.x() & mc) < mc && (c.y() & mc) < mc && (c.z() & ml) < ml) {
+    // All eight in one brick (the usual case): one lookup.
+    const Coord o = brick(c);
+    const float* d = leaf(o, a) + offset(c, o);
+    constexpr int dx = kColumns * kLayers, dy = kLayers;
     const int offs[8] = {0, 1, dy, dy + 1, dx, dx + 1, dx + dy, dx + dy + 1};
     for (int k = 0; k < 8; ++k) v[k] = d[offs[k]];
   } else {
     for (int k = 0; k < 8; ++k) {
-      const Coord q = c.offsetBy(k >> 2, (k >> 1) & 1, k & 1);
-      const Coord o(q.x() & ~m, q.y() & ~m, q.z() & ~m);
-      v[k] = leaf(o, a)[((q.x() - o.x()) * kLeafDim + (q.y() - o.y())) * kLeafDim + (q.z() - o.z())];
+      const Coord q = c.offsetBy(k >> 2, (k >> 1) & 1, k & 1), o = brick(q);
+      v[k] = leaf(o, a)[offset(q, o)];
     }
   }
   double e[4];

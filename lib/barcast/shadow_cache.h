@@ -8,7 +8,7 @@
 /// own column (nothing is interpolated while paths accumulate, so shadows do not blur with depth as
 /// in a layer-by-layer sweep); lookups interpolate the lattice trilinearly.
 ///
-/// Lattice leaves (8^3 points) are computed on first lookup and kept: only the part of the volume
+/// Lattice bricks (4 x 4 columns of 8 points) are computed on first lookup and kept: only the part of the volume
 /// that rays actually sample near the eye, usually a shell a few voxels deep, is ever computed, so
 /// a dense medium of hundreds of voxels across costs neither time nor memory for its hidden inside.
 /// Values do not depend on which thread computes them, so images stay deterministic.
@@ -27,7 +27,7 @@ namespace barcast {
 
 class ShadowCache {
  public:
-  /// One thread's most recently used lattice leaves.
+  /// One thread's most recently used lattice bricks.
   struct Accessor {
     static constexpr int kSize = 8;
     uint64_t key[kSize] = {};
