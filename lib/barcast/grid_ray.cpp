@@ -142,6 +142,19 @@ bool GridRay::cell_entry(const Poly1& p, double za, double zb, double tolerance,
     z = za;
     return true;
   }
+  // Most cells a ray visits near a surface it misses stay outside: the Bernstein coefficients of
+  // the cubic over [za, zb] bound it, and all of them clearly negative means no entry here. The
+  // margin covers the shift's rounding and the coefficients' own error.
+  {
+    const double h = zb - za;
+    // p(za + h t) = e0 + e1 t + e2 t^2 + e3 t^3 (Taylor shift to za, then scale by h).
+    const double e3 = p.c[3] * h * h * h, e2 = (p.c[2] + 3 * p.c[3] * za) * h * h;
+    const double e1 = (p.c[1] + za * (2 * p.c[2] + 3 * p.c[3] * za)) * h, e0 = p.eval(za);
+    const double b1 = e0 + e1 / 3, b2 = e0 + (2 * e1 + e2) / 3, b3 = e0 + e1 + e2 + e3;
+    const double scale = std::fabs(p.c[0]) + std::fabs(p.c[1]) + std::fabs(p.c[2]) + std::fabs(p.c[3]);
+    const double margin = p.coefficient_error + 0x1p-40 * scale * (1 + std::fabs(za)) * (1 + std::fabs(za)) * (1 + std::fabs(za));
+    if (b1 < -margin && b2 < -margin && b3 < -margin) return false;  // e0 < 0 already
+  }
   // Split where the cubic turns, so that each piece is monotone: a sign change is then seen at ends.
   double cuts[4] = {za, zb, zb, zb};
   int n = 1;
