@@ -152,7 +152,8 @@ bool GridRay::cell_entry(const Poly1& p, double za, double zb, double tolerance,
     const double e1 = (p.c[1] + za * (2 * p.c[2] + 3 * p.c[3] * za)) * h, e0 = p.eval(za);
     const double b1 = e0 + e1 / 3, b2 = e0 + (2 * e1 + e2) / 3, b3 = e0 + e1 + e2 + e3;
     const double scale = std::fabs(p.c[0]) + std::fabs(p.c[1]) + std::fabs(p.c[2]) + std::fabs(p.c[3]);
-    const double margin = p.coefficient_error + 0x1p-40 * scale * (1 + std::fabs(za)) * (1 + std::fabs(za)) * (1 + std::fabs(za));
+    const double r = 1 + std::max(std::fabs(za), std::fabs(zb));
+    const double margin = p.coefficient_error + 0x1p-40 * scale * r * r * r;
     if (b1 < -margin && b2 < -margin && b3 < -margin) return false;  // e0 < 0 already
   }
   // Split where the cubic turns, so that each piece is monotone: a sign change is then seen at ends.

@@ -122,9 +122,14 @@ const float* ShadowCache::leaf(const Coord& origin, Accessor& a) const {
       decltype(leaves_)::accessor slot;
       // The first thread to insert computes while holding the entry; the others wait for it.
       if (leaves_.insert(slot, key)) {
-        auto values = std::make_unique<float[]>(kBrick);
-        compute(origin, values.get());
-        slot->second = std::move(values);
+        try {
+          auto values = std::make_unique<float[]>(kBrick);
+          compute(origin, values.get());
+          slot->second = std::move(values);
+        } catch (...) {
+          leaves_.erase(slot);  // no empty entry left behind for the next lookup
+          throw;
+        }
       }
       data = slot->second.get();
     }

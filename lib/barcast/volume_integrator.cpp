@@ -153,7 +153,8 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
   VolumeSample out;
   const glm::dvec3 ia(world_to_index_ * glm::dvec4(a, 1)), ib(world_to_index_ * glm::dvec4(b, 1));
   const double len = glm::length(ib - ia);
-  if (!(len > 0) || !(max_extinction_ > 0 || v_.emission)) return out;
+  // Emission is the medium's radiance, weighted by its opacity: without extinction nothing shows.
+  if (!(len > 0) || !(max_extinction_ > 0)) return out;
   const glm::dvec3 u = (ib - ia) / len, ray_dir = glm::normalize(b - a);
   const DensityLine line(*v_.density, ia, u);
   glm::dvec3& T = out.transmittance;

@@ -34,9 +34,10 @@ class VolumePass {
  public:
   VolumePass(const View& view, const std::vector<std::unique_ptr<VolumeIntegrator>>& volumes, FrameBuffer& fb)
       : view_(view), volumes_(volumes), fb_(fb) {
+    // The box of the voxels (active or not, tiles included) that reach the cutoff, padded by the
+    // interpolant's reach: the same box the integrator and the shadows use.
     for (const auto& v : volumes_) {
-      const GridObject& d = *v->volume().density;
-      const openvdb::CoordBBox e = d.grid().evalActiveVoxelBoundingBox();
+      const openvdb::CoordBBox e = v->volume().density->bounds().inside_extent();
       index_box_.push_back({glm::dvec3(e.min().x(), e.min().y(), e.min().z()) - 1.0,
                             glm::dvec3(e.max().x(), e.max().y(), e.max().z()) + 2.0});
     }
