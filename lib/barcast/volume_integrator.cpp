@@ -80,11 +80,29 @@ size_t VolumeIntegrator::cache_bytes() const {
   return n;
 }
 
+glm::dvec3 VolumeIntegrator::to_light_index(const PreparedLight& l, const glm::dvec3& p) const {
+  return l.directional ? dir_to_index_ * l.to_light : glm::dvec3(world_to_index_ * glm::dvec4(l.position, 1)) - p;
+}
+
+bool VolumeIntegrator::clip_to_box(const glm::dvec3& p, const glm::dvec3& d, double& t0, double& t1) const {
+  if (!(box_lo_.x <= box_hi_.x)) return false;  // no voxel reaches the cutoff
+  for (int i = 0; i < 3 && t0 <= t1; ++i) {
+    if (d[i] == 0) {
+      if (p[i] < box_lo_[i] || p[i] > box_hi_[i]) return false;
+      continue;
+    }
+    double a = (box_lo_[i] - p[i]) / d[i], b = (box_hi_[i] - p[i]) / d[i];
+    if (a > b) std::swap(a, b);
+    t0 = std::max(t0, a), t1 = std::min(t1, b);
+  }
+  return t0 <= t1;
+}
+
 double VolumeIntegrator::shadow_path(const PreparedLight& l, const glm::dvec3& p, Scratch& s, VolumeCounters& c) const {
   if (l.cache >= 0) return caches_[size_t(l.cache)]->path(p, s.caches[size_t(l.cache)]);
   ++c.shadow_marches;
   // Directional: to where the grid's extent ends (the walk stops there); point: to the light.
-  const glm::dvec3 d = l.directional ? dir_to_index_ * l.to_light : glm::dvec3(world_to_index_ * glm::dvec4(l.position, 1)) - p;
+  const glm::dvec3 d = to_light_index(l, p);
   const double n = glm::length(d);
   if (!(n > 0)) return 0;
   return DensityLine(*v_.density, p, d / n).path(0, l.directional ? std::numeric_limits<double>::max() : n, dark_path_, &s.shadow_blocks);
@@ -92,21 +110,11 @@ double VolumeIntegrator::shadow_path(const PreparedLight& l, const glm::dvec3& p
 
 glm::dvec3 VolumeIntegrator::transmittance_to_light(size_t k, const glm::dvec3& pw, Scratch& s, VolumeCounters& c) const {
   const PreparedLight& l = lights_[k];
-  if (!(max_extinction_ > 0) || !(box_lo_.x <= box_hi_.x)) return glm::dvec3(1);
+  if (!(max_extinction_ > 0)) return glm::dvec3(1);
   const glm::dvec3 p(world_to_index_ * glm::dvec4(pw, 1));
   // The way to the light, p + t d for t in [0, t1], against the box of the voxels with density.
-  const glm::dvec3 d = l.directional ? dir_to_index_ * l.to_light : glm::dvec3(world_to_index_ * glm::dvec4(l.position, 1)) - p;
   double t0 = 0, t1 = l.directional ? std::numeric_limits<double>::infinity() : 1;
-  for (int i = 0; i < 3 && t0 <= t1; ++i) {
-    if (d[i] == 0) {
-      if (p[i] < box_lo_[i] || p[i] > box_hi_[i]) return glm::dvec3(1);
-      continue;
-    }
-    double a = (box_lo_[i] - p[i]) / d[i], b = (box_hi_[i] - p[i]) / d[i];
-    if (a > b) std::swap(a, b);
-    t0 = std::max(t0, a), t1 = std::min(t1, b);
-  }
-  if (!(t0 <= t1)) return glm::dvec3(1);
+  if (!clip_to_box(p, to_light_index(l, p), t0, t1)) return glm::dvec3(1);
   return exp3(-extinction_ * shadow_path(l, p, s, c));
 }
 

@@ -71,6 +71,12 @@ class VolumeIntegrator {
   /// channel: for surfaces inside or beneath fog. 1 where the way to the light misses the volume.
   glm::dvec3 transmittance_to_light(size_t k, const glm::dvec3& p, Scratch& s, VolumeCounters& c) const;
 
+  /// Clips the index-space line p + t d, t in [t0, t1], to the box of the voxels that reach the
+  /// cutoff (padded by the interpolant's reach); false when it misses the box.
+  bool clip_to_box(const glm::dvec3& p, const glm::dvec3& d, double& t0, double& t1) const;
+  const glm::dvec3& box_lo() const { return box_lo_; }
+  const glm::dvec3& box_hi() const { return box_hi_; }
+
   const Volume& volume() const { return v_; }
   /// Scene world to the density grid's index space (affine).
   const glm::dmat4& world_to_index() const { return world_to_index_; }
@@ -85,6 +91,8 @@ class VolumeIntegrator {
     int cache = -1;       ///< index into caches_
   };
   glm::dvec3 source(const glm::dvec3& p, const glm::dvec3& ray_dir, Scratch& s, VolumeCounters& c) const;
+  /// From index point p towards the light: a direction (directional) or the offset to it (point).
+  glm::dvec3 to_light_index(const PreparedLight& l, const glm::dvec3& p) const;
   /// Optical path from index point p to the light.
   double shadow_path(const PreparedLight& l, const glm::dvec3& p, Scratch& s, VolumeCounters& c) const;
 

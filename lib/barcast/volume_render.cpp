@@ -33,15 +33,7 @@ double jitter(int i, int j) {
 class VolumePass {
  public:
   VolumePass(const View& view, const std::vector<std::unique_ptr<VolumeIntegrator>>& volumes, FrameBuffer& fb)
-      : view_(view), volumes_(volumes), fb_(fb) {
-    // The box of the voxels (active or not, tiles included) that reach the cutoff, padded by the
-    // interpolant's reach: the same box the integrator and the shadows use.
-    for (const auto& v : volumes_) {
-      const openvdb::CoordBBox e = v->volume().density->bounds().inside_extent();
-      index_box_.push_back({glm::dvec3(e.min().x(), e.min().y(), e.min().z()) - 1.0,
-                            glm::dvec3(e.max().x(), e.max().y(), e.max().z()) + 2.0});
-    }
-  }
+      : view_(view), volumes_(volumes), fb_(fb) {}
 
   void run(VolumeStats& stats) {
     int size = 1;
@@ -60,9 +52,6 @@ class VolumePass {
     uint64_t bar_tests = 0, bars_culled = 0, pixels = 0;
     VolumeCounters c;
     std::vector<std::unique_ptr<VolumeIntegrator::Scratch>> scratch;
-  };
-  struct Box {
-    glm::dvec3 lo, hi;
   };
 
   Local& local() {
@@ -94,9 +83,10 @@ class VolumePass {
           const glm::dvec3 p(w2i * glm::dvec4(c, 1));
           lo = glm::min(lo, p), hi = glm::max(hi, p);
         }
-        const Box& e = index_box_[v];
-        if (glm::any(glm::lessThan(hi, e.lo)) || glm::any(glm::greaterThan(lo, e.hi))) continue;
-        lo = glm::max(lo, e.lo), hi = glm::min(hi, e.hi);
+        // Only the part inside the box of the voxels that reach the cutoff can hold fog.
+        const glm::dvec3 &box_lo = volumes_[v]->box_lo(), &box_hi = volumes_[v]->box_hi();
+        if (glm::any(glm::lessThan(hi, box_lo)) || glm::any(glm::greaterThan(lo, box_hi))) continue;
+        lo = glm::max(lo, box_lo), hi = glm::min(hi, box_hi);
         if (!volumes_[v]->volume().density->bounds().range(voxels_read(lo, hi), true).negative()) seen |= uint64_t(1) << v;
       }
     }
@@ -143,16 +133,7 @@ class VolumePass {
       const glm::dmat4& w2i = volumes_[v]->world_to_index();
       const glm::dvec3 ia(w2i * glm::dvec4(a, 1)), d = glm::dvec3(w2i * glm::dvec4(b, 1)) - ia;
       double t0 = 0, t1 = 1;
-      for (int c = 0; c < 3 && t0 <= t1; ++c) {
-        if (d[c] == 0) {
-          if (ia[c] < index_box_[v].lo[c] || ia[c] > index_box_[v].hi[c]) t0 = 2;
-          continue;
-        }
-        double ta = (index_box_[v].lo[c] - ia[c]) / d[c], tb = (index_box_[v].hi[c] - ia[c]) / d[c];
-        if (ta > tb) std::swap(ta, tb);
-        t0 = std::max(t0, ta), t1 = std::min(t1, tb);
-      }
-      if (t0 <= t1) order[n++] = {t0, v};
+      if (volumes_[v]->clip_to_box(ia, d, t0, t1)) order[n++] = {t0, v};
     }
     if (n == 0) return;
     std::sort(order, order + n, [](const Entry& p, const Entry& q) { return p.t < q.t || (p.t == q.t && p.v < q.v); });
@@ -176,7 +157,6 @@ class VolumePass {
   const View& view_;
   const std::vector<std::unique_ptr<VolumeIntegrator>>& volumes_;
   FrameBuffer& fb_;
-  std::vector<Box> index_box_;
   tbb::enumerable_thread_specific<Local> local_;
 };
 
