@@ -66,11 +66,7 @@ double GridObject::value(GridAccessor& a, const glm::dvec3& p, glm::dvec3* gradi
     for (int x = 0; x < 2; ++x)
       for (int y = 0; y < 2; ++y) g.z += (at(x, y, 1) - at(x, y, 0)) * (x ? t.x : s.x) * (y ? t.y : s.y);
   }
-  // Along z, then y, then x: the order BoxSampler uses.
-  double e[4];
-  for (int k = 0; k < 4; ++k) e[k] = v[2 * k] + t.z * (v[2 * k + 1] - v[2 * k]);
-  const double g0 = e[0] + t.y * (e[1] - e[0]), g1 = e[2] + t.y * (e[3] - e[2]);
-  return g0 + t.x * (g1 - g0);
+  return trilinear(v, t);
 }
 
 }  // namespace barcast

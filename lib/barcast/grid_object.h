@@ -20,6 +20,15 @@ using GridAccessor = openvdb::FloatGrid::ConstUnsafeAccessor;
 /// the box touches with its upper corners, widened for rounding, clamped to coordinates a tree holds.
 openvdb::CoordBBox voxels_read(const glm::dvec3& lo, const glm::dvec3& hi);
 
+/// The trilinear interpolant of 8 corner values (order 4x + 2y + z) at t in the unit cell, along z,
+/// then y, then x: the order tools::BoxSampler uses, so values match it to the last bit.
+inline double trilinear(const double v[8], const glm::dvec3& t) {
+  double e[4];
+  for (int k = 0; k < 4; ++k) e[k] = v[2 * k] + t.z * (v[2 * k + 1] - v[2 * k]);
+  const double g0 = e[0] + t.y * (e[1] - e[0]), g1 = e[2] + t.y * (e[3] - e[2]);
+  return g0 + t.x * (g1 - g0);
+}
+
 class GridObject {
  public:
   enum class Kind { LevelSet, Density };

@@ -161,10 +161,7 @@ double ShadowCache::path(const glm::dvec3& p, Accessor& a) const {
       v[k] = leaf(o, a)[offset(q, o)];
     }
   }
-  double e[4];
-  for (int k = 0; k < 4; ++k) e[k] = v[2 * k] + t.z * (v[2 * k + 1] - v[2 * k]);
-  const double g0 = e[0] + t.y * (e[1] - e[0]), g1 = e[2] + t.y * (e[3] - e[2]);
-  return std::max(0.0, g0 + t.x * (g1 - g0));  // the extensions before entries go below 0
+  return std::max(0.0, trilinear(v, t));  // the extensions before entries go below 0
 }
 
 }  // namespace barcast
