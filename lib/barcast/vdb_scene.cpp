@@ -41,14 +41,9 @@ Volume fog_volume(openvdb::FloatGrid::Ptr grid, const std::string& path, double 
   v.cutoff = cutoff;
   v.where = where;
   v.density = std::make_shared<const GridObject>(grid, GridObject::Kind::Density, cutoff, where);
+  // read_*_grid refuse non-affine transforms, naming the file and grid.
   if (!color.empty()) v.color = read_vec3_grid(path, color);
-  if (!emission.empty()) {
-    openvdb::FloatGrid::Ptr e = read_float_grid(path, emission);
-    if (!e->transform().isLinear()) throw Error(path + ": grid '" + emission + "': only affine transforms are supported");
-    v.emission = e;
-  }
-  if (v.color && !v.color->transform().isLinear())
-    throw Error(path + ": grid '" + color + "': only affine transforms are supported");
+  if (!emission.empty()) v.emission = read_float_grid(path, emission);
   return v;
 }
 
