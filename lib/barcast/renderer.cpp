@@ -316,9 +316,10 @@ class BarCaster {
 
   enum class Solve { Root, None, Uncertain };
 
-  /// First z in [z0, zmax] where the quadratic q becomes >= 0, in closed form, certified: the span before the root minus d must bound negative and the
-  /// root plus d must be inside (d: the tolerance in M depth); "None" is certified by bounding the
-  /// whole span. Uncertain when rounding defeats the certificate.
+  /// First z in [z0, zmax] where the quadratic q becomes >= 0, in closed form, certified: the span
+  /// before the root minus d must bound negative and the root plus d must be inside (d: the
+  /// tolerance in M depth); "None" is certified by bounding the whole span. Uncertain when rounding
+  /// defeats the certificate.
   Solve solve_quadratic(const Poly1& q, double x, double y, double z0, double zmax, double& root, Counters& c) const {
     auto none = [&] {
       ++c.depth_steps;

@@ -68,12 +68,15 @@ class VolumePass {
     // The bar's frustum piece (the hull of its pixel rays, near to far plane), in depth slabs: each
     // slab's 8 corners bound it, being the vertices of its image under the projective map, and a
     // long thin pyramid's box would hold much more than the pyramid.
+    // The 4 corner rays at each slab boundary, once: neighbouring slabs share a boundary.
+    glm::dvec3 plane[kSlabs + 1][4];
+    for (int p = 0; p <= kSlabs; ++p)
+      for (int k = 0; k < 4; ++k)
+        plane[p][k] = view_.to_world(view_.pixel_x(k & 1 ? x1 - 1 : x0), view_.pixel_y(k & 2 ? y1 - 1 : y0), -1 + 2.0 * p / kSlabs);
     uint64_t seen = 0;
     for (int slab = 0; slab < kSlabs; ++slab) {
       glm::dvec3 corner[8];
-      const double za = -1 + 2.0 * slab / kSlabs, zb = -1 + 2.0 * (slab + 1) / kSlabs;
-      for (int k = 0; k < 8; ++k)
-        corner[k] = view_.to_world(view_.pixel_x(k & 1 ? x1 - 1 : x0), view_.pixel_y(k & 2 ? y1 - 1 : y0), k & 4 ? zb : za);
+      for (int k = 0; k < 8; ++k) corner[k] = plane[slab + (k >> 2)][k & 3];
       for (size_t v = 0; v < volumes_.size(); ++v) {
         if (!(mask >> v & 1) || (seen >> v & 1)) continue;
         ++l.bar_tests;
