@@ -7,15 +7,14 @@
 
 namespace barcast {
 
+PreparedLight::PreparedLight(const Light& l)
+    : directional(l.type == Light::Type::Directional),
+      to_light(directional ? -glm::normalize(l.direction) : glm::dvec3(0)),
+      position(l.position),
+      radiance(l.intensity * l.color) {}
+
 PhongShader::PhongShader(const Scene& scene) : ambient_(scene.ambient_light) {
-  for (const Light& l : scene.lights) {
-    PreparedLight p;
-    p.directional = l.type == Light::Type::Directional;
-    p.to_light = p.directional ? -glm::normalize(l.direction) : glm::dvec3(0);
-    p.position = l.position;
-    p.radiance = l.intensity * l.color;
-    lights_.push_back(p);
-  }
+  for (const Light& l : scene.lights) lights_.emplace_back(l);
 }
 
 

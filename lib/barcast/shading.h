@@ -13,6 +13,27 @@
 
 namespace barcast {
 
+/// A scene light prepared once per frame, for surfaces and fog alike.
+struct PreparedLight {
+  explicit PreparedLight(const Light& l);
+  bool directional;
+  glm::dvec3 to_light;  ///< directional: unit vector towards the light
+  glm::dvec3 position;  ///< point
+  glm::dvec3 radiance;  ///< colour * intensity
+  /// The unit vector from p towards the light and the radiance arriving at p (point lights fall off
+  /// as 1 / distance^2); false at a point light's own position.
+  bool arriving(const glm::dvec3& p, glm::dvec3& to, glm::dvec3& r) const {
+    to = to_light, r = radiance;
+    if (directional) return true;
+    const glm::dvec3 d = position - p;
+    const double d2 = glm::dot(d, d);
+    if (!(d2 > 0)) return false;
+    to = d / std::sqrt(d2);
+    r /= d2;
+    return true;
+  }
+};
+
 /// The scene's lights prepared once per frame (unit directions), and the shading of one point.
 class PhongShader {
  public:
@@ -27,12 +48,6 @@ class PhongShader {
   }
 
  private:
-  struct PreparedLight {
-    bool directional;
-    glm::dvec3 to_light;  ///< directional: unit vector towards the light
-    glm::dvec3 position;
-    glm::dvec3 radiance;  ///< colour * intensity
-  };
   std::vector<PreparedLight> lights_;
   glm::dvec3 ambient_;
 };
@@ -53,14 +68,8 @@ glm::dvec3 PhongShader::shade(const Material& m, const glm::dvec3& p, const glm:
                               Transmittance&& transmittance) const {
   glm::dvec3 c = m.ambient * m.color * ambient_;
   for (size_t k = 0; k < lights_.size(); ++k) {
-    const PreparedLight& l = lights_[k];
-    glm::dvec3 to_light = l.to_light, radiance = l.radiance;
-    if (!l.directional) {
-      glm::dvec3 d = l.position - p;
-      double d2 = glm::dot(d, d);
-      to_light = d / std::sqrt(d2);
-      radiance /= d2;  // inverse-square falloff
-    }
+    glm::dvec3 to_light, radiance;
+    if (!lights_[k].arriving(p, to_light, radiance)) continue;
     double ndl = glm::dot(n, to_light);
     if (ndl <= 0) continue;
     double rv = glm::dot(2 * ndl * n - to_light, to_eye);

@@ -48,11 +48,7 @@ VolumeIntegrator::VolumeIntegrator(const Volume& v, const std::vector<Light>& li
   if (!(step_ > 0)) throw Error(v.where + ": step must be a positive number of voxels");
   std::vector<glm::dvec3> cache_dirs;
   for (const Light& l : lights) {
-    PreparedLight p;
-    p.directional = l.type == Light::Type::Directional;
-    p.radiance = l.color * l.intensity;
-    p.position = l.position;
-    p.to_light = p.directional ? -glm::normalize(l.direction) : glm::dvec3(0);
+    FogLight p(l);
     if (p.directional && q.cache_shadows) {
       p.cache = int(cache_dirs.size());
       cache_dirs.push_back(dir_to_index_ * p.to_light);
@@ -80,7 +76,7 @@ size_t VolumeIntegrator::cache_bytes() const {
   return n;
 }
 
-glm::dvec3 VolumeIntegrator::to_light_index(const PreparedLight& l, const glm::dvec3& p) const {
+glm::dvec3 VolumeIntegrator::to_light_index(const FogLight& l, const glm::dvec3& p) const {
   return l.directional ? dir_to_index_ * l.to_light : glm::dvec3(world_to_index_ * glm::dvec4(l.position, 1)) - p;
 }
 
@@ -98,7 +94,7 @@ bool VolumeIntegrator::clip_to_box(const glm::dvec3& p, const glm::dvec3& d, dou
   return t0 <= t1;
 }
 
-double VolumeIntegrator::shadow_path(const PreparedLight& l, const glm::dvec3& p, Scratch& s, VolumeCounters& c) const {
+double VolumeIntegrator::shadow_path(const FogLight& l, const glm::dvec3& p, Scratch& s, VolumeCounters& c) const {
   if (l.cache >= 0) return caches_[size_t(l.cache)]->path(p, s.caches[size_t(l.cache)]);
   ++c.shadow_marches;
   // Directional: to where the grid's extent ends (the walk stops there); point: to the light.
@@ -109,7 +105,7 @@ double VolumeIntegrator::shadow_path(const PreparedLight& l, const glm::dvec3& p
 }
 
 glm::dvec3 VolumeIntegrator::transmittance_to_light(size_t k, const glm::dvec3& pw, Scratch& s, VolumeCounters& c) const {
-  const PreparedLight& l = lights_[k];
+  const FogLight& l = lights_[k];
   if (!(max_extinction_ > 0)) return glm::dvec3(1);
   const glm::dvec3 p(world_to_index_ * glm::dvec4(pw, 1));
   // The way to the light, p + t d for t in [0, t1], against the box of the voxels with density.
@@ -130,15 +126,10 @@ glm::dvec3 VolumeIntegrator::source(const glm::dvec3& p, const glm::dvec3& ray_d
   }
   glm::dvec3 out(0);
   const double g = v_.phase_g;
-  for (const PreparedLight& l : lights_) {
-    glm::dvec3 to_light = l.to_light, radiance = l.radiance;
-    if (!l.directional) {
-      const glm::dvec3 d = l.position - glm::dvec3(index_to_world_ * glm::dvec4(p, 1));
-      const double d2 = glm::dot(d, d);
-      if (!(d2 > 0)) continue;
-      to_light = d / std::sqrt(d2);
-      radiance /= d2;
-    }
+  for (const FogLight& l : lights_) {
+    glm::dvec3 to_light, radiance;
+    // The world position matters for point lights only.
+    if (!l.arriving(l.directional ? glm::dvec3(0) : glm::dvec3(index_to_world_ * glm::dvec4(p, 1)), to_light, radiance)) continue;
     // Henyey-Greenstein relative to the isotropic phase (which is what vdb_render's albedo assumes).
     double phase = 1;
     if (g != 0) {

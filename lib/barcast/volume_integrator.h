@@ -23,6 +23,7 @@
 #include <glm/vec3.hpp>
 
 #include "scene.h"
+#include "shading.h"
 #include "shadow_cache.h"
 #include "volume.h"
 
@@ -83,18 +84,15 @@ class VolumeIntegrator {
   size_t cache_bytes() const;
 
  private:
-  struct PreparedLight {
-    bool directional;
-    glm::dvec3 to_light;  ///< world, unit (directional)
-    glm::dvec3 position;  ///< world (point)
-    glm::dvec3 radiance;
-    int cache = -1;       ///< index into caches_
+  struct FogLight : PreparedLight {  ///< in world space
+    explicit FogLight(const Light& l) : PreparedLight(l) {}
+    int cache = -1;  ///< index into caches_
   };
   glm::dvec3 source(const glm::dvec3& p, const glm::dvec3& ray_dir, Scratch& s, VolumeCounters& c) const;
   /// From index point p towards the light: a direction (directional) or the offset to it (point).
-  glm::dvec3 to_light_index(const PreparedLight& l, const glm::dvec3& p) const;
+  glm::dvec3 to_light_index(const FogLight& l, const glm::dvec3& p) const;
   /// Optical path from index point p to the light.
-  double shadow_path(const PreparedLight& l, const glm::dvec3& p, Scratch& s, VolumeCounters& c) const;
+  double shadow_path(const FogLight& l, const glm::dvec3& p, Scratch& s, VolumeCounters& c) const;
 
   const Volume& v_;
   VolumeQuality q_;
@@ -104,7 +102,7 @@ class VolumeIntegrator {
   glm::dvec3 box_lo_, box_hi_;  ///< index box of the voxels that reach the cutoff, padded by a voxel
   double max_extinction_, step_;
   double dark_path_;  ///< optical path beyond which every channel's light is below kDark
-  std::vector<PreparedLight> lights_;
+  std::vector<FogLight> lights_;
   std::vector<std::unique_ptr<ShadowCache>> caches_;
 };
 
