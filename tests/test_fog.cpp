@@ -93,8 +93,8 @@ TEST(ShadowCache, TransmittanceMatchesExactShadowMarches) {
     double mean = 0;
     for (double e : err) mean += e / double(err.size());
     const double p99 = err[err.size() * 99 / 100];
-    std::printf("light %.2f,%.2f,%.2f: |dT| mean %.2e p99 %.2e max %.2e (%zu lattice leaves)\n", l.x, l.y, l.z, mean, p99,
-                err.back(), cache.lattice_leaves());
+    std::printf("light %.2f,%.2f,%.2f: |dT| mean %.2e p99 %.2e max %.2e (%zu lattice bricks)\n", l.x, l.y, l.z, mean, p99,
+                err.back(), cache.lattice_bricks());
     // Measured: mean 1.8e-3 to 5.4e-3, p99 0.033 to 0.065 (the worst at the terminator).
     EXPECT_LT(mean, 0.008);
     EXPECT_LT(p99, 0.1);

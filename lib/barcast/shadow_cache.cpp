@@ -64,7 +64,7 @@ ShadowCache::ShadowCache(const GridObject& density, const glm::dvec3& to_light, 
 }
 
 size_t ShadowCache::memory_bytes() const {
-  return sizeof(*this) + leaves_.size() * (kBrick * sizeof(float) + 64);
+  return sizeof(*this) + bricks_.size() * (kBrick * sizeof(float) + 64);
 }
 
 glm::dvec3 ShadowCache::lattice(const glm::dvec3& p) const {
@@ -82,10 +82,10 @@ glm::dvec3 ShadowCache::index_point(double u, double v, double q) const {
 
 void ShadowCache::compute(const Coord& origin, float* out) const {
   // Per column: the path at the first point (a march to the light), then the running integral over
-  // the leaf's layers and a margin on both sides, so entries near the leaf's ends extend correctly.
+  // the brick's layers and a margin on both sides, so entries near the brick's ends extend correctly.
   const int q0 = origin.z() - kExtension - 1, n = kLayers + 2 * (kExtension + 1);
   std::vector<double> column(static_cast<size_t>(n));
-  BlockCache blocks(density_.bounds());  // the 64 columns cross the same blocks
+  BlockCache blocks(density_.bounds());  // the brick's columns cross the same blocks
   for (int i = 0; i < kColumns; ++i)
     for (int j = 0; j < kColumns; ++j) {
       const glm::dvec3 start = index_point(origin.x() + i, origin.y() + j, q0);
@@ -107,27 +107,27 @@ void ShadowCache::compute(const Coord& origin, float* out) const {
     }
 }
 
-const float* ShadowCache::leaf(const Coord& origin, Accessor& a) const {
+const float* ShadowCache::brick(const Coord& origin, Accessor& a) const {
   const uint64_t key = key_of(origin);
-  if (a.data[a.last] && a.key[a.last] == key) return a.data[a.last];  // the usual case: the same leaf
+  if (a.data[a.last] && a.key[a.last] == key) return a.data[a.last];  // the usual case: the same brick
   for (int k = 0; k < Accessor::kSize; ++k)
     if (a.data[k] && a.key[k] == key) return a.data[a.last = k];
   const float* data;
   {
-    decltype(leaves_)::const_accessor found;
-    if (leaves_.find(found, key)) {
+    decltype(bricks_)::const_accessor found;
+    if (bricks_.find(found, key)) {
       data = found->second.get();
     } else {
       found.release();
-      decltype(leaves_)::accessor slot;
+      decltype(bricks_)::accessor slot;
       // The first thread to insert computes while holding the entry; the others wait for it.
-      if (leaves_.insert(slot, key)) {
+      if (bricks_.insert(slot, key)) {
         try {
           auto values = std::make_unique<float[]>(kBrick);
           compute(origin, values.get());
           slot->second = std::move(values);
         } catch (...) {
-          leaves_.erase(slot);  // no empty entry left behind for the next lookup
+          bricks_.erase(slot);  // no empty entry left behind for the next lookup
           throw;
         }
       }
@@ -144,21 +144,21 @@ double ShadowCache::path(const glm::dvec3& p, Accessor& a) const {
   const Coord c(int(f.x), int(f.y), int(f.z));
   double v[8];
   constexpr int mc = kColumns - 1, ml = kLayers - 1;
-  auto brick = [](const Coord& q) { return Coord(q.x() & ~mc, q.y() & ~mc, q.z() & ~ml); };
+  auto origin_of = [](const Coord& q) { return Coord(q.x() & ~mc, q.y() & ~mc, q.z() & ~ml); };
   auto offset = [](const Coord& q, const Coord& o) {
     return ((q.x() - o.x()) * kColumns + (q.y() - o.y())) * kLayers + (q.z() - o.z());
   };
   if ((c.x() & mc) < mc && (c.y() & mc) < mc && (c.z() & ml) < ml) {
     // All eight in one brick (the usual case): one lookup.
-    const Coord o = brick(c);
-    const float* d = leaf(o, a) + offset(c, o);
+    const Coord o = origin_of(c);
+    const float* d = brick(o, a) + offset(c, o);
     constexpr int dx = kColumns * kLayers, dy = kLayers;
     const int offs[8] = {0, 1, dy, dy + 1, dx, dx + 1, dx + dy, dx + dy + 1};
     for (int k = 0; k < 8; ++k) v[k] = d[offs[k]];
   } else {
     for (int k = 0; k < 8; ++k) {
-      const Coord q = c.offsetBy(k >> 2, (k >> 1) & 1, k & 1), o = brick(q);
-      v[k] = leaf(o, a)[offset(q, o)];
+      const Coord q = c.offsetBy(k >> 2, (k >> 1) & 1, k & 1), o = origin_of(q);
+      v[k] = brick(o, a)[offset(q, o)];
     }
   }
   return std::max(0.0, trilinear(v, t));  // the extensions before entries go below 0

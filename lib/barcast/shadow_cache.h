@@ -45,12 +45,12 @@ class ShadowCache {
   double path(const glm::dvec3& p, Accessor& a) const;
   Accessor accessor() const { return {}; }
   size_t memory_bytes() const;
-  size_t lattice_leaves() const { return leaves_.size(); }
+  size_t lattice_bricks() const { return bricks_.size(); }
 
  private:
   glm::dvec3 lattice(const glm::dvec3& p) const;
   glm::dvec3 index_point(double u, double v, double q) const;
-  const float* leaf(const openvdb::Coord& origin, Accessor& a) const;
+  const float* brick(const openvdb::Coord& origin, Accessor& a) const;
   void compute(const openvdb::Coord& origin, float* out) const;
 
   const GridObject& density_;
@@ -59,7 +59,7 @@ class ShadowCache {
   double segment_ = 1;         ///< index length of one layer step along a column
   double dark_path_;
   glm::dvec3 to_light_{0}, away_{0};
-  mutable tbb::concurrent_hash_map<uint64_t, std::unique_ptr<float[]>> leaves_;
+  mutable tbb::concurrent_hash_map<uint64_t, std::unique_ptr<float[]>> bricks_;
 };
 
 }  // namespace barcast
