@@ -12,6 +12,7 @@
 #include <openvdb/tools/LevelSetUtil.h>
 
 #include "barcast/density_line.h"
+#include "barcast/error.h"
 #include "barcast/quadric.h"
 #include "barcast/renderer.h"
 #include "barcast/shadow_cache.h"
@@ -350,6 +351,17 @@ TEST(Fog, ShadowsTheSurfacesBeneathIt) {
       EXPECT_NEAR(*ch[c] - ambient, (*op[c] - ambient) * std::exp(-t[c]), 2e-3) << "pixel " << k << " channel " << c;
   }
   EXPECT_GT(floor_pixels, 300);
+}
+
+TEST(Fog, MoreVolumesThanABarCanTrackAreAClearError) {
+  Scene s = fog_scene(volume_of(fog_ball(0.1, false), glm::dvec3(0.1), glm::dvec3(0.5)), false, 8);
+  s.volumes.resize(65, s.volumes[0]);
+  try {
+    render(s, colour_only());
+    FAIL() << "65 fog volumes rendered";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("at most 64 fog volumes"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace
