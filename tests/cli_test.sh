@@ -131,6 +131,8 @@ sys.exit(0 if ok else 1)
 PY
 check "a fog volume renders, lit on the light's side, opaque at its centre, empty outside" '[ $rc -eq 0 ] && /usr/bin/python3 "$dir/fog.py" "$dir/fog.exr"'
 check "fog stats report the fog pass" 'grep -q "\"shadow_cache_bytes\"" "$dir/fog.json" && grep -q "\"bars_culled\"" "$dir/fog.json"'
+"$BARCAST" render "$dir/fog.vdb" "$dir/foggain.exr" -res 16x16 -translate 0,0,4 2> "$dir/err.txt"; rc=$?
+check "fog at vdb_render's default -gain says the gain is not applied" '[ $rc -eq 0 ] && grep -q "gain 0.2 .*is not applied" "$dir/err.txt"'
 "$BARCAST" render "$dir/fog.vdb" "$dir/fogbad.exr" -light 1,0 2> "$dir/err.txt"; rc=$?
 check "a malformed -light exits 2 and writes nothing" '[ $rc -eq 2 ] && grep -q "expected X,Y,Z\[,R,G,B\]" "$dir/err.txt" && [ ! -e "$dir/fogbad.exr" ]'
 "$BARCAST" render "$dir/fog.vdb" "$dir/fogbad.exr" -absorb -1 2> "$dir/err.txt"; rc=$?
