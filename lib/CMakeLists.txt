@@ -1,4 +1,7 @@
 add_library(barcast
+  barcast/atomic_file.cpp
+  barcast/batch_plan.cpp
+  barcast/batch_run.cpp
   barcast/camera.cpp
   barcast/density_line.cpp
   barcast/frame_buffer.cpp
@@ -7,6 +10,7 @@ add_library(barcast
   barcast/grid_ray.cpp
   barcast/freeform.cpp
   barcast/image_output.cpp
+  barcast/json_file.cpp
   barcast/poly1.cpp
   barcast/polynomial.cpp
   barcast/quadric.cpp
@@ -46,3 +50,21 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/barcastConfigVersio
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/barcastConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/barcastConfigVersion.cmake
   ${PROJECT_SOURCE_DIR}/cmake/BarcastDependencies.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/barcast)
+
+# ---- barcast::convert: meshes and dense volumes to OpenVDB grids (the `barcast convert` steps).
+# A library of its own because it links CGAL (mesh repair), which adds -frounding-math to what it
+# compiles: the renderer's sources stay free of it.
+add_library(barcast_convert
+  barcast/dense_to_grid.cpp
+  barcast/dense_volume.cpp
+  barcast/mesh_soup.cpp
+  barcast/mesh_to_level_set.cpp
+  barcast/winding_number.cpp
+)
+add_library(barcast::convert ALIAS barcast_convert)
+set_target_properties(barcast_convert PROPERTIES EXPORT_NAME convert)
+target_link_libraries(barcast_convert
+  PUBLIC barcast
+  PRIVATE CGAL::CGAL OpenImageIO::OpenImageIO ZLIB::ZLIB)
+target_compile_options(barcast_convert PRIVATE -Wall -Wextra)
+install(TARGETS barcast_convert EXPORT barcastTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})

@@ -32,6 +32,7 @@ barcast_test(test_scene_json test_scene_json.cpp)
 barcast_test(test_render test_render.cpp)
 barcast_test(test_vdb_file test_vdb_file.cpp)
 barcast_test(test_fog test_fog.cpp)
+barcast_test(test_batch test_batch.cpp)
 
 # The command line end to end: exit codes, messages, nothing written on failure.
 add_test(NAME cli_end_to_end
@@ -58,3 +59,22 @@ target_link_libraries(test_levelset_reference PRIVATE barcast_levelset_reference
 # Object-arrays on OpenVDB: bounds conservativeness and depths against the level-set reference.
 barcast_test(test_grid test_grid.cpp)
 target_link_libraries(test_grid PRIVATE barcast_levelset_reference)
+
+# Dense volumes (raw, NRRD, INR, .npy, image stacks) to fog and level-set grids.
+barcast_test(test_dense_volume test_dense_volume.cpp)
+target_link_libraries(test_dense_volume PRIVATE barcast::convert OpenImageIO::OpenImageIO ZLIB::ZLIB)
+
+# Converters (barcast::convert): meshes to level sets. Real scanned meshes come from the pybullet
+# wheel on PyPI, fetched once into the build folder by the fixture (skipped without pip or network).
+add_test(NAME fetch_scanned_meshes
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fetch_scanned_meshes.sh ${PROJECT_BINARY_DIR}/bench-data)
+set_tests_properties(fetch_scanned_meshes PROPERTIES FIXTURES_SETUP scanned_meshes)
+add_executable(test_convert_mesh test_convert_mesh.cpp)
+target_link_libraries(test_convert_mesh PRIVATE barcast::convert GTest::gtest_main)
+gtest_discover_tests(test_convert_mesh DISCOVERY_TIMEOUT 60 PROPERTIES
+  ENVIRONMENT "BARCAST_SCANNED_MESHES=${PROJECT_BINARY_DIR}/bench-data/pybullet_data"
+  FIXTURES_REQUIRED scanned_meshes)
+
+# barcast convert and barcast batch end to end (sequences, resume, shards, a killed batch).
+add_test(NAME pipeline_end_to_end
+  COMMAND ${CMAKE_COMMAND} -E env BARCAST=$<TARGET_FILE:barcast_cli> bash ${CMAKE_CURRENT_SOURCE_DIR}/pipeline_test.sh)

@@ -19,6 +19,7 @@
 
 #include "barcast/error.h"
 #include "barcast/vdb_file.h"
+#include "error_of.h"
 
 namespace fs = std::filesystem;
 using openvdb::Coord;
@@ -29,18 +30,7 @@ namespace {
 
 const float kNaN = std::numeric_limits<float>::quiet_NaN();
 
-/// The message of the barcast::Error `f` throws; any other outcome is a message the tests reject.
-template <typename F>
-std::string error_of(F f) {
-  try {
-    f();
-  } catch (const barcast::Error& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    return std::string("NOT A barcast::Error: ") + e.what();
-  }
-  return "NO ERROR";
-}
+using barcast::testing::error_of;
 
 std::string text(const Coord& c) {
   std::ostringstream s;

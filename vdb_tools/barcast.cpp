@@ -17,6 +17,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "barcast/atomic_file.h"
 #include "barcast/camera.h"
 #include "barcast/error.h"
 #include "barcast/image_output.h"
@@ -24,32 +25,11 @@
 #include "barcast/scene_json.h"
 #include "barcast/vdb_file.h"
 #include "barcast/vdb_scene.h"
+#include "commands.h"
 
 namespace {
 
 using barcast::Error;
-
-/// Writes `text` to `path` through a temporary file renamed on success.
-void write_text_atomically(const std::string& path, const std::string& text) {
-  std::filesystem::path p(path);
-  std::filesystem::path tmp = p.parent_path() / ("." + p.filename().string() + ".tmp-" + std::to_string(getpid()));
-  {
-    std::ofstream out(tmp);
-    out << text;
-    out.close();
-    if (!out) {
-      std::error_code ec;
-      std::filesystem::remove(tmp, ec);
-      throw Error(path + ": cannot write file");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, p, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw Error(path + ": cannot write file (" + ec.message() + ")");
-  }
-}
 
 /// A one-line progress bar on stderr, shown only for renders that last.
 class ProgressBar {
@@ -301,7 +281,7 @@ int run_render(RenderArgs a) {
                   {"setup_seconds", v.setup_seconds},
                   {"shadow_cache_bytes", v.cache_bytes}};
     }
-    write_text_atomically(a.stats, j.dump(2) + "\n");
+    barcast::write_text_atomically(a.stats, j.dump(2) + "\n");
   }
   if (!a.quiet)
     std::cerr << "barcast: " << a.output << ": " << scene.width << "x" << scene.height << ", " << st.hit_pixels
@@ -371,6 +351,8 @@ int main(int argc, char** argv) {
   CLI::App* info = app.add_subcommand("info", "Describe the grids of a .vdb file from its metadata (no voxels are read)");
   info->add_option("file", info_file, "The .vdb file")->required();
   info->add_flag("--json", info_as_json, "Print JSON ({\"file\", \"grids\": [...]}) instead of a table");
+  barcast::cli::add_convert_command(app);
+  barcast::cli::add_batch_command(app, argv[0]);
   std::vector<std::string> args(argv + 1, argv + argc);
   translate_vdb_render_options(args);
   std::reverse(args.begin(), args.end());  // CLI11 takes a vector in reverse order
@@ -382,6 +364,8 @@ int main(int argc, char** argv) {
   try {
     if (*info) return run_info(info_file, info_as_json);
     if (*render) return run_render(ra);
+    if (barcast::cli::convert_command_given()) return barcast::cli::run_convert_command();
+    if (barcast::cli::batch_command_given()) return barcast::cli::run_batch_command();
   } catch (const Error& e) {
     std::cerr << "barcast: error: " << e.what() << "\n";
     return 2;

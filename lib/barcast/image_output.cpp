@@ -1,14 +1,11 @@
 #include "image_output.h"
 
-#include <fcntl.h>
-#include <unistd.h>
 
 #include <OpenColorIO/OpenColorIO.h>
 #include <glm/matrix.hpp>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cctype>
 #include <cstdlib>
 #include <filesystem>
@@ -17,6 +14,7 @@
 #include <system_error>
 #include <vector>
 
+#include "atomic_file.h"
 #include "error.h"
 
 namespace OCIO = OCIO_NAMESPACE;
@@ -208,30 +206,6 @@ std::vector<float> display_rgb(const FrameBuffer& fb, const std::string& path, c
   return rgb;
 }
 
-/// Removes the temporary file on scope exit unless it was renamed into place, so every failure
-/// path (including exceptions from the libraries) cleans up.
-struct TemporaryFile {
-  fs::path path;
-  bool committed = false;
-  ~TemporaryFile() {
-    if (committed) return;
-    std::error_code ignored;
-    fs::remove(path, ignored);
-  }
-};
-
-/// ".<stem>.tmp-<pid>-<n><ext>" next to `target`: hidden, unique across processes and threads,
-/// on the same filesystem so the rename is atomic, and ending in the real extension.
-fs::path temporary_name(const fs::path& target) {
-  static std::atomic<unsigned long> counter{0};
-  // Appended piecewise: GCC 12 gives a false -Wrestrict for "literal" + std::string at -O3.
-  std::string name = ".";
-  name += target.stem().string();
-  name += ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter.fetch_add(1));
-  name += target.extension().string();
-  return target.parent_path() / name;
-}
-
 void write_with_oiio(const std::string& path, const fs::path& tmp, const char* plugin, const OIIO::ImageSpec& spec,
                      const float* pixels) {
   std::unique_ptr<OIIO::ImageOutput> out = OIIO::ImageOutput::create(plugin);
@@ -281,24 +255,9 @@ void write_image(const FrameBuffer& fb, const std::string& path, const ImageWrit
   }
 
   // A symlink is followed: the file it points to is replaced, and the link stays.
-  std::error_code ec;
-  fs::path target = path;
-  if (fs::is_symlink(target, ec)) {
-    fs::path resolved = fs::weakly_canonical(target, ec);
-    if (!ec) target = resolved;
-  }
-  TemporaryFile tmp{temporary_name(target)};
-  write_with_oiio(path, tmp.path, format.oiio_plugin, spec, pixels.data());
-  // The replaced file keeps its permissions; the data is on disk before the name points at it.
-  fs::file_status old = fs::status(target, ec);
-  if (!ec && fs::exists(old)) fs::permissions(tmp.path, old.permissions(), ec);
-  if (int fd = ::open(tmp.path.c_str(), O_RDONLY); fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
-  }
-  fs::rename(tmp.path, target, ec);
-  if (ec) throw Error(path + ": cannot move finished image into place: " + ec.message());
-  tmp.committed = true;
+  AtomicFile file(path);
+  write_with_oiio(path, file.temporary(), format.oiio_plugin, spec, pixels.data());
+  file.commit(path);
 }
 
 }  // namespace barcast

@@ -15,6 +15,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "error.h"
+#include "json_file.h"
 #include "vdb_scene.h"
 
 namespace barcast {
@@ -574,17 +575,7 @@ Scene parse_scene(const json& doc, const std::string& source) {
 }
 
 Scene load_scene(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw Error(path + ": cannot open file");
-  json doc;
-  try {
-    doc = json::parse(in);
-  } catch (const json::parse_error& e) {
-    // nlohmann reports "[json.exception.parse_error.101] parse error at line 3, column 5: ..."
-    std::string what = e.what();
-    auto at = what.find("parse error");
-    throw Error(path + ": " + (at == std::string::npos ? what : what.substr(at)));
-  }
+  const json doc = read_json_file(path);
   return parse_scene(doc, path);
 }
 
