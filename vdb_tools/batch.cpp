@@ -106,6 +106,7 @@ int run_batch_command() {
   options.force = a.force;
   options.on_finish = [&](const batch::TaskResult& r, size_t finished, size_t total) {
     if (a.quiet) return;
+    // (The error is shown as the task said it, prefix included; the report drops the prefix.)
     if (r.status == batch::TaskResult::Status::failed && r.error == "interrupted" && r.exit_code == 0) return;
     std::cerr << "barcast batch: [" << finished << "/" << total << "] " << batch::to_string(r.status) << " "
               << batch::describe(r.task) << " -> " << r.task.output;
@@ -113,7 +114,10 @@ int run_batch_command() {
     if (!r.error.empty()) std::cerr << ": " << r.error;
     std::cerr << "\n";
   };
-  const std::vector<batch::TaskResult> results = batch::run(tasks, options);
+  std::vector<batch::TaskResult> results = batch::run(tasks, options);
+  // The tasks are barcast commands: their last stderr line is "barcast: error: FILE: where: what".
+  for (batch::TaskResult& r : results)
+    if (r.error.rfind("barcast: error: ", 0) == 0) r.error.erase(0, 16);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!a.report.empty()) write_text_atomically(a.report, batch::report_json(results, wall).dump(2) + "\n");
 

@@ -42,12 +42,15 @@ CLI::App* convert_app = nullptr;
 CLI::App* mesh_app = nullptr;
 CLI::App* volume_app = nullptr;
 
-std::string format_mb(std::uint64_t bytes) {
+/// `x` with three significant digits.
+std::string short_number(double x) {
   std::ostringstream s;
   s.precision(3);
-  s << double(bytes) / (1024.0 * 1024.0) << " MB";
+  s << x;
   return s.str();
 }
+
+std::string format_mb(std::uint64_t bytes) { return short_number(double(bytes) / (1024.0 * 1024.0)) + " MB"; }
 
 void check_vdb_output(const std::string& path) {
   std::filesystem::path p(path);
@@ -117,10 +120,10 @@ int run_mesh() {
   if (!a.quiet) {
     std::cerr << "barcast: " << a.output << ": voxel " << conversion.voxel_size << ", sign by " << to_string(conversion.sign)
               << ", " << conversion.active_voxels << " active voxels, " << format_mb(conversion.memory_bytes) << ", "
-              << conversion.seconds << " s\n";
+              << short_number(conversion.seconds) << " s\n";
     if (error.samples)
-      std::cerr << "barcast: " << a.output << ": surface error over " << error.samples << " mesh samples: mean " << error.mean
-                << ", p99 " << error.p99 << ", max " << error.max << " voxels" << (error.outside_band ? ", " : "")
+      std::cerr << "barcast: " << a.output << ": surface error over " << error.samples << " mesh samples: mean "
+                << short_number(error.mean) << ", p99 " << short_number(error.p99) << ", max " << short_number(error.max) << " voxels" << (error.outside_band ? ", " : "")
                 << (error.outside_band ? std::to_string(error.outside_band) + " samples outside the band" : "") << "\n";
   }
   if (!a.report.empty()) {
@@ -188,8 +191,9 @@ int run_volume() {
               << format_mb(report.dense_bytes) << " as floats)\n"
               << "barcast: " << a.output << ": " << (a.iso ? "level set" : "fog volume") << " \"" << grid->getName() << "\", "
               << report.active_voxels << " active voxels, " << report.leaf_nodes << " leaves, " << report.tiles << " tiles, "
-              << format_mb(report.grid_bytes) << " (" << double(report.dense_bytes) / double(std::max<std::uint64_t>(1, report.grid_bytes))
-              << "x smaller than dense floats), " << report.seconds << " s\n";
+              << format_mb(report.grid_bytes) << " ("
+              << short_number(double(report.dense_bytes) / double(std::max<std::uint64_t>(1, report.grid_bytes)))
+              << "x smaller than dense floats), " << short_number(report.seconds) << " s\n";
   if (!a.report.empty()) {
     nlohmann::json j = {{"input", a.input},
                         {"output", a.output},
