@@ -55,6 +55,10 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/barcastConfig.cmake ${CMAKE_CURRENT_BI
 # A library of its own because it links CGAL (mesh repair), which adds -frounding-math to what it
 # compiles: the renderer's sources stay free of it.
 add_library(barcast_convert
+  barcast/dense_image_stack.cpp
+  barcast/dense_inr.cpp
+  barcast/dense_npy.cpp
+  barcast/dense_nrrd.cpp
   barcast/dense_to_grid.cpp
   barcast/dense_volume.cpp
   barcast/mesh_soup.cpp
