@@ -56,3 +56,8 @@ target_compile_options(bench_levelset PRIVATE -Wall -Wextra)
 add_executable(bench_fog bench_fog.cpp)
 target_link_libraries(bench_fog PRIVATE barcast::barcast barcast_levelset_peer CLI11::CLI11 nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO)
 target_compile_options(bench_fog PRIVATE -Wall -Wextra)
+
+# Mesh conversion against vdb_tool -mesh2ls and batch throughput, both run as child processes (bench/README.md).
+add_executable(bench_convert bench_convert.cpp)
+target_link_libraries(bench_convert PRIVATE barcast::convert CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_options(bench_convert PRIVATE -Wall -Wextra)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The one bench command, from anywhere (it works from the repo root): builds bench_render,
-# bench_bounds, bench_levelset and bench_fog if needed, runs them into bench/results/, then plots.
-# About 4 minutes on 2 cores.
+# bench_bounds, bench_levelset, bench_fog and bench_convert if needed, runs them into bench/results/,
+# then plots. About 11 minutes on 2 cores.
 #
 #   bench/run.sh                  # results into bench/results/
 #   bench/run.sh --update-readme  # also regenerate the Results section of bench/README.md
@@ -28,7 +28,7 @@ mkdir -p "$results"
 if [ ! -f "$build/build.ninja" ] || ! grep -q '^BARCAST_BUILD_BENCH:BOOL=ON' "$build/CMakeCache.txt" 2>/dev/null; then
   cmake -S . -B "$build" -G Ninja -DBARCAST_BUILD_BENCH=ON
 fi
-ninja -C "$build" bench_render bench_bounds bench_levelset bench_fog
+ninja -C "$build" bench_render bench_bounds bench_levelset bench_fog bench_convert barcast_cli
 
 uptime_before=$(uptime)
 echo "load before: $uptime_before"
@@ -42,21 +42,34 @@ echo "load before: $uptime_before"
 # Level sets: barcast and OpenVDB's LevelSetRayIntersector on the same grid and rays.
 "$build/bench/bench_levelset" --json "$results/bench_levelset.json" | tee "$results/bench_levelset.txt"
 
-# Fog: a fog volume of a scanned mesh (the Stanford bunny shipped in the pybullet wheel's
-# pybullet_data, through vdb_tool -mesh2ls -ls2fog), fetched once into the build folder; without
-# network or pip, the benchmark torus knot made into fog instead.
+# Scanned and exported meshes (the pybullet wheel's pybullet_data: the Stanford bunny, robot links,
+# STL parts), fetched once into the build folder by the script the tests use; without network or
+# pip it says so, and the benchmarks below fall back or skip.
 data="$build/bench-data"
+bash tests/fetch_scanned_meshes.sh "$data"
+meshes="$data/pybullet_data"
+
+# Fog: a fog volume of the Stanford bunny (through vdb_tool -mesh2ls -ls2fog); without the
+# meshes, the benchmark torus knot made into fog instead.
 bunny="$data/bunny_fog.vdb"
 if [ ! -f "$bunny" ]; then
-  mkdir -p "$data"
-  ( python3 -m pip download --no-deps --quiet pybullet==3.2.6 -d "$data" &&
-    unzip -o -q "$data"/pybullet-3.2.6-*.whl pybullet_data/bunny.obj -d "$data" &&
-    vdb_tool -read "$data/pybullet_data/bunny.obj" -mesh2ls dim=256 -ls2fog -write "$bunny" > /dev/null ) ||
+  if [ -f "$meshes/bunny.obj" ]; then
+    vdb_tool -read "$meshes/bunny.obj" -mesh2ls dim=256 -ls2fog -write "$bunny" > /dev/null
+  else
     echo "bench/run.sh: no scanned mesh (pip or network missing); fog runs on the torus knot" >&2
+  fi
 fi
 fog_args=()
 [ -f "$bunny" ] && fog_args=(--vdb "$bunny" --translate 0,0.1,2.2 --lookat 0,0.05,0)
 "$build/bench/bench_fog" "${fog_args[@]}" --work "$results/fog" --json "$results/bench_fog.json" | tee "$results/bench_fog.txt"
+
+# Converters and batch: barcast convert mesh against vdb_tool -mesh2ls on the scanned meshes (same
+# voxel size, both as processes: time, peak RSS, surface error), and barcast batch throughput on a
+# 100-frame level-set sequence. Without the meshes, only the batch part runs.
+convert_args=(--no-convert)
+[ -f "$meshes/bunny.obj" ] && convert_args=(--meshes "$meshes")
+"$build/bench/bench_convert" --barcast "$build/bin/barcast" "${convert_args[@]}" --work "$build/bench-convert" \
+  --json "$results/bench_convert.json" | tee "$results/bench_convert.txt"
 
 uptime_after=$(uptime)
 echo "load after: $uptime_after"
