@@ -4,6 +4,10 @@ add_library(barcast
   barcast/batch_run.cpp
   barcast/camera.cpp
   barcast/density_line.cpp
+  barcast/expr_eval.cpp
+  barcast/expr_parse.cpp
+  barcast/expr_tape.cpp
+  barcast/expr_vm.cpp
   barcast/frame_buffer.cpp
   barcast/grid_bounds.cpp
   barcast/grid_object.cpp
@@ -11,6 +15,7 @@ add_library(barcast
   barcast/freeform.cpp
   barcast/image_output.cpp
   barcast/json_file.cpp
+  barcast/noise.cpp
   barcast/poly1.cpp
   barcast/polynomial.cpp
   barcast/quadric.cpp

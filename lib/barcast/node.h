@@ -14,11 +14,16 @@
 
 namespace barcast {
 
+namespace expr {
+struct Tape;
+}
+
 enum class NodeKind {
   Quadric,        ///< any quadric, including the named primitives (sphere, cylinder, ...)
   Polynomial,     ///< algebraic surface of any degree
   Freeform,       ///< base quadric + perturbations
   Grid,           ///< object-array: an OpenVDB float grid (level set or fog volume)
+  Expression,     ///< any closed-form formula of x, y, z (expr::Tape), positive inside
   Union,          ///< max of children
   Intersection,   ///< min of children
   Difference,     ///< first child minus the others: min(f0, -f1, ...)
@@ -35,6 +40,7 @@ struct Node {
   Polynomial polynomial;
   Freeform freeform;
   std::shared_ptr<const GridObject> grid;
+  std::shared_ptr<const expr::Tape> expression;
   std::vector<Node> children;
   double alpha = 0, a0 = 0, a1 = 1, a2 = 1;  ///< R-function parameter; blend a0, a1, a2
   glm::dmat4 to_parent{1.0};  ///< affine map of this node's frame into its parent's

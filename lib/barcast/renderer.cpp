@@ -29,7 +29,7 @@ struct Counters {
   uint64_t level_instructions[kLevels] = {}, level_tests[kLevels] = {};  ///< by log2 of the bar size
   void tested(const Tape& t, int level, const TapeRanges& r) {
     ++bar_tests;
-    ++level_tests[level], level_instructions[level] += t.code.size();
+    ++level_tests[level], level_instructions[level] += t.length();
     if (r.grid_depth >= 0) ++grid_tests, grid_tests_above_leaf += r.grid_depth < 3;
   }
 };
@@ -113,8 +113,9 @@ class BarCaster {
     box.lo[1] = view_.pixel_y(y1 - 1), box.hi[1] = view_.pixel_y(y0);
     box.lo[2] = z0, box.hi[2] = 1;
     // A lone leaf has nothing to prune: its column test is left to front(), which needs it only
-    // when the first slab is empty (a bar over the object's interior never pays for it).
-    const bool lone_leaf = tape.code.size() == 1;
+    // when the first slab is empty (a bar over the object's interior never pays for it). An
+    // expression leaf has its own tape to prune, so it is tested here like a tree.
+    const bool lone_leaf = tape.code.size() == 1 && tape.code[0].op != Op::Expr;
     Tape local;
     const Tape* t = &tape;
     if (!lone_leaf) {
@@ -521,7 +522,7 @@ class BarCaster {
     glm::dvec3 gradient;
     int leaf;
     if (surface) {
-      gradient = ws_.gradient_world(*surface, out.position), leaf = int(surface->leaf);
+      gradient = ws_.gradient_world(*surface, out.position, &tape), leaf = int(surface->leaf);
     } else {
       WorkScene::PointSample sample = ws_.sample_world(tape, out.position, s.samples);
       gradient = sample.gradient, leaf = sample.leaf >= 0 ? sample.leaf : 0;

@@ -15,6 +15,9 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "error.h"
+#include "expr_parse.h"
+#include "expr_tape.h"
+#include "expr_vm.h"
 #include "json_file.h"
 #include "vdb_scene.h"
 
@@ -284,6 +287,72 @@ struct Parser {
     return n;
   }
 
+  /// An expression object's tape, positive inside: from "formula" (with "define"s) or a fidget .vm
+  /// "file". "inside" says the formula's convention: "positive" (barcast's; the default for
+  /// formulas) or "negative" (libfive's and fidget's; the default for .vm files).
+  expr::Tape expression_of(const Value& v) const {
+    if (v.has("formula") == v.has("file")) v.fail("give either \"formula\" or \"file\" (a fidget .vm)");
+    if (v.has("file") && v.has("define")) v["define"].fail("only with \"formula\"");
+    const bool negative = v.has("inside") ? inside_negative(v) : v.has("file");
+    expr::Tape t;
+    if (v.has("file")) {
+      try {
+        t = expr::read_vm(resolve(v["file"].string()));
+      } catch (const Error& e) {
+        v["file"].fail(e.what());
+      }
+    } else {
+      std::vector<std::pair<std::string, std::string>> defines;
+      if (v.has("define")) defines = ordered_defines(v["define"]);
+      const Value f = v["formula"];
+      t = expr::parse(f.string(), defines, source + ": " + f.path());
+    }
+    return negative ? expr::negated(t) : t;
+  }
+
+  /// "define": {"name": "formula", ...} in an order where every name comes after the names its
+  /// formula uses (JSON objects have no order); a cycle is an error naming it.
+  std::vector<std::pair<std::string, std::string>> ordered_defines(const Value& d) const {
+    if (!d.raw().is_object()) d.fail("expected an object {\"name\": \"formula\", ...}");
+    std::map<std::string, std::string> todo;
+    for (auto it = d.raw().begin(); it != d.raw().end(); ++it) {
+      const Value item(it.value(), d.path() + "." + it.key(), source);
+      todo[it.key()] = item.string();
+    }
+    auto uses = [&](const std::string& formula, const std::string& name) {
+      for (size_t at = formula.find(name); at != std::string::npos; at = formula.find(name, at + 1)) {
+        auto word = [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; };
+        const bool left = at == 0 || !word(formula[at - 1]);
+        const bool right = at + name.size() >= formula.size() || !word(formula[at + name.size()]);
+        if (left && right) return true;
+      }
+      return false;
+    };
+    std::vector<std::pair<std::string, std::string>> ordered;
+    while (!todo.empty()) {
+      bool progress = false;
+      for (auto it = todo.begin(); it != todo.end();) {
+        bool ready = true;
+        for (const auto& [other, formula] : todo)
+          if (other != it->first && uses(it->second, other)) ready = false;
+        if (uses(it->second, it->first)) d[it->first.c_str()].fail("refers to itself");
+        if (ready) {
+          ordered.emplace_back(it->first, it->second);
+          it = todo.erase(it);
+          progress = true;
+        } else {
+          ++it;
+        }
+      }
+      if (!progress) {
+        std::string names;
+        for (const auto& [name, formula] : todo) names += (names.empty() ? "" : ", ") + name;
+        d.fail("the definitions " + names + " refer to each other in a cycle");
+      }
+    }
+    return ordered;
+  }
+
   static bool inside_negative(const Value& v) {
     if (!v.has("inside")) return false;
     std::string s = v["inside"].string();
@@ -416,6 +485,10 @@ struct Parser {
         }
       }
       n.grid = slot;
+    } else if (type == "expression") {
+      common(v, n, {"formula", "define", "file", "inside"});
+      n.kind = NodeKind::Expression;
+      n.expression = std::make_shared<const expr::Tape>(expression_of(v));
     } else if (type == "polynomial") {
       common(v, n, {"terms", "inside"});
       Value ts = v["terms"];

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "expr_tape.h"
+
 namespace barcast {
 
 double r_union(double f1, double f2, double a) {
@@ -36,6 +38,12 @@ Interval blend_bump(Interval f1, Interval f2, const double p[3]) {
   Interval den = Interval(1.0) + u + v;  // >= 1
   Interval r = p[0] * reciprocal(den);
   return r;
+}
+
+size_t Tape::length() const {
+  size_t n = code.size();
+  for (const auto& e : exprs) n += e->size();
+  return n;
 }
 
 namespace {
@@ -75,6 +83,25 @@ struct Simplifier {
       case Op::Polynomial:
       case Op::Grid:
         return emit(ins);
+      case Op::Expr: {
+        // The min/max decided over the region leave the expression's tape for every sub-bar.
+        Instr n = ins;
+        n.a = uint32_t(out.exprs.size());
+        const std::shared_ptr<const expr::Tape>& e = in.exprs[ins.a];
+        const std::vector<uint8_t>& choices = r.expr_choices[ins.a];
+        bool decided = false;
+        for (uint8_t c : choices) decided |= c != 0;
+        if (decided) {
+          auto pruned = std::make_shared<const expr::Tape>(expr::prune(*e, choices));
+          if (pruned->size() < e->size()) {
+            changed = true;
+            out.exprs.push_back(std::move(pruned));
+            return emit(n);
+          }
+        }
+        out.exprs.push_back(e);
+        return emit(n);
+      }
       case Op::Freeform: {
         Instr n = ins;
         n.a = uint32_t(out.args.size());

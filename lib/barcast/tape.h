@@ -7,19 +7,24 @@
 /// sub-bar evaluates. Each instruction says whether its consumer needs its value or only its sign;
 /// sign-only subtrees can be pruned much harder (a union with an inside child is inside).
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "interval.h"
 
 namespace barcast {
 
-enum class Op : uint8_t { Const, Quadric, Polynomial, Freeform, Grid, Max, Min, Neg, RUnion, RInter, Blend };
+namespace expr {
+struct Tape;
+}
+
+enum class Op : uint8_t { Const, Quadric, Polynomial, Freeform, Grid, Expr, Max, Min, Neg, RUnion, RInter, Blend };
 
 struct Instr {
   Op op = Op::Const;
   bool value = false;  ///< the consumer needs the true value, not only the sign
   uint32_t leaf = 0;   ///< leaves: index into the scene's leaf table
-  uint32_t a = 0;      ///< Max/Min/Freeform: first entry in args; Neg/binary: first child slot
+  uint32_t a = 0;      ///< Max/Min/Freeform: first entry in args; Neg/binary: first child slot; Expr: index in exprs
   uint32_t b = 0;      ///< Max/Min/Freeform: entry count; binary: second child slot
   double p[3] = {0, 0, 0};  ///< Const: value; RUnion/RInter: alpha; Blend: a0, a1, a2
 };
@@ -27,9 +32,13 @@ struct Instr {
 struct Tape {
   std::vector<Instr> code;      ///< postfix: children before parents, root last
   std::vector<uint32_t> args;   ///< Max/Min child slots; Freeform active perturbation indices
+  /// Expression leaves' own tapes, pruned with the scene tape (shared while unchanged).
+  std::vector<std::shared_ptr<const expr::Tape>> exprs;
   bool empty() const { return code.empty(); }
   const Instr& root() const { return code.back(); }
-  void clear() { code.clear(), args.clear(); }
+  void clear() { code.clear(), args.clear(), exprs.clear(); }
+  /// Instructions to evaluate: the scene's plus its expressions' (what tape pruning shortens).
+  size_t length() const;
 };
 
 /// Results of evaluating a tape over one region: one interval per instruction, plus for each
@@ -38,6 +47,10 @@ struct TapeRanges {
   std::vector<Interval> slot;
   std::vector<uint8_t> perturbation_active;
   int grid_depth = -1;  ///< deepest VDB tree level a grid leaf's bound read (3: leaf nodes); -1 no grid
+  /// Per expression (by Tape::exprs index): which operand each min/max took over the whole region
+  /// (expr::eval_interval's choices), so simplify can prune the expression's own tape.
+  std::vector<std::vector<uint8_t>> expr_choices;
+  std::vector<Interval> expr_scratch;
 };
 
 /// Builds `out` from `in` keeping only what can matter within the region `r` was computed over.

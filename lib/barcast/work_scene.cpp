@@ -6,6 +6,9 @@
 #include <glm/geometric.hpp>
 #include <glm/matrix.hpp>
 
+#include "expr_eval.h"
+#include "expr_tape.h"
+
 namespace barcast {
 
 namespace {
@@ -26,6 +29,21 @@ openvdb::CoordBBox index_box(const glm::dmat4& m_to_index, const Box3& b) {
     lo = glm::min(lo, p), hi = glm::max(hi, p);
   }
   return voxels_read(lo, hi);
+}
+
+/// A local coordinate over an M box: (row . m) / (w . m), with m = (x, y, z, 1) in the box.
+/// Affine views (w = 1) give the exact range of the linear form; projective ones divide by W's range.
+Interval local_axis(const glm::dvec4& row, const Box3& b, Interval inv_w, bool projective) {
+  Interval r = Interval(row[3]) + row[0] * b.axis(0) + row[1] * b.axis(1) + row[2] * b.axis(2);
+  return projective ? r * inv_w : r;
+}
+
+/// (a + b z) / (c + d z) over [za, zb] where the denominator keeps its sign: monotone in z (a Mobius
+/// map), so its range is spanned by the ends; widened for the rounding of the two evaluations.
+Interval ray_axis(double a, double b, double c, double d, double za, double zb) {
+  const double u = (a + b * za) / (c + d * za), v = (a + b * zb) / (c + d * zb);
+  const double e = (std::fabs(u) + std::fabs(v)) * 0x1p-50 + 0x1p-1074;
+  return {std::min(u, v) - e, std::max(u, v) + e};
 }
 }  // namespace
 
@@ -89,6 +107,17 @@ uint32_t WorkScene::add_leaf(const Node& n, const glm::dmat4& to_world, int mate
       grid_.push_back(gl);
       break;
     }
+    case NodeKind::Expression: {
+      // Expressions are evaluated in their local frame, with true values (no W factor).
+      l.kind = ins.op = Op::Expr;
+      l.index = int(expr_.size());
+      l.w_power = 0;
+      expr_.push_back(ExprLeaf{g});
+      expr_tapes_.push_back(n.expression);
+      ins.a = uint32_t(tape_.exprs.size());
+      tape_.exprs.push_back(n.expression);
+      break;
+    }
     default:
       throw std::logic_error("add_leaf: not a leaf");
   }
@@ -149,6 +178,7 @@ uint32_t WorkScene::compile(const Node& n, const glm::dmat4& parent_to_world, in
     case NodeKind::Polynomial:
     case NodeKind::Freeform:
     case NodeKind::Grid:
+    case NodeKind::Expression:
       return add_leaf(n, to_world, material, id, value);
     case NodeKind::Union:
       return nary(Op::Max, false);
@@ -173,6 +203,7 @@ uint32_t WorkScene::compile(const Node& n, const glm::dmat4& parent_to_world, in
 void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
   out.slot.resize(t.code.size());
   out.perturbation_active.resize(t.args.size());
+  out.expr_choices.resize(t.exprs.size());
   out.grid_depth = -1;
   Interval inv_w(1.0);
   if (projective_) {
@@ -183,6 +214,15 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
     const Instr& ins = t.code[s];
     Interval r;
     switch (ins.op) {
+      case Op::Expr: {
+        const glm::dmat4& g = expr_[size_t(leaves_[ins.leaf].index)].m_to_local;
+        const glm::dvec4 rx(g[0][0], g[1][0], g[2][0], g[3][0]), ry(g[0][1], g[1][1], g[2][1], g[3][1]),
+            rz(g[0][2], g[1][2], g[2][2], g[3][2]);
+        r = expr::eval_interval(*t.exprs[ins.a], local_axis(rx, box, inv_w, projective_),
+                                local_axis(ry, box, inv_w, projective_), local_axis(rz, box, inv_w, projective_),
+                                out.expr_scratch, &out.expr_choices[ins.a]);
+        break;
+      }
       case Op::Grid: {
         const GridLeaf& g = grid_[size_t(leaves_[ins.leaf].index)];
         GridBounds::Query q;
@@ -235,6 +275,7 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
   out.grid_index_.resize(t.code.size());
   if (out.accessors_.size() < grid_.size()) out.accessors_.resize(grid_.size()), out.blocks_.resize(grid_.size());
   out.terms_at_.resize(t.code.size());
+  out.expr_ray_.resize(t.code.size());
   out.terms_.clear();
   out.iv_.resize(t.code.size());
   out.v_.resize(t.code.size());
@@ -250,6 +291,9 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
         out.accessors_[size_t(gi)] = std::make_unique<GridAccessor>(g.object->accessor());
       if (!out.blocks_[size_t(gi)] || &out.blocks_[size_t(gi)]->bounds() != &g.object->bounds())
         out.blocks_[size_t(gi)] = std::make_unique<BlockCache>(g.object->bounds());
+    } else if (ins.op == Op::Expr) {
+      const glm::dmat4& g = expr_[size_t(leaves_[ins.leaf].index)].m_to_local;
+      out.expr_ray_[s] = {g * glm::dvec4(x, y, 0, 1), g[2]};
     } else if (ins.op == Op::Quadric) {
       quadric_m_[leaves_[ins.leaf].index].along_z(x, y, out.poly_[s]);
     } else if (ins.op == Op::Polynomial) {
@@ -275,8 +319,8 @@ Interval perturbation_value(Interval q) { return perturbation_range(q); }
 double power(double x, int k) { return std::pow(x, k); }
 }  // namespace
 
-template <class V, class Poly, class Grid>
-V PixelProgram::run(Poly poly, Grid grid, V inv_w, std::vector<V>& slots) const {
+template <class V, class Poly, class Grid, class Expr>
+V PixelProgram::run(Poly poly, Grid grid, Expr expression, V inv_w, std::vector<V>& slots) const {
   const Tape& t = *tape_;
   for (size_t s = 0; s < t.code.size(); ++s) {
     const Instr& ins = t.code[s];
@@ -284,6 +328,9 @@ V PixelProgram::run(Poly poly, Grid grid, V inv_w, std::vector<V>& slots) const 
     switch (ins.op) {
       case Op::Grid:
         r = grid(s, ins);
+        break;
+      case Op::Expr:
+        r = expression(s, ins);
         break;
       case Op::Quadric:
       case Op::Polynomial:
@@ -317,6 +364,12 @@ Interval PixelProgram::bound(double za, double zb) const {
   Interval inv_w = projective_ ? reciprocal(Interval(w0_) + w1_ * Interval(za, zb)) : Interval(1.0);
   return run<Interval>([&](const Poly1& p) { return p.bound(za, zb); },
                        [&](size_t s, const Instr& ins) { return grid_[s].bound(za, zb, !ins.value, accessor(s)); },
+                       [&](size_t s, const Instr& ins) {
+                         const ExprRay& e = expr_ray_[s];
+                         return expr::eval_interval(*tape_->exprs[ins.a], ray_axis(e.base.x, e.dir.x, e.base.w, e.dir.w, za, zb),
+                                                    ray_axis(e.base.y, e.dir.y, e.base.w, e.dir.w, za, zb),
+                                                    ray_axis(e.base.z, e.dir.z, e.base.w, e.dir.w, za, zb), expr_iv_);
+                       },
                        inv_w, iv_);
 }
 
@@ -324,7 +377,13 @@ double PixelProgram::value(double z) const {
   if (lone_polynomial_) return negated_ ? -poly_[0].eval(z) : poly_[0].eval(z);
   double inv_w = projective_ ? 1.0 / (w0_ + w1_ * z) : 1.0;
   return run<double>([&](const Poly1& p) { return p.eval(z); },
-                     [&](size_t s, const Instr&) { return grid_[s].value(z, accessor(s)); }, inv_w, v_);
+                     [&](size_t s, const Instr&) { return grid_[s].value(z, accessor(s)); },
+                     [&](size_t s, const Instr& ins) {
+                       const ExprRay& e = expr_ray_[s];
+                       const glm::dvec4 h = e.base + z * e.dir;
+                       return expr::eval(*tape_->exprs[ins.a], h.x / h.w, h.y / h.w, h.z / h.w, expr_v_);
+                     },
+                     inv_w, v_);
 }
 
 GridAccessor& PixelProgram::accessor(size_t s) const { return *accessors_[size_t(grid_index_[s])]; }
@@ -333,7 +392,7 @@ bool PixelProgram::lone_grid_entry(double z0, double z1, double tolerance, doubl
   return grid_[0].first_entry(z0, z1, tolerance, accessor(0), z, blocks_[size_t(grid_index_[0])].get());
 }
 
-WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3& p) const {
+WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3& p, const Tape* t) const {
   const Leaf& l = leaves_[ins.leaf];
   PointSample r;
   r.leaf = int(ins.leaf);
@@ -348,7 +407,12 @@ WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3
   }
   glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
   glm::dvec3 g;
-  if (ins.op == Op::Quadric) {
+  if (ins.op == Op::Expr) {
+    thread_local std::vector<expr::Gradient> scratch;
+    const expr::Tape& e_tape = t ? *t->exprs[ins.a] : *expr_tapes_[size_t(l.index)];
+    const expr::Gradient e = expr::eval_gradient(e_tape, x.x, x.y, x.z, scratch);
+    r.value = e.value, g = glm::dvec3(e.dx, e.dy, e.dz);
+  } else if (ins.op == Op::Quadric) {
     r.value = quadric_local_[l.index].eval(x), g = quadric_local_[l.index].gradient(x);
   } else if (ins.op == Op::Polynomial) {
     r.value = poly_local_[l.index].eval(x), g = poly_local_[l.index].gradient(x);
@@ -359,10 +423,10 @@ WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3
   return r;
 }
 
-glm::dvec3 WorkScene::gradient_world(const Instr& ins, const glm::dvec3& p) const {
+glm::dvec3 WorkScene::gradient_world(const Instr& ins, const glm::dvec3& p, const Tape* t) const {
   const Leaf& l = leaves_[ins.leaf];
   if (ins.op == Op::Quadric) return quadric_world_[l.index].gradient(p);
-  if (ins.op == Op::Grid) return sample_leaf(ins, p).gradient;
+  if (ins.op == Op::Grid || ins.op == Op::Expr) return sample_leaf(ins, p, t).gradient;
   glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
   glm::dvec3 g = ins.op == Op::Polynomial ? poly_local_[l.index].gradient(x) : freeform_local_[l.index].gradient(x);
   return l.gradient_to_world * g;
@@ -370,7 +434,7 @@ glm::dvec3 WorkScene::gradient_world(const Instr& ins, const glm::dvec3& p) cons
 
 WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& p,
                                                std::vector<PointSample>& v) const {
-  if (t.code.size() == 1 && t.code[0].op != Op::Const) return sample_leaf(t.code[0], p);
+  if (t.code.size() == 1 && t.code[0].op != Op::Const) return sample_leaf(t.code[0], p, &t);
   v.resize(t.code.size());
   for (size_t s = 0; s < t.code.size(); ++s) {
     const Instr& ins = t.code[s];
@@ -383,7 +447,8 @@ WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& 
       case Op::Polynomial:
       case Op::Freeform:
       case Op::Grid:
-        r = sample_leaf(ins, p);
+      case Op::Expr:
+        r = sample_leaf(ins, p, &t);
         break;
       case Op::Max:
       case Op::Min: {

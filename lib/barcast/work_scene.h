@@ -53,9 +53,10 @@ class PixelProgram {
     double weight;
     Poly1 support;
   };
-  /// One pass over the tape, in intervals or in doubles: `poly` evaluates a leaf's restriction.
-  template <class V, class Poly, class Grid>
-  V run(Poly poly, Grid grid, V inv_w, std::vector<V>& slots) const;
+  /// One pass over the tape, in intervals or in doubles: `poly` evaluates a leaf's restriction,
+  /// `grid` and `expression` a grid or expression leaf over the span or at the depth.
+  template <class V, class Poly, class Grid, class Expr>
+  V run(Poly poly, Grid grid, Expr expression, V inv_w, std::vector<V>& slots) const;
   GridAccessor& accessor(size_t s) const;
 
   const Tape* tape_ = nullptr;
@@ -66,6 +67,13 @@ class PixelProgram {
   mutable std::vector<std::unique_ptr<GridAccessor>> accessors_;
   /// Per WorkScene grid, this thread's cache of tree blocks (neighbouring pixels cross the same).
   mutable std::vector<std::unique_ptr<BlockCache>> blocks_;
+  /// Expression leaves: local coordinates along the ray, homogeneous, base + z * dir.
+  struct ExprRay {
+    glm::dvec4 base, dir;
+  };
+  std::vector<ExprRay> expr_ray_;  ///< per instruction (expression leaves only)
+  mutable std::vector<double> expr_v_;
+  mutable std::vector<Interval> expr_iv_;
   std::vector<uint32_t> terms_at_; ///< per instruction: first freeform term
   std::vector<Term> terms_;
   bool projective_ = false, negated_ = false;
@@ -99,11 +107,12 @@ class WorkScene {
     int leaf;
   };
   PointSample sample_world(const Tape& t, const glm::dvec3& p, std::vector<PointSample>& scratch) const;
-  /// The same for one leaf instruction of a tape, when the caller knows whose surface it is.
-  PointSample sample_leaf(const Instr& leaf, const glm::dvec3& p) const;
+  /// The same for one leaf instruction of tape `t` (an expression leaf evaluates t's pruned copy
+  /// of its formula; without `t`, the whole formula), when the caller knows whose surface it is.
+  PointSample sample_leaf(const Instr& leaf, const glm::dvec3& p, const Tape* t = nullptr) const;
   /// Only the world gradient of one leaf: for quadrics straight from the world-space quadric (its
   /// value would be imprecise far from the origin, its gradient is not).
-  glm::dvec3 gradient_world(const Instr& leaf, const glm::dvec3& p) const;
+  glm::dvec3 gradient_world(const Instr& leaf, const glm::dvec3& p, const Tape* t = nullptr) const;
 
  private:
   uint32_t compile(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
@@ -121,6 +130,11 @@ class WorkScene {
     glm::dmat3 gradient_to_world;  ///< index-space gradients to world space
   };
   std::vector<GridLeaf> grid_;
+  struct ExprLeaf {
+    glm::dmat4 m_to_local;  ///< projective: local = (m_to_local * m).xyz / w
+  };
+  std::vector<ExprLeaf> expr_;
+  std::vector<std::shared_ptr<const expr::Tape>> expr_tapes_;  ///< per expression leaf, unpruned (hits)
   glm::dmat4 m_to_world_;
   double w_[4];  ///< W(m) = w_[0] x + w_[1] y + w_[2] z + w_[3]
   bool projective_;

@@ -1,0 +1,381 @@
+// Point, batch, interval and gradient evaluation of expression tapes (the rules are in expr_eval.h).
+#include "expr_eval.h"
+
+#include <algorithm>
+#include <cfloat>
+#include <cstring>
+#include <limits>
+
+namespace barcast::expr {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kPi = 3.141592653589793;          // fl(pi), below pi by 1.2e-16
+constexpr double kHalfPi = 1.5707963267948966;     // fl(pi/2)
+constexpr double kTwoPi = 6.283185307179586;       // fl(2 pi)
+
+// ------------------------------------------------------------- interval ---
+//
+// Outward rounding as in interval.h, but safe at infinity (there, +inf - inf would be NaN): a bound
+// that rounded to +inf may stand for any value above DBL_MAX, so its lower bound is DBL_MAX.
+double down(double v) { return v == kInf ? DBL_MAX : v - (std::fabs(v) * 0x1p-52 + 0x1p-1074); }
+double up(double v) { return v == -kInf ? -DBL_MAX : v + (std::fabs(v) * 0x1p-52 + 0x1p-1074); }
+/// Widening of a libm result by kLibmUlps ulps: covers the function's error at the bound and at any
+/// interior point (libm need not be monotone).
+double down_libm(double v) {
+  return v == kInf ? DBL_MAX : v - kLibmUlps * (std::fabs(v) * 0x1p-52 + 0x1p-1074);
+}
+double up_libm(double v) {
+  return v == -kInf ? -DBL_MAX : v + kLibmUlps * (std::fabs(v) * 0x1p-52 + 0x1p-1074);
+}
+
+bool all_nan(Interval a) { return a.lo != a.lo; }
+bool has_zero(Interval a) { return a.lo <= 0 && a.hi >= 0; }
+bool unbounded(Interval a) { return a.lo == -kInf || a.hi == kInf; }
+bool finite(Interval a) { return std::isfinite(a.lo) && std::isfinite(a.hi); }
+
+const Interval kAll{-kInf, kInf};
+const Interval kNone{kNaN, kNaN};
+
+// Each returns the interval of non-NaN values over the operands' intervals of non-NaN values, and
+// raises `nan` when some operand values make the result NaN. All-NaN operands are handled by the
+// caller.
+
+Interval iv_add(Interval a, Interval b, bool& nan) {
+  if ((a.hi == kInf && b.lo == -kInf) || (a.lo == -kInf && b.hi == kInf)) return nan = true, kAll;
+  Interval r{down(a.lo + b.lo), up(a.hi + b.hi)};
+  // Sums of same-signed operands keep their sign (a rounded-down 0 would be -4.9e-324, and sqrt
+  // of the sum of squares would then flag a domain error).
+  if (a.lo >= 0 && b.lo >= 0) r.lo = std::max(r.lo, 0.0);
+  if (a.hi <= 0 && b.hi <= 0) r.hi = std::min(r.hi, 0.0);
+  return r;
+}
+
+Interval iv_neg(Interval a) { return {-a.hi, -a.lo}; }
+
+Interval iv_mul(Interval a, Interval b, bool& nan) {
+  if ((has_zero(a) && unbounded(b)) || (has_zero(b) && unbounded(a))) return nan = true, kAll;  // 0 * inf
+  double p0 = a.lo * b.lo, p1 = a.lo * b.hi, p2 = a.hi * b.lo, p3 = a.hi * b.hi;
+  Interval r{down(std::min({p0, p1, p2, p3})), up(std::max({p0, p1, p2, p3}))};
+  if ((a.lo >= 0 && b.lo >= 0) || (a.hi <= 0 && b.hi <= 0)) r.lo = std::max(r.lo, 0.0);
+  if ((a.lo >= 0 && b.hi <= 0) || (a.hi <= 0 && b.lo >= 0)) r.hi = std::min(r.hi, 0.0);
+  return r;
+}
+
+Interval iv_div(Interval a, Interval b, bool& nan) {
+  if (has_zero(b)) {
+    // x/0 is +-inf by the sign of the zero, which intervals do not track: the whole line.
+    if (has_zero(a) || (unbounded(a) && unbounded(b))) nan = true;  // 0/0, inf/inf
+    return kAll;
+  }
+  if (unbounded(a) && unbounded(b)) return nan = true, kAll;  // inf/inf
+  double q0 = a.lo / b.lo, q1 = a.lo / b.hi, q2 = a.hi / b.lo, q3 = a.hi / b.hi;
+  Interval r{down(std::min({q0, q1, q2, q3})), up(std::max({q0, q1, q2, q3}))};
+  if ((a.lo >= 0 && b.lo > 0) || (a.hi <= 0 && b.hi < 0)) r.lo = std::max(r.lo, 0.0);
+  if ((a.lo >= 0 && b.hi < 0) || (a.hi <= 0 && b.lo > 0)) r.hi = std::min(r.hi, 0.0);
+  return r;
+}
+
+Interval iv_abs(Interval a) {
+  if (a.lo >= 0) return a;
+  if (a.hi <= 0) return {-a.hi, -a.lo};
+  return {0.0, std::max(-a.lo, a.hi)};
+}
+
+Interval iv_square(Interval a) {
+  double l = std::fabs(a.lo), h = std::fabs(a.hi);
+  if (has_zero(a)) return {0.0, up(std::max(l, h) * std::max(l, h))};
+  double mn = std::min(l, h), mx = std::max(l, h);
+  return {std::max(0.0, down(mn * mn)), up(mx * mx)};
+}
+
+Interval iv_sqrt(Interval a, bool& nan) {
+  if (a.hi < 0) return kNone;
+  if (a.lo < 0) nan = true;  // sqrt over the non-negative part; the rest is NaN
+  return {std::max(0.0, down(std::sqrt(std::max(a.lo, 0.0)))), up(std::sqrt(a.hi))};
+}
+
+Interval iv_exp(Interval a) { return {std::max(0.0, down_libm(std::exp(a.lo))), up_libm(std::exp(a.hi))}; }
+
+Interval iv_log(Interval a, bool& nan) {
+  if (a.hi < 0) return kNone;
+  if (a.lo < 0) nan = true;
+  double lo = a.lo <= 0 ? -kInf : down_libm(std::log(a.lo));  // log(+-0) = -inf
+  double hi = a.hi == 0 ? -kInf : up_libm(std::log(a.hi));
+  return {lo, hi};
+}
+
+/// Whether phase + k * period lies in [lo, hi] for some integer k, conservatively: the slop exceeds
+/// the rounding error of the quotients (|k| * 4e-16 from fl(pi) and three roundings), so a true
+/// crossing is never missed; a crossing just outside may be reported (the bound is then looser).
+bool crosses(double lo, double hi, double phase, double period) {
+  double kl = (lo - phase) / period, kh = (hi - phase) / period;
+  double slop = 1e-14 * (std::fabs(kl) + std::fabs(kh)) + 1e-12;
+  return std::floor(kh + slop) >= std::ceil(kl - slop);
+}
+
+/// sin (phase 0) or cos (phase pi/2 shift of the peaks): the exact extrema where the interval
+/// contains a peak, else the (monotone) end values widened.
+Interval iv_sincos(Interval a, bool cosine, bool& nan) {
+  if (!finite(a)) {
+    if (a.lo == a.hi) return kNone;  // sin(+-inf) is NaN everywhere
+    return nan = true, Interval{-1.0, 1.0};
+  }
+  if (a.hi - a.lo >= kTwoPi || std::fabs(a.lo) > 1e15 || std::fabs(a.hi) > 1e15) return {-1.0, 1.0};
+  // Maxima of sin at pi/2 + 2k pi, minima at -pi/2 + 2k pi; of cos at 2k pi and pi + 2k pi.
+  double max_phase = cosine ? 0.0 : kHalfPi, min_phase = cosine ? kPi : -kHalfPi;
+  double fl = cosine ? std::cos(a.lo) : std::sin(a.lo), fh = cosine ? std::cos(a.hi) : std::sin(a.hi);
+  double hi = crosses(a.lo, a.hi, max_phase, kTwoPi) ? 1.0 : std::min(1.0, up_libm(std::max(fl, fh)));
+  double lo = crosses(a.lo, a.hi, min_phase, kTwoPi) ? -1.0 : std::max(-1.0, down_libm(std::min(fl, fh)));
+  return {lo, hi};
+}
+
+Interval iv_tan(Interval a, bool& nan) {
+  if (!finite(a)) {
+    if (a.lo == a.hi) return kNone;
+    return nan = true, kAll;
+  }
+  if (a.hi - a.lo >= kPi || std::fabs(a.lo) > 1e15 || std::fabs(a.hi) > 1e15 ||
+      crosses(a.lo, a.hi, kHalfPi, kPi))
+    return kAll;
+  return {down_libm(std::tan(a.lo)), up_libm(std::tan(a.hi))};  // increasing between poles
+}
+
+/// atan2(y, x): continuous off the cut {x <= 0, y = 0} (where the sign of a zero y picks +-pi), and
+/// over a box away from it the extremes are at corners.
+Interval iv_atan2(Interval y, Interval x) {
+  const Interval whole{down_libm(-kPi), up_libm(kPi)};
+  if (has_zero(y) && x.lo <= 0) return whole;
+  double c0 = std::atan2(y.lo, x.lo), c1 = std::atan2(y.lo, x.hi), c2 = std::atan2(y.hi, x.lo),
+         c3 = std::atan2(y.hi, x.hi);
+  return {std::max(whole.lo, down_libm(std::min({c0, c1, c2, c3}))),
+          std::min(whole.hi, up_libm(std::max({c0, c1, c2, c3})))};
+}
+
+Interval iv_noise(Interval a, Interval b, Interval c, bool& nan) {
+  if (!finite(a) || !finite(b) || !finite(c)) {
+    if ((a.lo == a.hi && !std::isfinite(a.lo)) || (b.lo == b.hi && !std::isfinite(b.lo)) ||
+        (c.lo == c.hi && !std::isfinite(c.lo)))
+      return kNone;
+    return nan = true, Interval{-1.0, 1.0};
+  }
+  return noise_bound(a, b, c);
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------ eval ---
+
+double eval(const Tape& t, double x, double y, double z, std::vector<double>& scratch) {
+  if (t.empty()) return kNaN;
+  if (scratch.size() < t.size()) scratch.resize(t.size());
+  double* s = scratch.data();
+  for (size_t i = 0; i < t.size(); ++i) {
+    const Instr& ins = t.code[i];
+    switch (ins.op) {
+      case Opcode::X: s[i] = x; break;
+      case Opcode::Y: s[i] = y; break;
+      case Opcode::Z: s[i] = z; break;
+      case Opcode::Const: s[i] = ins.value; break;
+      default: s[i] = apply(ins.op, s[ins.a], s[ins.b], s[ins.c]); break;
+    }
+  }
+  return s[t.size() - 1];
+}
+
+// ------------------------------------------------------------ eval_batch ---
+
+void eval_batch(const Tape& t, const double* x, const double* y, const double* z, size_t n, double* out,
+                std::vector<double>& scratch) {
+  constexpr size_t B = kBatchBlock;
+  if (t.empty()) {
+    std::fill(out, out + n, kNaN);
+    return;
+  }
+  if (scratch.size() < t.size() * B) scratch.resize(t.size() * B);
+  double* s = scratch.data();
+  for (size_t base = 0; base < n; base += B) {
+    const size_t m = std::min(B, n - base);
+    for (size_t i = 0; i < t.size(); ++i) {
+      const Instr& ins = t.code[i];
+      double* __restrict r = s + i * B;
+      const double* A = s + size_t(ins.a) * B;
+      const double* Bv = s + size_t(ins.b) * B;
+      const double* C = s + size_t(ins.c) * B;
+      switch (ins.op) {
+        case Opcode::X:
+        case Opcode::Y:
+        case Opcode::Z: {
+          const double* src = (ins.op == Opcode::X ? x : ins.op == Opcode::Y ? y : z) + base;
+          std::copy(src, src + m, r);
+          std::fill(r + m, r + B, 0.0);  // defined lanes past the end (never read back)
+          break;
+        }
+        case Opcode::Const: std::fill(r, r + B, ins.value); break;
+        case Opcode::Add: for (size_t j = 0; j < B; ++j) r[j] = A[j] + Bv[j]; break;
+        case Opcode::Sub: for (size_t j = 0; j < B; ++j) r[j] = A[j] - Bv[j]; break;
+        case Opcode::Mul: for (size_t j = 0; j < B; ++j) r[j] = A[j] * Bv[j]; break;
+        case Opcode::Div: for (size_t j = 0; j < B; ++j) r[j] = A[j] / Bv[j]; break;
+        case Opcode::Neg: for (size_t j = 0; j < B; ++j) r[j] = -A[j]; break;
+        case Opcode::Abs: for (size_t j = 0; j < B; ++j) r[j] = std::fabs(A[j]); break;
+        case Opcode::Min: for (size_t j = 0; j < B; ++j) r[j] = min_op(A[j], Bv[j]); break;
+        case Opcode::Max: for (size_t j = 0; j < B; ++j) r[j] = max_op(A[j], Bv[j]); break;
+        case Opcode::Sqrt: for (size_t j = 0; j < B; ++j) r[j] = std::sqrt(A[j]); break;
+        case Opcode::Square: for (size_t j = 0; j < B; ++j) r[j] = A[j] * A[j]; break;
+        case Opcode::Floor: for (size_t j = 0; j < B; ++j) r[j] = std::floor(A[j]); break;
+        default:  // libm and noise: scalar calls over the used lanes
+          for (size_t j = 0; j < m; ++j) r[j] = apply(ins.op, A[j], Bv[j], C[j]);
+          std::fill(r + m, r + B, 0.0);
+          break;
+      }
+    }
+    std::copy(s + (t.size() - 1) * B, s + (t.size() - 1) * B + m, out + base);
+  }
+}
+
+// --------------------------------------------------------- eval_interval ---
+
+Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
+                       std::vector<uint8_t>* choices) {
+  if (choices) choices->assign(t.size(), kUndecided);
+  if (t.empty()) return kNone;
+  const size_t n = t.size();
+  // Intervals, then one "may be NaN" byte per slot packed into the tail.
+  const size_t flag_cells = (n + sizeof(Interval) - 1) / sizeof(Interval);
+  if (scratch.size() < n + flag_cells) scratch.resize(n + flag_cells);
+  Interval* s = scratch.data();
+  uint8_t* nan = reinterpret_cast<uint8_t*>(s + n);
+  uint8_t* choice = choices ? choices->data() : nullptr;
+
+  for (size_t i = 0; i < n; ++i) {
+    const Instr& ins = t.code[i];
+    const int k = arity(ins.op);
+    const Interval a = k > 0 ? s[ins.a] : Interval{}, b = k > 1 ? s[ins.b] : Interval{},
+                   c = k > 2 ? s[ins.c] : Interval{};
+    bool f = (k > 0 && nan[ins.a]) || (k > 1 && nan[ins.b]) || (k > 2 && nan[ins.c]);
+    if ((k > 0 && all_nan(a)) || (k > 1 && all_nan(b)) || (k > 2 && all_nan(c))) {
+      // NaN at every point of an operand is NaN at every point here (and so at the root).
+      s[i] = kNone, nan[i] = 1;
+      if (choice && (ins.op == Opcode::Min || ins.op == Opcode::Max))
+        choice[i] = all_nan(a) ? kChooseA : kChooseB;  // the result is that NaN operand
+      continue;
+    }
+    Interval r;
+    switch (ins.op) {
+      case Opcode::X: r = x; break;
+      case Opcode::Y: r = y; break;
+      case Opcode::Z: r = z; break;
+      case Opcode::Const: r = ins.value != ins.value ? kNone : Interval{ins.value}; f = r.lo != r.lo; break;
+      case Opcode::Add: r = iv_add(a, b, f); break;
+      case Opcode::Sub: r = iv_add(a, iv_neg(b), f); break;
+      case Opcode::Mul: r = ins.a == ins.b ? iv_square(a) : iv_mul(a, b, f); break;
+      case Opcode::Div: r = iv_div(a, b, f); break;
+      case Opcode::Neg: r = iv_neg(a); break;
+      case Opcode::Abs: r = iv_abs(a); break;
+      case Opcode::Min:
+      case Opcode::Max: {
+        const bool is_min = ins.op == Opcode::Min;
+        r = is_min ? Interval{std::min(a.lo, b.lo), std::min(a.hi, b.hi)}
+                   : Interval{std::max(a.lo, b.lo), std::max(a.hi, b.hi)};
+        if (choice) {
+          // Decided only if the dropped operand cannot be NaN: its NaN would be the result.
+          bool a_wins = is_min ? a.hi <= b.lo : a.lo >= b.hi;
+          bool b_wins = is_min ? b.hi <= a.lo : b.lo >= a.hi;
+          if (a_wins && !nan[ins.b]) choice[i] = kChooseA;
+          else if (b_wins && !nan[ins.a]) choice[i] = kChooseB;
+        }
+        break;
+      }
+      case Opcode::Sqrt: r = iv_sqrt(a, f); break;
+      case Opcode::Square: r = iv_square(a); break;
+      case Opcode::Exp: r = iv_exp(a); break;
+      case Opcode::Log: r = iv_log(a, f); break;
+      case Opcode::Sin: r = iv_sincos(a, false, f); break;
+      case Opcode::Cos: r = iv_sincos(a, true, f); break;
+      case Opcode::Tan: r = iv_tan(a, f); break;
+      case Opcode::Atan2: r = iv_atan2(a, b); break;
+      case Opcode::Floor: r = {std::floor(a.lo), std::floor(a.hi)}; break;
+      case Opcode::Noise: r = iv_noise(a, b, c, f); break;
+    }
+    if (all_nan(r)) f = true;
+    s[i] = r, nan[i] = f;
+  }
+  Interval r = s[n - 1];
+  if (all_nan(r)) return kNone;
+  if (nan[n - 1]) r.lo = -kInf;
+  return r;
+}
+
+// --------------------------------------------------------- eval_gradient ---
+
+Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<Gradient>& scratch) {
+  if (t.empty()) return {kNaN, kNaN, kNaN, kNaN};
+  if (scratch.size() < t.size()) scratch.resize(t.size());
+  Gradient* s = scratch.data();
+  for (size_t i = 0; i < t.size(); ++i) {
+    const Instr& ins = t.code[i];
+    const Gradient& a = s[ins.a];
+    const Gradient& b = s[ins.b];
+    Gradient r{0, 0, 0, 0};
+    // r = ka * a' + kb * b' (the chain rule of every binary and unary op but noise).
+    double ka = 0, kb = 0;
+    switch (ins.op) {
+      case Opcode::X: r = {x, 1, 0, 0}; break;
+      case Opcode::Y: r = {y, 0, 1, 0}; break;
+      case Opcode::Z: r = {z, 0, 0, 1}; break;
+      case Opcode::Const: r.value = ins.value; break;
+      case Opcode::Add: ka = 1, kb = 1; break;
+      case Opcode::Sub: ka = 1, kb = -1; break;
+      case Opcode::Mul: ka = b.value, kb = a.value; break;
+      case Opcode::Div: ka = 1 / b.value, kb = -a.value / (b.value * b.value); break;
+      case Opcode::Neg: ka = -1; break;
+      case Opcode::Abs: ka = a.value < 0 ? -1 : 1; break;
+      case Opcode::Min: (a.value < b.value ? ka : kb) = 1; break;  // the operand apply() returns
+      case Opcode::Max: (a.value > b.value ? ka : kb) = 1; break;
+      case Opcode::Sqrt: {
+        double v = std::sqrt(a.value);
+        ka = v == 0 ? 0 : 0.5 / v;
+        break;
+      }
+      case Opcode::Square: ka = 2 * a.value; break;
+      case Opcode::Exp: ka = std::exp(a.value); break;
+      case Opcode::Log: ka = 1 / a.value; break;
+      case Opcode::Sin: ka = std::cos(a.value); break;
+      case Opcode::Cos: ka = -std::sin(a.value); break;
+      case Opcode::Tan: {
+        double v = std::tan(a.value);
+        ka = 1 + v * v;
+        break;
+      }
+      case Opcode::Atan2: {
+        // d/dy = x/d, d/dx = -y/d with d = x^2 + y^2; 0 at the origin and at infinity (where an
+        // infinite operand gives inf/inf, and an overflowing d a true derivative below 1e-154).
+        double d = a.value * a.value + b.value * b.value;
+        if (d != 0 && std::isfinite(d)) ka = b.value / d, kb = -a.value / d;
+        break;
+      }
+      case Opcode::Floor: break;
+      case Opcode::Noise: {
+        const Gradient& c = s[ins.c];
+        NoiseGradient g = noise_gradient(a.value, b.value, c.value);
+        r = {g.value, g.dx * a.dx + g.dy * b.dx + g.dz * c.dx, g.dx * a.dy + g.dy * b.dy + g.dz * c.dy,
+             g.dx * a.dz + g.dy * b.dz + g.dz * c.dz};
+        break;
+      }
+    }
+    if (arity(ins.op) == 1 || arity(ins.op) == 2) {
+      r.value = apply(ins.op, a.value, b.value, 0);
+      // Terms with a zero factor are skipped, so an infinite derivative elsewhere cannot make 0*inf.
+      auto term = [](double k, double d) { return k == 0 ? 0.0 : k * d; };
+      r.dx = term(ka, a.dx) + term(kb, b.dx);
+      r.dy = term(ka, a.dy) + term(kb, b.dy);
+      r.dz = term(ka, a.dz) + term(kb, b.dz);
+    }
+    s[i] = r;
+  }
+  return s[t.size() - 1];
+}
+
+}  // namespace barcast::expr

@@ -1,0 +1,103 @@
+#pragma once
+/// Evaluators of expression tapes (expr_tape.h): one point, a batch of points (structure of arrays,
+/// vectorised), a box (conservative intervals, recording min/max decisions for prune()) and the
+/// gradient (forward mode, for normals).
+///
+/// Point semantics are plain IEEE double with glibc's libm, exactly apply() below, identical in
+/// eval, eval_batch, eval_gradient's value and the Builder's constant folding. Domain errors follow
+/// IEEE: sqrt(x < 0) = NaN, log(0) = -inf, log(x < 0) = NaN, x/0 = +-inf or NaN, sin(inf) = NaN,
+/// noise of a non-finite point = NaN; every operation maps NaN to NaN (Min/Max included), so a NaN
+/// anywhere in the tape reaches the root. The renderer reads NaN as "not inside" (NaN >= 0 is false).
+///
+/// Interval rule (eval_interval). The result R for a box B is conservative for every point p of B:
+///  - if f(p) is not NaN, R.lo <= f(p) <= R.hi; this also holds for the exact real value of the
+///    formula wherever it is defined (every bound is rounded outward; libm's exp, log, sin, cos, tan
+///    and atan2 are widened by kLibmUlps ulps, covering glibc's documented < 1-2 ulp errors and its
+///    non-monotonicity);
+///  - if f(p) may be NaN for some p in B, R.lo = -inf, so "R.lo >= 0" (certainly inside) is never
+///    claimed where a NaN (outside) point exists, while "R.hi < 0" (certainly outside) stays
+///    available (NaN points are outside too);
+///  - if f(p) is NaN for every p in B, R = {NaN, NaN}: neither test passes (undecided).
+/// Inside, each slot carries its interval of non-NaN values plus a "may be NaN here" flag (kept in
+/// the tail of `scratch`); a slot whose points are all NaN has lo = hi = NaN. Flags are raised by
+/// sqrt/log of a partly negative interval, inf - inf, 0 * inf, 0/0, inf/inf, trigonometry and noise
+/// of an infinite bound, and are propagated by every operation.
+///
+/// Signed zeros are not tracked, so a divisor interval containing 0 gives [-inf, inf] (a half line
+/// would be wrong: x / -0 = -inf), and atan2 on the negative x axis gives [-pi, pi].
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "expr_tape.h"
+#include "interval.h"
+#include "noise.h"
+
+namespace barcast::expr {
+
+/// NaN-propagating min and max (std::fmin/fmax would drop a NaN; `a < b ? a : b` alone is not
+/// symmetric in NaN). Ties return b: the values are equal (up to the sign of zero).
+inline double min_op(double a, double b) { return a != a ? a : (a < b ? a : b); }
+inline double max_op(double a, double b) { return a != a ? a : (a > b ? a : b); }
+
+/// The point value of an operation on operand values (not for X, Y, Z, Const).
+inline double apply(Opcode op, double a, double b, double c) {
+  switch (op) {
+    case Opcode::Add: return a + b;
+    case Opcode::Sub: return a - b;
+    case Opcode::Mul: return a * b;
+    case Opcode::Div: return a / b;
+    case Opcode::Neg: return -a;
+    case Opcode::Abs: return std::fabs(a);
+    case Opcode::Min: return min_op(a, b);
+    case Opcode::Max: return max_op(a, b);
+    case Opcode::Sqrt: return std::sqrt(a);
+    case Opcode::Square: return a * a;
+    case Opcode::Exp: return std::exp(a);
+    case Opcode::Log: return std::log(a);
+    case Opcode::Sin: return std::sin(a);
+    case Opcode::Cos: return std::cos(a);
+    case Opcode::Tan: return std::tan(a);
+    case Opcode::Atan2: return std::atan2(a, b);
+    case Opcode::Floor: return std::floor(a);
+    case Opcode::Noise: return noise(a, b, c);
+    default: return std::nan("");
+  }
+}
+
+/// How many ulps of their result libm's transcendental functions are widened by in intervals.
+inline constexpr double kLibmUlps = 4;
+
+/// f(x, y, z). `scratch` is resized as needed (one double per instruction).
+double eval(const Tape& t, double x, double y, double z, std::vector<double>& scratch);
+
+/// Points evaluated per block by eval_batch: every instruction runs over a block of this many lanes
+/// in a fixed-length loop (the compiler vectorises them); libm calls run over the used lanes only.
+inline constexpr size_t kBatchBlock = 64;
+
+/// out[i] = eval(t, x[i], y[i], z[i]) for i < n, bit for bit. `scratch`: kBatchBlock doubles per
+/// instruction.
+void eval_batch(const Tape& t, const double* x, const double* y, const double* z, size_t n, double* out,
+                std::vector<double>& scratch);
+
+/// Encloses f over the box x * y * z by the rule above. With `choices`, also records per instruction
+/// (resized to t.size()) the Min/Max decisions prune() takes: kChooseA when the result is certainly
+/// operand a over the box (Min: a.hi <= b.lo; Max: a.lo >= b.hi), kChooseB symmetrically, only when
+/// the dropped operand cannot be NaN there (a NaN in it would reach the root); 0 elsewhere.
+Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
+                       std::vector<uint8_t>* choices = nullptr);
+
+struct Gradient {
+  double value;
+  double dx, dy, dz;
+};
+
+/// Value (== eval) and gradient by forward mode. At kinks one side is taken: abs at 0 takes +1,
+/// min/max ties take operand b (the one apply() returns), floor has derivative 0. Derivatives are
+/// finite wherever the value is finite except where the formula's derivative genuinely is infinite,
+/// with these exceptions: sqrt at 0 has derivative 0 (not inf), and atan2 has derivative 0 at the
+/// origin and where x^2 + y^2 is infinite, so a normal is never NaN from those alone.
+Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<Gradient>& scratch);
+
+}  // namespace barcast::expr
