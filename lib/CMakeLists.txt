@@ -8,6 +8,8 @@ add_library(barcast
   barcast/expr_parse.cpp
   barcast/expr_tape.cpp
   barcast/expr_vm.cpp
+  barcast/expression_density.cpp
+  barcast/expression_scene.cpp
   barcast/frame_buffer.cpp
   barcast/grid_bounds.cpp
   barcast/grid_object.cpp

@@ -20,6 +20,7 @@
 #include "barcast/atomic_file.h"
 #include "barcast/camera.h"
 #include "barcast/error.h"
+#include "barcast/expression_scene.h"
 #include "barcast/image_output.h"
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
@@ -159,8 +160,10 @@ barcast::Scene load_input(const RenderArgs& a) {
                                         {a.aperture > 0, "aperture"}, {a.frame > 0, "frame"}, {a.near > 0, "near"},
                                         {a.far > 0, "far"}, {a.isovalue != 0, "isovalue"},
                                         {a.volume_options(), "absorb, --scatter, --light, --step, --shadowstep, --cutoff and --gain"}})
-      if (given) throw Error(std::string("--") + option + ": only for .vdb inputs (a JSON scene sets its own camera and objects)");
-    barcast::Scene scene = barcast::load_scene(a.scene);
+      if (given)
+        throw Error(std::string("--") + option +
+                    ": only for .vdb inputs (a JSON scene sets its own camera and objects; a .vm model is framed as [-1,1]^3)");
+    barcast::Scene scene = lower_extension(a.scene) == ".vm" ? barcast::expression_file_scene(a.scene) : barcast::load_scene(a.scene);
     if (!a.res.empty()) parse_res(a.res, scene.width, scene.height);
     return scene;
   }
@@ -306,7 +309,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   RenderArgs ra;
   CLI::App* render = app.add_subcommand("render", "Render a JSON scene or a .vdb file to an image (.exr AOVs or display-referred .png/.tif/.jpg)");
-  render->add_option("scene", ra.scene, "Scene file (.json, see docs/scene-format.md) or a .vdb file (a level set as a surface, other float grids as fog, framed as vdb_render does)")->required();
+  render->add_option("scene", ra.scene, "Scene file (.json, see docs/scene-format.md), a .vdb file (a level set as a surface, other float grids as fog, framed as vdb_render does) or a fidget .vm model (negative inside, an orthographic view of [-1,1]^3 at 1024x1024)")->required();
   render->add_option("output", ra.positional_output, "Output image, as vdb_render takes it (or -o)");
   render->add_option("-o,--output", ra.output, "Output image: .exr (R,G,B,A,Z,N,P,id float channels) or .png/.tif/.jpg");
   render->add_option("--res", ra.res, "Image size WIDTHxHEIGHT (default: the scene's; 1920x1080 for .vdb)");

@@ -168,11 +168,21 @@ Interval iv_noise(Interval a, Interval b, Interval c, bool& nan) {
 
 // ------------------------------------------------------------------ eval ---
 
-double eval(const Tape& t, double x, double y, double z, std::vector<double>& scratch) {
+namespace {
+
+/// The instructions a loop visits: all of them, or a list (see eval_only).
+struct Visit {
+  const uint32_t* only;
+  size_t count;
+  size_t operator[](size_t j) const { return only ? only[j] : j; }
+};
+
+double eval_visit(const Tape& t, Visit v, double x, double y, double z, std::vector<double>& scratch) {
   if (t.empty()) return kNaN;
   if (scratch.size() < t.size()) scratch.resize(t.size());
   double* s = scratch.data();
-  for (size_t i = 0; i < t.size(); ++i) {
+  for (size_t j = 0; j < v.count; ++j) {
+    const size_t i = v[j];
     const Instr& ins = t.code[i];
     switch (ins.op) {
       case Opcode::X: s[i] = x; break;
@@ -183,6 +193,32 @@ double eval(const Tape& t, double x, double y, double z, std::vector<double>& sc
     }
   }
   return s[t.size() - 1];
+}
+
+}  // namespace
+
+double eval(const Tape& t, double x, double y, double z, std::vector<double>& scratch) {
+  return eval_visit(t, Visit{nullptr, t.size()}, x, y, z, scratch);
+}
+
+double eval_only(const Tape& t, const std::vector<uint32_t>& only, double x, double y, double z,
+                 std::vector<double>& scratch) {
+  return eval_visit(t, Visit{only.data(), only.size()}, x, y, z, scratch);
+}
+
+void dependent_on(const Tape& t, unsigned varying, std::vector<uint32_t>& out) {
+  out.clear();
+  thread_local std::vector<uint8_t> depends;
+  depends.assign(t.size(), 0);
+  for (size_t i = 0; i < t.size(); ++i) {
+    const Instr& ins = t.code[i];
+    const int k = arity(ins.op);
+    bool d = (ins.op == Opcode::X && (varying & 1)) || (ins.op == Opcode::Y && (varying & 2)) ||
+             (ins.op == Opcode::Z && (varying & 4));
+    d = d || (k > 0 && depends[ins.a]) || (k > 1 && depends[ins.b]) || (k > 2 && depends[ins.c]);
+    depends[i] = d;
+    if (d) out.push_back(uint32_t(i));
+  }
 }
 
 // ------------------------------------------------------------ eval_batch ---
@@ -237,8 +273,10 @@ void eval_batch(const Tape& t, const double* x, const double* y, const double* z
 
 // --------------------------------------------------------- eval_interval ---
 
-Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
-                       std::vector<uint8_t>* choices) {
+namespace {
+
+Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
+                             std::vector<uint8_t>* choices) {
   if (choices) choices->assign(t.size(), kUndecided);
   if (t.empty()) return kNone;
   const size_t n = t.size();
@@ -249,7 +287,8 @@ Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::v
   uint8_t* nan = reinterpret_cast<uint8_t*>(s + n);
   uint8_t* choice = choices ? choices->data() : nullptr;
 
-  for (size_t i = 0; i < n; ++i) {
+  for (size_t j = 0; j < v.count; ++j) {
+    const size_t i = v[j];
     const Instr& ins = t.code[i];
     const int k = arity(ins.op);
     const Interval a = k > 0 ? s[ins.a] : Interval{}, b = k > 1 ? s[ins.b] : Interval{},
@@ -306,6 +345,18 @@ Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::v
   if (all_nan(r)) return kNone;
   if (nan[n - 1]) r.lo = -kInf;
   return r;
+}
+
+}  // namespace
+
+Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
+                       std::vector<uint8_t>* choices) {
+  return eval_interval_visit(t, Visit{nullptr, t.size()}, x, y, z, scratch, choices);
+}
+
+Interval eval_interval_only(const Tape& t, const std::vector<uint32_t>& only, Interval x, Interval y, Interval z,
+                            std::vector<Interval>& scratch) {
+  return eval_interval_visit(t, Visit{only.data(), only.size()}, x, y, z, scratch, nullptr);
 }
 
 // --------------------------------------------------------- eval_gradient ---

@@ -88,6 +88,19 @@ void eval_batch(const Tape& t, const double* x, const double* y, const double* z
 Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
                        std::vector<uint8_t>* choices = nullptr);
 
+/// The instructions of `t` that depend on the inputs in `varying` (bit 0: x, 1: y, 2: z), in tape
+/// order, into `out`. Along a pixel's ray in an axis-aligned view some local coordinates are
+/// constant: the instructions that depend only on them need evaluating once per ray, not per step.
+void dependent_on(const Tape& t, unsigned varying, std::vector<uint32_t>& out);
+
+/// eval and eval_interval recomputing only the instructions `only` (from dependent_on): every other
+/// slot of `scratch` must hold its value from an earlier full evaluation with the same values of
+/// the inputs that are not varying. The results are those of the full evaluation.
+double eval_only(const Tape& t, const std::vector<uint32_t>& only, double x, double y, double z,
+                 std::vector<double>& scratch);
+Interval eval_interval_only(const Tape& t, const std::vector<uint32_t>& only, Interval x, Interval y, Interval z,
+                            std::vector<Interval>& scratch);
+
 struct Gradient {
   double value;
   double dx, dy, dz;

@@ -8,20 +8,6 @@
 
 namespace barcast::expr {
 
-int arity(Opcode op) {
-  switch (op) {
-    case Opcode::X: case Opcode::Y: case Opcode::Z: case Opcode::Const:
-      return 0;
-    case Opcode::Neg: case Opcode::Abs: case Opcode::Sqrt: case Opcode::Square: case Opcode::Exp:
-    case Opcode::Log: case Opcode::Sin: case Opcode::Cos: case Opcode::Tan: case Opcode::Floor:
-      return 1;
-    case Opcode::Noise:
-      return 3;
-    default:
-      return 2;
-  }
-}
-
 const char* name(Opcode op) {
   static const char* const names[kOpcodeCount] = {"x",     "y",      "z",   "const", "add",  "sub",
                                                   "mul",   "div",    "neg", "abs",   "min",  "max",

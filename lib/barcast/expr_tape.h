@@ -32,8 +32,20 @@ enum class Opcode : uint8_t {
 };
 inline constexpr int kOpcodeCount = int(Opcode::Noise) + 1;
 
-/// Number of operands (0..3) an opcode reads.
-int arity(Opcode op);
+/// Number of operands (0..3) an opcode reads (inline: every evaluator asks it per instruction).
+constexpr int arity(Opcode op) {
+  switch (op) {
+    case Opcode::X: case Opcode::Y: case Opcode::Z: case Opcode::Const:
+      return 0;
+    case Opcode::Neg: case Opcode::Abs: case Opcode::Sqrt: case Opcode::Square: case Opcode::Exp:
+    case Opcode::Log: case Opcode::Sin: case Opcode::Cos: case Opcode::Tan: case Opcode::Floor:
+      return 1;
+    case Opcode::Noise:
+      return 3;
+    default:
+      return 2;
+  }
+}
 /// Lower-case name ("add", "atan2", ...), for messages and dumps.
 const char* name(Opcode op);
 

@@ -15,6 +15,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "error.h"
+#include "expression_density.h"
 #include "expr_parse.h"
 #include "expr_tape.h"
 #include "expr_vm.h"
@@ -389,17 +390,42 @@ struct Parser {
 
   /// A top-level {"type": "fog", ...}: a fog volume composited over the surfaces.
   Volume fog(const Value& v) {
-    v.expect_object({"type", "name", "file", "grid", "color_grid", "emission_grid", "absorb", "scatter", "emission",
-                     "phase", "step", "shadow_step", "cutoff", "transform"});
+    v.expect_object({"type", "name", "file", "grid", "color_grid", "emission_grid", "expression", "bounds", "voxels",
+                     "absorb", "scatter", "emission", "phase", "step", "shadow_step", "cutoff", "transform"});
     const double cutoff = v.has("cutoff") ? v["cutoff"].number() : 0.005;
     if (cutoff < 0) v["cutoff"].fail("expected a number >= 0");
     Volume fog;
-    try {
-      fog = load_fog_volume(resolve(v["file"].string()), v.has("grid") ? v["grid"].string() : "", cutoff,
-                            v.has("color_grid") ? v["color_grid"].string() : "",
-                            v.has("emission_grid") ? v["emission_grid"].string() : "");
-    } catch (const Error& e) {
-      v["file"].fail(e.what());
+    if (v.has("expression") == v.has("file")) v.fail("give either \"file\" (a .vdb) or \"expression\" (a density formula)");
+    if (v.has("expression")) {
+      // Hypertexture: the formula's positive values are the density, sampled over "bounds".
+      for (const char* key : {"grid", "color_grid", "emission_grid"})
+        if (v.has(key)) v[key].fail("only with \"file\"");
+      const Value e = v["expression"];
+      e.expect_object({"formula", "define", "file", "inside"});
+      DensitySampling sampling;
+      if (v.has("bounds")) {
+        const Value b = v["bounds"];
+        if (!b.raw().is_array() || b.size() != 2) b.fail("expected [[xmin, ymin, zmin], [xmax, ymax, zmax]]");
+        sampling.lo = b.at(0).vec3(), sampling.hi = b.at(1).vec3();
+        if (!glm::all(glm::lessThan(sampling.lo, sampling.hi))) b.fail("expected each min below its max");
+      }
+      if (v.has("voxels")) sampling.voxels = v["voxels"].integer(2, 4096);
+      try {
+        fog = fog_volume_of(sample_density(expression_of(e), sampling, source + ": " + e.path()), source + ": " + e.path(), cutoff);
+      } catch (const Error& err) {
+        if (std::string(err.what()).rfind(source, 0) == 0) throw;
+        e.fail(err.what());
+      }
+    } else {
+      for (const char* key : {"bounds", "voxels"})
+        if (v.has(key)) v[key].fail("only with \"expression\"");
+      try {
+        fog = load_fog_volume(resolve(v["file"].string()), v.has("grid") ? v["grid"].string() : "", cutoff,
+                              v.has("color_grid") ? v["color_grid"].string() : "",
+                              v.has("emission_grid") ? v["emission_grid"].string() : "");
+      } catch (const Error& err) {
+        v["file"].fail(err.what());
+      }
     }
     // Coefficients per voxel: one number for all channels, or [r, g, b].
     auto coefficients = [&](const char* key, glm::dvec3& out) {

@@ -53,6 +53,10 @@ std::shared_ptr<const GridObject> load_level_set(const std::string& path, const 
   return level_set_object(read_float_grid(path, name), path, isovalue);
 }
 
+Volume fog_volume_of(openvdb::FloatGrid::Ptr grid, const std::string& where, double cutoff) {
+  return fog_volume(grid, where, cutoff, "", "");
+}
+
 Volume load_fog_volume(const std::string& path, const std::string& name, double cutoff, const std::string& color,
                        const std::string& emission) {
   return fog_volume(read_float_grid(path, name), path, cutoff, color, emission);

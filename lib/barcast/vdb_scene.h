@@ -23,6 +23,10 @@ std::shared_ptr<const GridObject> load_level_set(const std::string& path, const 
 Volume load_fog_volume(const std::string& path, const std::string& name, double cutoff, const std::string& color = "",
                        const std::string& emission = "");
 
+/// A fog volume of a density grid already in memory (made from an expression, say): the checks and
+/// defaults of load_fog_volume; `where` names it in messages.
+Volume fog_volume_of(openvdb::FloatGrid::Ptr grid, const std::string& where, double cutoff);
+
 /// vdb_render's options, with its defaults.
 struct VdbRenderOptions {
   int width = 1920, height = 1080;

@@ -293,7 +293,13 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
         out.blocks_[size_t(gi)] = std::make_unique<BlockCache>(g.object->bounds());
     } else if (ins.op == Op::Expr) {
       const glm::dmat4& g = expr_[size_t(leaves_[ins.leaf].index)].m_to_local;
-      out.expr_ray_[s] = {g * glm::dvec4(x, y, 0, 1), g[2]};
+      PixelProgram::ExprRay& e = out.expr_ray_[s];
+      e.base = g * glm::dvec4(x, y, 0, 1), e.dir = g[2];
+      unsigned varying = 7;
+      if (e.dir.w == 0) varying = (e.dir.x != 0 ? 1u : 0u) | (e.dir.y != 0 ? 2u : 0u) | (e.dir.z != 0 ? 4u : 0u);
+      e.partial = varying != 7;
+      if (e.partial) expr::dependent_on(*t.exprs[ins.a], varying, e.varying);
+      e.iv_ready = e.v_ready = false;
     } else if (ins.op == Op::Quadric) {
       quadric_m_[leaves_[ins.leaf].index].along_z(x, y, out.poly_[s]);
     } else if (ins.op == Op::Polynomial) {
@@ -366,9 +372,13 @@ Interval PixelProgram::bound(double za, double zb) const {
                        [&](size_t s, const Instr& ins) { return grid_[s].bound(za, zb, !ins.value, accessor(s)); },
                        [&](size_t s, const Instr& ins) {
                          const ExprRay& e = expr_ray_[s];
-                         return expr::eval_interval(*tape_->exprs[ins.a], ray_axis(e.base.x, e.dir.x, e.base.w, e.dir.w, za, zb),
-                                                    ray_axis(e.base.y, e.dir.y, e.base.w, e.dir.w, za, zb),
-                                                    ray_axis(e.base.z, e.dir.z, e.base.w, e.dir.w, za, zb), expr_iv_);
+                         const expr::Tape& et = *tape_->exprs[ins.a];
+                         const Interval lx = ray_axis(e.base.x, e.dir.x, e.base.w, e.dir.w, za, zb),
+                                        ly = ray_axis(e.base.y, e.dir.y, e.base.w, e.dir.w, za, zb),
+                                        lz = ray_axis(e.base.z, e.dir.z, e.base.w, e.dir.w, za, zb);
+                         if (e.partial && e.iv_ready) return expr::eval_interval_only(et, e.varying, lx, ly, lz, e.iv);
+                         e.iv_ready = true;
+                         return expr::eval_interval(et, lx, ly, lz, e.iv);
                        },
                        inv_w, iv_);
 }
@@ -380,8 +390,11 @@ double PixelProgram::value(double z) const {
                      [&](size_t s, const Instr&) { return grid_[s].value(z, accessor(s)); },
                      [&](size_t s, const Instr& ins) {
                        const ExprRay& e = expr_ray_[s];
+                       const expr::Tape& et = *tape_->exprs[ins.a];
                        const glm::dvec4 h = e.base + z * e.dir;
-                       return expr::eval(*tape_->exprs[ins.a], h.x / h.w, h.y / h.w, h.z / h.w, expr_v_);
+                       if (e.partial && e.v_ready) return expr::eval_only(et, e.varying, h.x / h.w, h.y / h.w, h.z / h.w, e.v);
+                       e.v_ready = true;
+                       return expr::eval(et, h.x / h.w, h.y / h.w, h.z / h.w, e.v);
                      },
                      inv_w, v_);
 }

@@ -67,13 +67,18 @@ class PixelProgram {
   mutable std::vector<std::unique_ptr<GridAccessor>> accessors_;
   /// Per WorkScene grid, this thread's cache of tree blocks (neighbouring pixels cross the same).
   mutable std::vector<std::unique_ptr<BlockCache>> blocks_;
-  /// Expression leaves: local coordinates along the ray, homogeneous, base + z * dir.
+  /// Expression leaves: local coordinates along the ray, homogeneous, base + z * dir. In axis-aligned
+  /// views some coordinates are constant along the ray, and so is every instruction that depends on
+  /// them alone: those are evaluated at the ray's first evaluation, then only `varying` ones.
   struct ExprRay {
     glm::dvec4 base, dir;
+    bool partial = false;            ///< some coordinate is constant along the ray
+    std::vector<uint32_t> varying;   ///< the instructions that depend on the others
+    mutable bool iv_ready = false, v_ready = false;  ///< the constant slots are filled
+    mutable std::vector<Interval> iv;
+    mutable std::vector<double> v;
   };
   std::vector<ExprRay> expr_ray_;  ///< per instruction (expression leaves only)
-  mutable std::vector<double> expr_v_;
-  mutable std::vector<Interval> expr_iv_;
   std::vector<uint32_t> terms_at_; ///< per instruction: first freeform term
   std::vector<Term> terms_;
   bool projective_ = false, negated_ = false;
