@@ -32,11 +32,13 @@ barcast_test(test_scene_json test_scene_json.cpp)
 barcast_test(test_render test_render.cpp)
 barcast_test(test_vdb_file test_vdb_file.cpp)
 barcast_test(test_fog test_fog.cpp)
+barcast_test(test_expression_density test_expression_density.cpp)
 barcast_test(test_batch test_batch.cpp)
 
 # Expression objects (issue 3): parser, .vm import, evaluators, pruning, noise; exact checks with CGAL.
 barcast_test(test_expr test_expr.cpp)
 target_link_libraries(test_expr PRIVATE barcast_exact_reference)
+
 
 # The command line end to end: exit codes, messages, nothing written on failure.
 add_test(NAME cli_end_to_end

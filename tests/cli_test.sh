@@ -204,4 +204,15 @@ sys.exit(0 if any(0.05 < v < 0.95 for v in a) and any(v > 0.999 for v in a) and 
 PY
 check "data/scenes/cloud.json renders fog over surfaces" '[ $rc -eq 0 ] && /usr/bin/python3 "$dir/cloud.py" "$dir/cloud.exr" && grep -q "\"peak_rss_mb\"" "$dir/cloud.json"'
 
+# fidget .vm models: an orthographic view of [-1,1]^3, negative inside; errors name the line.
+printf '# a sphere of radius 0.7\n_0 var-x\n_1 var-y\n_2 var-z\n_3 square _0\n_4 square _1\n_5 square _2\n_6 add _3 _4\n_7 add _6 _5\n_8 sqrt _7\n_9 const 0.7\n_a sub _8 _9\n' > "$dir/ball.vm"
+"$BARCAST" render "$dir/ball.vm" -o "$dir/ball.exr" --res 128x128 --stats "$dir/ball.json" -q; rc=$?
+# The disc of radius 0.7 covers pi 0.7^2 / 4 of the 128^2 pixels: 6,305.
+check "a .vm model renders framed as [-1,1]^3" '[ $rc -eq 0 ] && /usr/bin/python3 -c "import json,sys; h=json.load(open(sys.argv[1]))[\"hit_pixels\"]; sys.exit(0 if abs(h - 6305) < 65 else 1)" "$dir/ball.json"'
+printf '_0 var-x\n_1 frobnicate _0\n' > "$dir/bad.vm"
+"$BARCAST" render "$dir/bad.vm" -o "$dir/bad_vm.png" 2> "$dir/err.txt"; rc=$?
+check "a bad .vm exits 2 naming the line" '[ $rc -eq 2 ] && grep -q "bad.vm: line 2: unknown opcode" "$dir/err.txt" && [ ! -e "$dir/bad_vm.png" ]'
+"$BARCAST" render "$DATA/scenes/hypertexture.json" -o "$dir/hyper.png" --res 160x90 -q; rc=$?
+check "data/scenes/hypertexture.json renders" '[ $rc -eq 0 ] && [ -s "$dir/hyper.png" ]'
+
 exit $fail
