@@ -20,15 +20,15 @@ constexpr double kTwoPi = 6.283185307179586;       // fl(2 pi)
 //
 // Outward rounding as in interval.h, but safe at infinity (there, +inf - inf would be NaN): a bound
 // that rounded to +inf may stand for any value above DBL_MAX, so its lower bound is DBL_MAX.
-double down(double v) { return v == kInf ? DBL_MAX : v - (std::fabs(v) * 0x1p-52 + 0x1p-1074); }
-double up(double v) { return v == -kInf ? -DBL_MAX : v + (std::fabs(v) * 0x1p-52 + 0x1p-1074); }
+double down(double v) { return v == kInf ? DBL_MAX : v - (std::fabs(v) * 0x1p-52 + 0x1p-1022); }
+double up(double v) { return v == -kInf ? -DBL_MAX : v + (std::fabs(v) * 0x1p-52 + 0x1p-1022); }
 /// Widening of a libm result by kLibmUlps ulps: covers the function's error at the bound and at any
 /// interior point (libm need not be monotone).
 double down_libm(double v) {
-  return v == kInf ? DBL_MAX : v - kLibmUlps * (std::fabs(v) * 0x1p-52 + 0x1p-1074);
+  return v == kInf ? DBL_MAX : v - kLibmUlps * (std::fabs(v) * 0x1p-52 + 0x1p-1022);
 }
 double up_libm(double v) {
-  return v == -kInf ? -DBL_MAX : v + kLibmUlps * (std::fabs(v) * 0x1p-52 + 0x1p-1074);
+  return v == -kInf ? -DBL_MAX : v + kLibmUlps * (std::fabs(v) * 0x1p-52 + 0x1p-1022);
 }
 
 bool all_nan(Interval a) { return a.lo != a.lo; }
@@ -275,8 +275,29 @@ void eval_batch(const Tape& t, const double* x, const double* y, const double* z
 
 namespace {
 
+/// Per instruction: only its relation to zero reaches the root (through min, max and neg alone), for
+/// a root of which only the sign matters. A value used by any other consumer is needed whole.
+void sign_only_slots(const Tape& t, std::vector<uint8_t>& sign) {
+  const size_t n = t.size();
+  sign.assign(n, 1);
+  std::vector<uint8_t> value(n, 0);
+  for (size_t i = n; i-- > 0;) {
+    const Instr& ins = t.code[i];
+    sign[i] = !value[i];
+    const bool passes_sign = sign[i] && (ins.op == Opcode::Max || ins.op == Opcode::Min || ins.op == Opcode::Neg);
+    const int k = arity(ins.op);
+    if (!passes_sign) {
+      if (k > 0) value[ins.a] = 1;
+      if (k > 1) value[ins.b] = 1;
+      if (k > 2) value[ins.c] = 1;
+    }
+  }
+}
+
 Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
-                             std::vector<uint8_t>* choices) {
+                             std::vector<uint8_t>* choices, bool sign_only = false) {
+  thread_local std::vector<uint8_t> sign;
+  if (choices && sign_only) sign_only_slots(t, sign);
   if (choices) choices->assign(t.size(), kUndecided);
   if (t.empty()) return kNone;
   const size_t n = t.size();
@@ -322,6 +343,11 @@ Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Int
           // Decided only if the dropped operand cannot be NaN: its NaN would be the result.
           bool a_wins = is_min ? a.hi <= b.lo : a.lo >= b.hi;
           bool b_wins = is_min ? b.hi <= a.lo : b.lo >= a.hi;
+          if (sign_only && sign[i]) {
+            // Only the sign matters: an operand that cannot decide it is dropped (see the header).
+            a_wins = a_wins || (is_min ? b.lo > 0 : b.hi < 0);
+            b_wins = b_wins || (is_min ? a.lo > 0 : a.hi < 0);
+          }
           if (a_wins && !nan[ins.b]) choice[i] = kChooseA;
           else if (b_wins && !nan[ins.a]) choice[i] = kChooseB;
         }
@@ -350,8 +376,8 @@ Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Int
 }  // namespace
 
 Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
-                       std::vector<uint8_t>* choices) {
-  return eval_interval_visit(t, Visit{nullptr, t.size()}, x, y, z, scratch, choices);
+                       std::vector<uint8_t>* choices, bool sign_only) {
+  return eval_interval_visit(t, Visit{nullptr, t.size()}, x, y, z, scratch, choices, sign_only);
 }
 
 Interval eval_interval_only(const Tape& t, const std::vector<uint32_t>& only, Interval x, Interval y, Interval z,

@@ -85,8 +85,16 @@ void eval_batch(const Tape& t, const double* x, const double* y, const double* z
 /// (resized to t.size()) the Min/Max decisions prune() takes: kChooseA when the result is certainly
 /// operand a over the box (Min: a.hi <= b.lo; Max: a.lo >= b.hi), kChooseB symmetrically, only when
 /// the dropped operand cannot be NaN there (a NaN in it would reach the root); 0 elsewhere.
+///
+/// With `sign_only`, the caller needs only the root's relation to zero (>= 0 inside), not its value,
+/// and the choices go further where an instruction's value reaches the root only through min, max
+/// and negation: a max may drop an operand that is negative all over the box (max(a, b) with a < 0
+/// is >= 0 exactly where b is), a min one that is positive all over it. This is what prunes a union
+/// of many objects written as one formula: over a bar, every object it misses is negative there. The
+/// pruned tape then has the same sign as the original everywhere in the box, and near its zero set
+/// the same values (so normals are unchanged), but not the same values elsewhere.
 Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
-                       std::vector<uint8_t>* choices = nullptr);
+                       std::vector<uint8_t>* choices = nullptr, bool sign_only = false);
 
 /// The instructions of `t` that depend on the inputs in `varying` (bit 0: x, 1: y, 2: z), in tape
 /// order, into `out`. Along a pixel's ray in an axis-aligned view some local coordinates are

@@ -4,6 +4,12 @@
 /// Every operation rounds to nearest and then moves each bound one ulp outward, which encloses the
 /// exact value because round-to-nearest errs by at most half an ulp. No rounding-mode switches, so it
 /// is cheap enough for the inner loops of the bar test and safe under compiler reordering.
+///
+/// The absolute part of the outward step is the smallest *normal* double, 2^-1022, not the smallest
+/// subnormal: bounds that are exactly 0 (a zero coefficient times anything) are common, and a
+/// subnormal result costs a microcode assist of about a hundred cycles on x86 (it made the bounds
+/// of expression leaves, whose coordinate maps are mostly zeros, several times slower). The wider
+/// step is still negligible and still encloses.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -11,9 +17,9 @@
 namespace barcast {
 
 /// Largest value certainly <= x, where x is a round-to-nearest result.
-inline double round_down(double x) { return x - (std::fabs(x) * 0x1p-52 + 0x1p-1074); }
+inline double round_down(double x) { return x - (std::fabs(x) * 0x1p-52 + 0x1p-1022); }
 /// Smallest value certainly >= x, where x is a round-to-nearest result.
-inline double round_up(double x) { return x + (std::fabs(x) * 0x1p-52 + 0x1p-1074); }
+inline double round_up(double x) { return x + (std::fabs(x) * 0x1p-52 + 0x1p-1022); }
 
 struct Interval {
   double lo = 0, hi = 0;
@@ -49,7 +55,7 @@ inline Interval square(Interval a) {
 /// x^3 is monotone, so the bounds map directly (two roundings: widen by 4 ulp).
 inline Interval cube(Interval a) {
   double l = a.lo * a.lo * a.lo, h = a.hi * a.hi * a.hi;
-  return {l - (std::fabs(l) * 0x1p-50 + 0x1p-1074), h + (std::fabs(h) * 0x1p-50 + 0x1p-1074)};
+  return {l - (std::fabs(l) * 0x1p-50 + 0x1p-1022), h + (std::fabs(h) * 0x1p-50 + 0x1p-1022)};
 }
 inline Interval sqrt_nonneg(Interval a) {
   return {std::max(0.0, round_down(std::sqrt(std::max(0.0, a.lo)))), round_up(std::sqrt(std::max(0.0, a.hi)))};

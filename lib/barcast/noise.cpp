@@ -93,8 +93,8 @@ template <class T> T perlin(double x, double y, double z) {
 bool finite3(double x, double y, double z) { return std::isfinite(x) && std::isfinite(y) && std::isfinite(z); }
 
 // Outward rounding that is safe at infinity (interval.h's helpers turn inf into NaN).
-double down(double x) { return x - (std::fabs(x) * 0x1p-52 + 0x1p-1074); }
-double up(double x) { return x + (std::fabs(x) * 0x1p-52 + 0x1p-1074); }
+double down(double x) { return x - (std::fabs(x) * 0x1p-52 + 0x1p-1022); }
+double up(double x) { return x + (std::fabs(x) * 0x1p-52 + 0x1p-1022); }
 
 }  // namespace
 

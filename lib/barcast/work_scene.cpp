@@ -42,7 +42,7 @@ Interval local_axis(const glm::dvec4& row, const Box3& b, Interval inv_w, bool p
 /// map), so its range is spanned by the ends; widened for the rounding of the two evaluations.
 Interval ray_axis(double a, double b, double c, double d, double za, double zb) {
   const double u = (a + b * za) / (c + d * za), v = (a + b * zb) / (c + d * zb);
-  const double e = (std::fabs(u) + std::fabs(v)) * 0x1p-50 + 0x1p-1074;
+  const double e = (std::fabs(u) + std::fabs(v)) * 0x1p-50 + 0x1p-1022;
   return {std::min(u, v) - e, std::max(u, v) + e};
 }
 }  // namespace
@@ -220,7 +220,7 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
             rz(g[0][2], g[1][2], g[2][2], g[3][2]);
         r = expr::eval_interval(*t.exprs[ins.a], local_axis(rx, box, inv_w, projective_),
                                 local_axis(ry, box, inv_w, projective_), local_axis(rz, box, inv_w, projective_),
-                                out.expr_scratch, &out.expr_choices[ins.a]);
+                                out.expr_scratch, &out.expr_choices[ins.a], !ins.value);
         break;
       }
       case Op::Grid: {
