@@ -61,3 +61,10 @@ target_compile_options(bench_fog PRIVATE -Wall -Wextra)
 add_executable(bench_convert bench_convert.cpp)
 target_link_libraries(bench_convert PRIVATE barcast::convert CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(bench_convert PRIVATE -Wall -Wextra)
+
+# Expression objects (issue 3): the gyroid-in-sphere against a dense bisection reference, and 1000
+# spheres as one formula against the same spheres as objects (bench/README.md).
+add_executable(bench_expr bench_expr.cpp)
+target_link_libraries(bench_expr PRIVATE barcast::barcast CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_expr PRIVATE BARCAST_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+target_compile_options(bench_expr PRIVATE -Wall -Wextra)

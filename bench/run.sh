@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The one bench command, from anywhere (it works from the repo root): builds bench_render,
-# bench_bounds, bench_levelset, bench_fog and bench_convert if needed, runs them into bench/results/,
-# then plots. About 11 minutes on 2 cores.
+# bench_bounds, bench_levelset, bench_fog, bench_convert and bench_expr if needed, runs them into bench/results/,
+# then plots. About 20 minutes on 2 cores (the first run; bench_expr caches its reference).
 #
 #   bench/run.sh                  # results into bench/results/
 #   bench/run.sh --update-readme  # also regenerate the Results section of bench/README.md
@@ -28,7 +28,7 @@ mkdir -p "$results"
 if [ ! -f "$build/build.ninja" ] || ! grep -q '^BARCAST_BUILD_BENCH:BOOL=ON' "$build/CMakeCache.txt" 2>/dev/null; then
   cmake -S . -B "$build" -G Ninja -DBARCAST_BUILD_BENCH=ON
 fi
-ninja -C "$build" bench_render bench_bounds bench_levelset bench_fog bench_convert barcast_cli
+ninja -C "$build" bench_render bench_bounds bench_levelset bench_fog bench_convert bench_expr barcast_cli
 
 uptime_before=$(uptime)
 echo "load before: $uptime_before"
@@ -70,6 +70,12 @@ convert_args=(--no-convert)
 [ -f "$meshes/bunny.obj" ] && convert_args=(--meshes "$meshes")
 "$build/bench/bench_convert" --barcast "$build/bin/barcast" "${convert_args[@]}" --work "$build/bench-convert" \
   --json "$results/bench_convert.json" | tee "$results/bench_convert.txt"
+
+# Expression objects (issue 3): the gyroid-in-sphere against a dense bisection reference (cached in
+# the build folder after the first run, about 2 minutes), and spheres1000's spheres as one formula
+# against the sphere objects (the formula's render takes minutes: it is timed once).
+mkdir -p "$build/bench-expr"
+"$build/bench/bench_expr" --work "$build/bench-expr" --json "$results/bench_expr.json" | tee "$results/bench_expr.txt"
 
 uptime_after=$(uptime)
 echo "load after: $uptime_after"

@@ -39,6 +39,8 @@ barcast_test(test_batch test_batch.cpp)
 barcast_test(test_expr test_expr.cpp)
 target_link_libraries(test_expr PRIVATE barcast_exact_reference)
 
+# Expression objects rendered: against quadric scenes, a dense reference march, NaN, pruning, errors.
+barcast_test(test_render_expr test_render_expr.cpp)
 
 # The command line end to end: exit codes, messages, nothing written on failure.
 add_test(NAME cli_end_to_end

@@ -38,6 +38,15 @@ Interval local_axis(const glm::dvec4& row, const Box3& b, Interval inv_w, bool p
   return projective ? r * inv_w : r;
 }
 
+/// An expression is NaN where its formula is undefined (sqrt of a negative, ...), which means "not
+/// inside"; the scene sees it as -inf there, so CSG over it is consistent (its complement is inside)
+/// and regions where it is NaN everywhere are culled like any outside.
+double leaf_value(double v) { return v != v ? -INFINITY : v; }
+Interval leaf_range(Interval r) {
+  if (r.lo != r.lo) return {-INFINITY, r.hi != r.hi ? -INFINITY : r.hi};
+  return r;
+}
+
 /// (a + b z) / (c + d z) over [za, zb] where the denominator keeps its sign: monotone in z (a Mobius
 /// map), so its range is spanned by the ends; widened for the rounding of the two evaluations.
 Interval ray_axis(double a, double b, double c, double d, double za, double zb) {
@@ -218,9 +227,9 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
         const glm::dmat4& g = expr_[size_t(leaves_[ins.leaf].index)].m_to_local;
         const glm::dvec4 rx(g[0][0], g[1][0], g[2][0], g[3][0]), ry(g[0][1], g[1][1], g[2][1], g[3][1]),
             rz(g[0][2], g[1][2], g[2][2], g[3][2]);
-        r = expr::eval_interval(*t.exprs[ins.a], local_axis(rx, box, inv_w, projective_),
-                                local_axis(ry, box, inv_w, projective_), local_axis(rz, box, inv_w, projective_),
-                                out.expr_scratch, &out.expr_choices[ins.a], !ins.value);
+        r = leaf_range(expr::eval_interval(*t.exprs[ins.a], local_axis(rx, box, inv_w, projective_),
+                                           local_axis(ry, box, inv_w, projective_), local_axis(rz, box, inv_w, projective_),
+                                           out.expr_scratch, &out.expr_choices[ins.a], !ins.value));
         break;
       }
       case Op::Grid: {
@@ -376,9 +385,9 @@ Interval PixelProgram::bound(double za, double zb) const {
                          const Interval lx = ray_axis(e.base.x, e.dir.x, e.base.w, e.dir.w, za, zb),
                                         ly = ray_axis(e.base.y, e.dir.y, e.base.w, e.dir.w, za, zb),
                                         lz = ray_axis(e.base.z, e.dir.z, e.base.w, e.dir.w, za, zb);
-                         if (e.partial && e.iv_ready) return expr::eval_interval_only(et, e.varying, lx, ly, lz, e.iv);
+                         if (e.partial && e.iv_ready) return leaf_range(expr::eval_interval_only(et, e.varying, lx, ly, lz, e.iv));
                          e.iv_ready = true;
-                         return expr::eval_interval(et, lx, ly, lz, e.iv);
+                         return leaf_range(expr::eval_interval(et, lx, ly, lz, e.iv));
                        },
                        inv_w, iv_);
 }
@@ -392,9 +401,9 @@ double PixelProgram::value(double z) const {
                        const ExprRay& e = expr_ray_[s];
                        const expr::Tape& et = *tape_->exprs[ins.a];
                        const glm::dvec4 h = e.base + z * e.dir;
-                       if (e.partial && e.v_ready) return expr::eval_only(et, e.varying, h.x / h.w, h.y / h.w, h.z / h.w, e.v);
+                       if (e.partial && e.v_ready) return leaf_value(expr::eval_only(et, e.varying, h.x / h.w, h.y / h.w, h.z / h.w, e.v));
                        e.v_ready = true;
-                       return expr::eval(et, h.x / h.w, h.y / h.w, h.z / h.w, e.v);
+                       return leaf_value(expr::eval(et, h.x / h.w, h.y / h.w, h.z / h.w, e.v));
                      },
                      inv_w, v_);
 }
@@ -424,7 +433,7 @@ WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3
     thread_local std::vector<expr::Gradient> scratch;
     const expr::Tape& e_tape = t ? *t->exprs[ins.a] : *expr_tapes_[size_t(l.index)];
     const expr::Gradient e = expr::eval_gradient(e_tape, x.x, x.y, x.z, scratch);
-    r.value = e.value, g = glm::dvec3(e.dx, e.dy, e.dz);
+    r.value = leaf_value(e.value), g = glm::dvec3(e.dx, e.dy, e.dz);
   } else if (ins.op == Op::Quadric) {
     r.value = quadric_local_[l.index].eval(x), g = quadric_local_[l.index].gradient(x);
   } else if (ins.op == Op::Polynomial) {

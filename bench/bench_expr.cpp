@@ -1,0 +1,490 @@
+// bench_expr: issue 3's benchmark of expression objects. See bench/README.md ("Expression objects").
+//
+// (a) data/scenes/gyroid_sphere.json at 1024x1024, tolerance 2/1024: median render time (Z and N
+//     only, and fully shaded) and the depth error against a dense reference: every pixel's ray
+//     marched with expr::eval (the scene's own tape) at `--steps` points over the view depth, the
+//     first sign change bisected. The reference is cached in the work folder, keyed by resolution
+//     and step count. Its exclusion criterion is the test suite's (tests/test_render_expr.cpp):
+//     "graze" rays pass within two steps of a tangency before their first inside sample, "sliver"
+//     rays have a first inside run of one sample; there the answer depends on the resolution of
+//     either search and the pixel is counted apart, not compared.
+// (b) the 1000 spheres of data/scenes/spheres1000.json as one formula (max of r - sqrt(...), positive
+//     inside) against the same scene of 1000 sphere objects: medians, ratio, mean tape length per
+//     bar size for the formula, and the largest Z difference between the two.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <glm/geometric.hpp>
+#include <nlohmann/json.hpp>
+#include <tbb/parallel_for.h>
+
+#include "barcast/camera.h"
+#include "barcast/expr_eval.h"
+#include "barcast/expr_parse.h"
+#include "barcast/expr_tape.h"
+#include "barcast/renderer.h"
+#include "barcast/scene_json.h"
+
+using nlohmann::json;
+namespace ex = barcast::expr;
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+double now_seconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::string loadavg() {
+  std::ifstream in("/proc/loadavg");
+  std::string a, b, c;
+  in >> a >> b >> c;
+  return a + " " + b + " " + c;
+}
+
+json read_json(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path + ": cannot open file");
+  return json::parse(in);
+}
+
+double median_of(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// ------------------------------------------------------------------------------------ timing ---
+
+struct Timing {
+  std::vector<double> ms;
+  std::vector<double> depth;   ///< of the last run, with double_depth
+  barcast::RenderStats stats;  ///< of the last timed run
+  double median = 0, min = 0, max = 0;
+};
+
+/// One warm-up render, then up to `runs` timed ones into one reused frame buffer; stops early (at
+/// least one timed run, no warm-up) once `budget_s` seconds have gone, for renders that take minutes.
+Timing time_render(const barcast::Scene& scene, int threads, int runs, barcast::Aovs aovs, double budget_s,
+                   bool double_depth = false) {
+  barcast::RenderOptions opt;
+  opt.threads = threads;
+  opt.aovs = aovs;
+  opt.double_depth = double_depth;
+  Timing t;
+  barcast::FrameBuffer fb;
+  const double start = now_seconds();
+  barcast::render(scene, opt, fb, &t.stats);
+  const bool slow = t.stats.render_seconds > budget_s / 2;
+  if (slow) t.ms.push_back(t.stats.render_seconds * 1e3);  // the warm-up is the only run
+  for (int r = 0; r < runs && !slow && (r == 0 || now_seconds() - start < budget_s); ++r) {
+    barcast::render(scene, opt, fb, &t.stats);
+    t.ms.push_back(t.stats.render_seconds * 1e3);
+  }
+  if (double_depth) t.depth = fb.depth;
+  t.median = median_of(t.ms);
+  t.min = *std::min_element(t.ms.begin(), t.ms.end());
+  t.max = *std::max_element(t.ms.begin(), t.ms.end());
+  return t;
+}
+
+json by_size(const barcast::RenderStats& s) {
+  json j = json::object();
+  for (auto [size, len] : s.tape_length_by_bar_size) j[std::to_string(size)] = len;
+  return j;
+}
+
+json to_json(const barcast::RenderStats& s) {
+  return {{"render_seconds", s.render_seconds}, {"pixels", s.pixels}, {"hit_pixels", s.hit_pixels},
+          {"bar_tests", s.bar_tests}, {"depth_steps", s.depth_steps}, {"point_evals", s.point_evals},
+          {"bars_culled", s.bars_culled}, {"tape_instructions", s.tape_instructions},
+          {"mean_tape_length", s.mean_tape_length()}, {"unreachable_tolerance", s.unreachable_tolerance},
+          {"threads", s.threads}, {"tolerance", s.tolerance}, {"tape_length_by_bar_size", by_size(s)}};
+}
+
+json to_json(const Timing& t) {
+  return {{"median_ms", t.median}, {"min_ms", t.min}, {"max_ms", t.max}, {"times_ms", t.ms}, {"stats", to_json(t.stats)}};
+}
+
+std::vector<double> render_depth(const barcast::Scene& scene, int threads) {
+  barcast::RenderOptions opt;
+  opt.threads = threads;
+  opt.double_depth = true;
+  opt.aovs.colour = opt.aovs.position = opt.aovs.id = false;
+  return barcast::render(scene, opt).depth;
+}
+
+// ------------------------------------------------------------------------- dense reference ---
+
+struct Ray {
+  glm::dvec3 o, d;
+  double t0, t1, z_offset;
+  glm::dvec3 at(double t) const { return o + t * d; }
+};
+
+Ray pixel_ray(const barcast::View& view, int i, int j) {
+  Ray r;
+  view.pixel_ray(i, j, r.o, r.d);
+  const barcast::Camera& cam = view.camera();
+  if (view.perspective()) {
+    double c = glm::dot(r.d, glm::normalize(cam.look_at - cam.position));
+    r.t0 = cam.near / c, r.t1 = cam.far / c, r.z_offset = 0;
+  } else {
+    r.t0 = 0, r.t1 = cam.far - cam.near, r.z_offset = cam.near;
+  }
+  return r;
+}
+
+/// The same reference as tests/test_render_expr.cpp (DenseReference): see the comment there.
+enum Kind : uint8_t { Miss = 0, Hit = 1, Graze = 2, Sliver = 3 };
+
+struct RefPixel {
+  uint8_t kind = Miss;
+  double z = kInf;
+};
+
+RefPixel reference_pixel(const ex::Tape& tape, double lipschitz, int steps, double ball, const Ray& ray) {
+  const size_t B = ex::kBatchBlock;
+  thread_local std::vector<double> scratch, xs(B), ys(B), zs(B), fs(B);
+  thread_local std::vector<ex::Gradient> gs;
+  RefPixel out;
+  const double dt = (ray.t1 - ray.t0) / steps, near = 2 * dt;
+  auto value = [&](double t) {
+    glm::dvec3 p = ray.at(t);
+    return ex::eval(tape, p.x, p.y, p.z, scratch);
+  };
+  auto near_surface = [&](double t, double f) {
+    if (!(f >= -near * lipschitz)) return false;
+    glm::dvec3 p = ray.at(t);
+    ex::Gradient g = ex::eval_gradient(tape, p.x, p.y, p.z, gs);
+    return f + near * std::sqrt(g.dx * g.dx + g.dy * g.dy + g.dz * g.dz) >= 0;
+  };
+  const double b = glm::dot(ray.o, ray.d), c = glm::dot(ray.o, ray.o) - (ball + near) * (ball + near);
+  if (b * b - c < 0) return out;
+  const double ta = std::max(ray.t0, -b - std::sqrt(b * b - c)), tb = std::min(ray.t1, -b + std::sqrt(b * b - c));
+  if (ta >= tb) return out;
+  const int k0 = std::max(0, int(std::floor((ta - ray.t0) / dt)) - 1);
+  const int k1 = std::min(steps, int(std::ceil((tb - ray.t0) / dt)) + 1);
+  double f2 = -kInf, f1 = -kInf;
+  int entry = -1;
+  for (int kb = k0; kb <= k1; kb += int(B)) {
+    const int n = std::min(int(B), k1 + 1 - kb);
+    for (int l = 0; l < n; ++l) {
+      glm::dvec3 p = ray.at(ray.t0 + (kb + l) * dt);
+      xs[size_t(l)] = p.x, ys[size_t(l)] = p.y, zs[size_t(l)] = p.z;
+    }
+    ex::eval_batch(tape, xs.data(), ys.data(), zs.data(), size_t(n), fs.data(), scratch);
+    for (int l = 0; l < n; ++l) {
+      const int k = kb + l;
+      const double f = fs[size_t(l)] != fs[size_t(l)] ? -kInf : fs[size_t(l)];
+      if (entry >= 0) {
+        if (!(f >= 0)) {
+          out.kind = Sliver;
+          return out;
+        }
+        double lo = ray.t0 + (entry - 1) * dt, hi = ray.t0 + entry * dt;
+        for (int it = 0; it < 80 && hi - lo > 1e-15; ++it) {
+          double mid = 0.5 * (lo + hi);
+          (value(mid) >= 0 ? hi : lo) = mid;
+        }
+        out.kind = Hit;
+        out.z = ray.z_offset + hi;
+        return out;
+      }
+      if (f1 >= f2 && f1 >= f && f1 < 0 && near_surface(ray.t0 + (k - 1) * dt, f1)) {
+        out.kind = Graze;
+        return out;
+      }
+      if (f >= 0) entry = k;
+      f2 = f1, f1 = f;
+    }
+  }
+  if (entry >= 0) out.kind = Sliver;
+  return out;
+}
+
+/// The reference for every pixel, from `cache` when it holds one for this scene and resolution.
+std::vector<RefPixel> dense_reference(const barcast::Scene& scene, const ex::Tape& tape, const std::string& formula,
+                                      int steps, const std::string& cache, double& seconds, bool& cached) {
+  const int w = scene.width, h = scene.height;
+  const size_t n = size_t(w) * size_t(h);
+  const std::string key = "barcast-gyroid-reference v1 " + std::to_string(w) + "x" + std::to_string(h) + " steps " +
+                          std::to_string(steps) + " " + std::to_string(std::hash<std::string>{}(formula));
+  std::vector<RefPixel> px(n);
+  {
+    std::ifstream in(cache, std::ios::binary);
+    std::string line;
+    if (in && std::getline(in, line) && line == key) {
+      std::vector<uint8_t> kinds(n);
+      std::vector<double> zs(n);
+      in.read(reinterpret_cast<char*>(kinds.data()), std::streamsize(n));
+      in.read(reinterpret_cast<char*>(zs.data()), std::streamsize(n * sizeof(double)));
+      if (in) {
+        for (size_t k = 0; k < n; ++k) px[k] = {kinds[k], zs[k]};
+        cached = true;
+        seconds = 0;
+        return px;
+      }
+    }
+  }
+  cached = false;
+  const double t0 = now_seconds();
+  barcast::View view(scene.camera, w, h);
+  tbb::parallel_for(size_t(0), n, [&](size_t k) {
+    px[k] = reference_pixel(tape, 50, steps, 0.9, pixel_ray(view, int(k % size_t(w)), int(k / size_t(w))));
+  });
+  seconds = now_seconds() - t0;
+  std::ofstream out(cache, std::ios::binary);
+  out << key << "\n";
+  std::vector<uint8_t> kinds(n);
+  std::vector<double> zs(n);
+  for (size_t k = 0; k < n; ++k) kinds[k] = px[k].kind, zs[k] = px[k].z;
+  out.write(reinterpret_cast<const char*>(kinds.data()), std::streamsize(n));
+  out.write(reinterpret_cast<const char*>(zs.data()), std::streamsize(n * sizeof(double)));
+  return px;
+}
+
+struct ErrorReport {
+  uint64_t compared = 0, ref_hits = 0, ref_misses = 0, grazes = 0, slivers = 0, missed = 0, extra = 0, beyond = 0;
+  double mean = 0, p99 = 0, max = 0;
+};
+
+ErrorReport measure(const std::vector<double>& depth, const std::vector<RefPixel>& ref, double tol, double step) {
+  ErrorReport e;
+  std::vector<double> errs;
+  for (size_t k = 0; k < ref.size(); ++k) {
+    const RefPixel& p = ref[k];
+    if (p.kind == Graze) { ++e.grazes; continue; }
+    if (p.kind == Sliver) { ++e.slivers; continue; }
+    const bool rh = std::isfinite(depth[k]);
+    (p.kind == Hit ? e.ref_hits : e.ref_misses) += 1;
+    if (p.kind == Hit && !rh) { ++e.missed; continue; }
+    if (p.kind == Miss && rh) { ++e.extra; continue; }
+    if (!rh) continue;
+    double err = std::fabs(depth[k] - p.z);
+    errs.push_back(err);
+    e.beyond += err > tol + step;
+  }
+  e.compared = errs.size();
+  if (!errs.empty()) {
+    double sum = 0;
+    for (double v : errs) sum += v;
+    e.mean = sum / double(errs.size());
+    std::sort(errs.begin(), errs.end());
+    e.p99 = errs[std::min(errs.size() - 1, size_t(0.99 * double(errs.size())))];
+    e.max = errs.back();
+  }
+  return e;
+}
+
+json to_json(const ErrorReport& e) {
+  return {{"compared", e.compared}, {"reference_hits", e.ref_hits}, {"reference_misses", e.ref_misses},
+          {"excluded_grazes", e.grazes}, {"excluded_slivers", e.slivers}, {"missed", e.missed}, {"extra", e.extra},
+          {"beyond_tolerance_plus_step", e.beyond}, {"mean", e.mean}, {"p99", e.p99}, {"max", e.max}};
+}
+
+// ------------------------------------------------------------------------------- 1000 spheres ---
+
+struct Sphere {
+  double c[3], r;
+};
+
+std::vector<Sphere> spheres_of(const json& doc) {
+  std::vector<Sphere> out;
+  std::function<void(const json&)> walk = [&](const json& o) {
+    const std::string type = o.at("type");
+    if (o.contains("transform")) throw std::runtime_error("spheres1000.json: transforms are not supported here");
+    if (type == "union" || type == "group") {
+      for (const auto& c : o.at("children")) walk(c);
+    } else if (type == "sphere") {
+      Sphere s{{0, 0, 0}, o.at("radius").get<double>()};
+      if (o.contains("center"))
+        for (int a = 0; a < 3; ++a) s.c[a] = o["center"][size_t(a)].get<double>();
+      out.push_back(s);
+    } else {
+      throw std::runtime_error("spheres1000.json: expected a union of spheres, got " + type);
+    }
+  };
+  for (const auto& o : doc.at("objects")) walk(o);
+  return out;
+}
+
+/// max(r - sqrt((x-a)^2+(y-b)^2+(z-c)^2), ...): the union, positive inside, numbers as %.17g.
+std::string spheres_formula(const std::vector<Sphere>& spheres) {
+  std::string f = "max(";
+  const char* v = "xyz";
+  for (size_t k = 0; k < spheres.size(); ++k) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%s%.17g - sqrt(", k ? ", " : "", spheres[k].r);
+    f += buf;
+    for (int a = 0; a < 3; ++a) {
+      double c = spheres[k].c[a];
+      std::snprintf(buf, sizeof buf, "%s(%c%c%.17g)^2", a ? "+" : "", v[a], c < 0 ? '+' : '-', std::fabs(c));
+      f += buf;
+    }
+    f += ")";
+  }
+  return f + ")";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"bench_expr: expression objects (issue 3): the gyroid-in-sphere against a dense reference, and 1000 spheres "
+               "as one formula against 1000 sphere objects"};
+  std::string data = BARCAST_SOURCE_DATA_DIR, work = ".", json_path;
+  int threads = 2, runs = 7, res = 1024, steps = 20000;
+  double budget = 120;
+  bool no_spheres = false, no_gyroid = false;
+  app.add_option("--data", data, "data folder (default: the source tree's data/)");
+  app.add_option("--work", work, "folder for the cached dense reference (default: .)");
+  app.add_option("--threads", threads, "render threads (default 2)");
+  app.add_option("--runs", runs, "timed renders after one warm-up (default 7)");
+  app.add_option("--res", res, "image width and height (default 1024)");
+  app.add_option("--steps", steps, "reference march steps over the view depth (default 20000)");
+  app.add_option("--budget", budget,
+                 "seconds of timed renders per configuration; a render slower than half of it is timed once (default 120)");
+  app.add_flag("--no-spheres", no_spheres, "skip the 1000-sphere comparison");
+  app.add_flag("--no-gyroid", no_gyroid, "skip the gyroid");
+  app.add_option("--json", json_path, "write every figure as JSON");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const double t_begin = now_seconds();
+    json out;
+    out["machine"] = {{"hardware_threads", std::thread::hardware_concurrency()}, {"loadavg_before", loadavg()}};
+    out["settings"] = {{"threads", threads}, {"runs", runs}, {"resolution", res}, {"reference_steps", steps}};
+    std::printf("bench_expr: %dx%d, %d threads, median of up to %d runs after one warm-up; load average %s\n", res, res,
+                threads, runs, loadavg().c_str());
+    barcast::Aovs zn;
+    zn.colour = zn.position = zn.id = false;
+
+    if (!no_gyroid) {
+      // ---- (a) gyroid in sphere ----
+      const std::string path = data + "/scenes/gyroid_sphere.json";
+      json doc = read_json(path);
+      doc["image"] = {{"width", res}, {"height", res}};
+      barcast::Scene scene = barcast::parse_scene(doc, path);
+      const double tol = scene.tolerance;
+      const std::string formula = doc["objects"][0]["formula"];
+      ex::Tape tape = ex::negated(ex::parse(formula, {}, "gyroid"));
+      Timing t_zn = time_render(scene, threads, runs, zn, budget);
+      Timing t_full = time_render(scene, threads, runs, {}, budget);
+      double ref_seconds = 0;
+      bool cached = false;
+      const std::string cache = work + "/gyroid_reference_" + std::to_string(res) + "x" + std::to_string(res) + "_" +
+                                std::to_string(steps) + ".bin";
+      std::vector<RefPixel> ref = dense_reference(scene, tape, formula, steps, cache, ref_seconds, cached);
+      const double step = 2.0 / steps;
+      ErrorReport e = measure(render_depth(scene, threads), ref, tol, step);
+
+      const auto& s = t_zn.stats;
+      const double px = double(s.pixels);
+      std::printf("\n(a) gyroid_sphere.json, %dx%d, tolerance %.6g (tape of %zu instructions)\n", res, res, tol, tape.size());
+      std::printf("  | | median ms | min ms | max ms | runs |\n  |---|---:|---:|---:|---:|\n");
+      std::printf("  | barcast, Z and N only | %.1f | %.1f | %.1f | %zu |\n", t_zn.median, t_zn.min, t_zn.max, t_zn.ms.size());
+      std::printf("  | barcast, all AOVs shaded | %.1f | %.1f | %.1f | %zu |\n", t_full.median, t_full.min, t_full.max,
+                  t_full.ms.size());
+      std::printf("  | libfive (quoted from the issue, not run here) | 174.5 | | | |\n");
+      std::printf("  | fidget 0.5.1 VM (quoted from the issue, not run here) | 354 | | | |\n");
+      std::printf("  | target (issue 3) | <= 40 | | | |\n");
+      std::printf("  Z and N run: %llu hit px; bar tests %llu (%.3f/px), depth steps %llu (%.2f/px), point evals %llu "
+                  "(%.2f/px), bars culled %llu, mean tape length %.1f\n",
+                  (unsigned long long)s.hit_pixels, (unsigned long long)s.bar_tests, s.bar_tests / px,
+                  (unsigned long long)s.depth_steps, s.depth_steps / px, (unsigned long long)s.point_evals,
+                  s.point_evals / px, (unsigned long long)s.bars_culled, s.mean_tape_length());
+      std::printf("  mean tape length by bar size:");
+      for (auto [size, len] : s.tape_length_by_bar_size) std::printf(" %d:%.1f", size, len);
+      std::printf("\n  depth error against the dense reference (%d steps of %.3g over the view depth, bisected; %s):\n", steps,
+                  step, cached ? ("cached in " + cache).c_str() : ("computed in " + std::to_string(ref_seconds) + " s").c_str());
+      std::printf("    compared %llu hit px: mean %.3g, p99 %.3g, max %.3g; beyond tol + step %llu; missed %llu, extra %llu; "
+                  "excluded: %llu grazes, %llu slivers (reference: %llu hits, %llu misses)\n",
+                  (unsigned long long)e.compared, e.mean, e.p99, e.max, (unsigned long long)e.beyond,
+                  (unsigned long long)e.missed, (unsigned long long)e.extra, (unsigned long long)e.grazes,
+                  (unsigned long long)e.slivers, (unsigned long long)e.ref_hits, (unsigned long long)e.ref_misses);
+      std::printf("  target <= 40 ms: %s (%.1fx the target; libfive's 174.5 ms is %.1fx faster)\n",
+                  t_zn.median <= 40 ? "met" : "NOT met", t_zn.median / 40, t_zn.median / 174.5);
+      out["gyroid"] = {{"scene", path}, {"tolerance", tol}, {"tape_instructions", tape.size()},
+                       {"z_and_n", to_json(t_zn)}, {"shaded", to_json(t_full)},
+                       {"reference", {{"steps", steps}, {"step", step}, {"cache", cache}, {"cached", cached},
+                                      {"seconds", ref_seconds}}},
+                       {"depth_error", to_json(e)},
+                       {"quoted", {{"libfive_ms", 174.5}, {"fidget_0_5_1_vm_ms", 354}, {"target_ms", 40}}}};
+    }
+
+    if (!no_spheres) {
+      // ---- (b) 1000 spheres: one formula vs sphere objects ----
+      const std::string path = data + "/scenes/spheres1000.json";
+      json doc = read_json(path);
+      doc["image"] = {{"width", res}, {"height", res}};
+      std::vector<Sphere> spheres = spheres_of(doc);
+      const std::string formula = spheres_formula(spheres);
+      json edoc = doc;
+      edoc["objects"] = json::array({{{"type", "expression"}, {"formula", formula}}});
+      barcast::Scene objects = barcast::parse_scene(doc, path);
+      const double l0 = now_seconds();
+      barcast::Scene expression = barcast::parse_scene(edoc, "spheres1000 as one formula");
+      const double parse_s = now_seconds() - l0;
+      const size_t tape_len = ex::parse(formula, {}, "spheres").size();
+      // These timed renders also write the double-precision depth (one more channel), compared below:
+      // the formula's render takes minutes, so it is not repeated for the depth.
+      Timing to = time_render(objects, threads, runs, {}, budget, true);
+      Timing te = time_render(expression, threads, runs, {}, budget, true);
+      const std::vector<double>&zo = to.depth, &ze = te.depth;
+      double max_dz = 0;
+      uint64_t mask_diff = 0, both = 0;
+      for (size_t k = 0; k < zo.size(); ++k) {
+        bool ho = std::isfinite(zo[k]), he = std::isfinite(ze[k]);
+        if (ho != he) { ++mask_diff; continue; }
+        if (ho) ++both, max_dz = std::max(max_dz, std::fabs(zo[k] - ze[k]));
+      }
+      const double ratio = te.median / to.median;
+      std::printf("\n(b) spheres1000.json's %zu spheres, %dx%d, all AOVs shaded: one formula (%zu characters, tape of %zu "
+                  "instructions, parsed in %.3f s) against %zu sphere objects\n",
+                  spheres.size(), res, res, formula.size(), tape_len, parse_s, spheres.size());
+      std::printf("  | | median ms | min ms | runs | bar tests/px | depth steps/px | point evals/px | mean tape length |\n"
+                  "  |---|---:|---:|---:|---:|---:|---:|---:|\n");
+      for (const auto* t : {&to, &te}) {
+        const auto& s = t->stats;
+        const double px = double(s.pixels);
+        std::printf("  | %s | %.1f | %.1f | %zu | %.3f | %.2f | %.2f | %.1f |\n", t == &to ? "sphere objects" : "one formula",
+                    t->median, t->min, t->ms.size(), s.bar_tests / px, s.depth_steps / px, s.point_evals / px,
+                    s.mean_tape_length());
+      }
+      std::printf("  formula / objects: %.1fx (target <= 2x: %s)\n", ratio, ratio <= 2 ? "met" : "NOT met");
+      std::printf("  formula's mean tape length by bar size:");
+      for (auto [size, len] : te.stats.tape_length_by_bar_size) std::printf(" %d:%.1f", size, len);
+      std::printf("\n  objects' mean tape length by bar size:");
+      for (auto [size, len] : to.stats.tape_length_by_bar_size) std::printf(" %d:%.1f", size, len);
+      std::printf("\n  Z: %llu px hit by both, max |Z_formula - Z_objects| %.3g (tolerance %.3g); %llu px hit by one only\n",
+                  (unsigned long long)both, max_dz, objects.tolerance, (unsigned long long)mask_diff);
+      out["spheres1000"] = {{"spheres", spheres.size()}, {"formula_characters", formula.size()},
+                            {"formula_tape_instructions", tape_len}, {"parse_seconds", parse_s},
+                            {"objects", to_json(to)}, {"formula", to_json(te)}, {"ratio", ratio},
+                            {"max_z_difference", max_dz}, {"pixels_hit_by_one_only", mask_diff}, {"target_ratio", 2}};
+    }
+
+    out["machine"]["loadavg_after"] = loadavg();
+    out["wall_seconds"] = now_seconds() - t_begin;
+    std::printf("\nload average after: %s; bench wall time %.1f s\n", loadavg().c_str(), now_seconds() - t_begin);
+    if (!json_path.empty()) {
+      std::ofstream f(json_path);
+      f << out.dump(1) << "\n";
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_expr: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,770 @@
+// Expression objects rendered (issue 3): an expression sphere against the quadric sphere, in CSG and
+// under transforms against the equivalent all-quadric scenes, the gyroid-in-sphere against a dense
+// reference march, thin features, NaN and domain errors, determinism, tape pruning of a 1000-sphere
+// formula, and the scene errors of expression objects.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <glm/geometric.hpp>
+#include <nlohmann/json.hpp>
+#include <tbb/parallel_for.h>
+
+#include "barcast/camera.h"
+#include "barcast/error.h"
+#include "barcast/expr_eval.h"
+#include "barcast/expr_parse.h"
+#include "barcast/expr_tape.h"
+#include "barcast/renderer.h"
+#include "barcast/scene_json.h"
+
+using nlohmann::json;
+namespace ex = barcast::expr;
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kTol = 2.0 / 1024;
+
+json ortho() {
+  return {{"type", "orthographic"}, {"position", {0, 0, 1}}, {"look_at", {0, 0, 0}}, {"height", 2}, {"near", 0}, {"far", 2}};
+}
+// Eye at distance 4 on +z, the plane through the origin spanning [-1,1] (as bench_render's perspective views).
+json persp() {
+  return {{"type", "perspective"}, {"position", {0, 0, 4}}, {"look_at", {0, 0, 0}},
+          {"fov", 2 * std::atan(0.25) * 180 / M_PI}, {"near", 2}, {"far", 6}};
+}
+
+json scene(const json& camera, int w, int h, const json& objects, double tol = kTol) {
+  return {{"image", {{"width", w}, {"height", h}}}, {"tolerance", tol}, {"camera", camera},
+          {"lights", json::array({{{"type", "directional"}, {"direction", {-1, -1, -2}}}})}, {"objects", objects}};
+}
+
+struct Rendered {
+  barcast::Scene scene;
+  barcast::FrameBuffer fb;
+  barcast::RenderStats stats;
+  barcast::View view() const { return barcast::View(scene.camera, scene.width, scene.height); }
+  bool hit(size_t k) const { return std::isfinite(fb.depth[k]); }
+};
+
+Rendered render(const json& doc, int threads = 2) {
+  Rendered r;
+  r.scene = barcast::parse_scene(doc, "test");
+  barcast::RenderOptions o;
+  o.threads = threads;
+  o.double_depth = true;
+  r.fb = barcast::render(r.scene, o, &r.stats);
+  return r;
+}
+
+bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+/// A pixel's world ray: point(t) = o + t d (d unit), visible for t in [t0, t1], Z = z_offset + t.
+struct Ray {
+  glm::dvec3 o, d;
+  double t0, t1, z_offset;
+  glm::dvec3 at(double t) const { return o + t * d; }
+};
+
+Ray pixel_ray(const barcast::View& view, int i, int j) {
+  Ray r;
+  view.pixel_ray(i, j, r.o, r.d);
+  const barcast::Camera& cam = view.camera();
+  if (view.perspective()) {
+    double c = glm::dot(r.d, glm::normalize(cam.look_at - cam.position));
+    r.t0 = cam.near / c, r.t1 = cam.far / c, r.z_offset = 0;
+  } else {
+    r.t0 = 0, r.t1 = cam.far - cam.near, r.z_offset = cam.near;
+  }
+  return r;
+}
+
+struct Sphere {
+  glm::dvec3 c;
+  double r;
+};
+
+/// The first t in [t0, t1] inside sphere s (radius + grow) on the ray, or +inf. Long double.
+double sphere_entry(const Sphere& s, const Ray& ray, double grow = 0) {
+  long double oc[3] = {(long double)ray.o.x - s.c.x, (long double)ray.o.y - s.c.y, (long double)ray.o.z - s.c.z};
+  long double d[3] = {ray.d.x, ray.d.y, ray.d.z};
+  long double r = (long double)s.r + grow;
+  long double a = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+  long double b = oc[0] * d[0] + oc[1] * d[1] + oc[2] * d[2];
+  long double c = oc[0] * oc[0] + oc[1] * oc[1] + oc[2] * oc[2] - r * r;
+  long double disc = b * b - a * c;
+  if (disc < 0) return kInf;
+  long double q = std::sqrt(disc);
+  long double t_in = (-b - q) / a, t_out = (-b + q) / a;
+  if (t_out < ray.t0 || t_in > ray.t1) return kInf;
+  return double(std::max<long double>(t_in, ray.t0));
+}
+
+/// Per-pixel comparison of an expression render with the same shape made of sphere objects and with
+/// the exact union of `spheres`. A pixel is grazing (decided by the tolerance, excluded) when some
+/// sphere, grown and shrunk by the tolerance, gives different hit answers on its ray in front of the
+/// exact hit (or anywhere, on a miss).
+struct SphereComparison {
+  int pixels = 0, hits = 0, grazing = 0, mask_mismatch = 0, z_bad = 0, normal_bad = 0, creases = 0;
+  double max_z_error = 0, max_z_diff = 0, min_normal_dot = 1;
+};
+
+SphereComparison compare_spheres(const Rendered& e, const Rendered& q, const std::vector<Sphere>& spheres, double tol) {
+  SphereComparison c;
+  barcast::View view = e.view();
+  for (int j = 0; j < view.height(); ++j)
+    for (int i = 0; i < view.width(); ++i) {
+      size_t k = e.fb.index(i, j);
+      Ray ray = pixel_ray(view, i, j);
+      double exact = kInf, second = kInf;  // the nearest entry, and the next sphere's
+      for (const Sphere& s : spheres) {
+        double t = sphere_entry(s, ray);
+        if (t < exact) second = exact, exact = t;
+        else second = std::min(second, t);
+      }
+      bool grazing = false;
+      for (const Sphere& s : spheres) {
+        double grown = sphere_entry(s, ray, tol), shrunk = sphere_entry(s, ray, -tol);
+        if (std::isfinite(grown) != std::isfinite(shrunk) && grown <= exact + tol) grazing = true;
+      }
+      ++c.pixels;
+      if (grazing) {
+        ++c.grazing;
+        continue;
+      }
+      const bool he = e.hit(k), hq = q.hit(k), hx = std::isfinite(exact);
+      if (he != hx || hq != hx) {
+        ++c.mask_mismatch;
+        continue;
+      }
+      if (!hx) continue;
+      ++c.hits;
+      const double ze = ray.z_offset + exact;
+      double err = std::fabs(e.fb.depth[k] - ze), diff = std::fabs(e.fb.depth[k] - q.fb.depth[k]);
+      c.max_z_error = std::max(c.max_z_error, err), c.max_z_diff = std::max(c.max_z_diff, diff);
+      if (err > tol * (1 + 1e-9) || diff > 2 * tol * (1 + 1e-9)) ++c.z_bad;
+      // Where two spheres' entries are within two tolerances (their crease), either may be hit.
+      if (second - exact <= 2 * tol) {
+        ++c.creases;
+        continue;
+      }
+      glm::dvec3 ne(e.fb.nx[k], e.fb.ny[k], e.fb.nz[k]), nq(q.fb.nx[k], q.fb.ny[k], q.fb.nz[k]);
+      double dot = glm::dot(ne, nq);
+      c.min_normal_dot = std::min(c.min_normal_dot, dot);
+      if (!(dot > 0.999)) ++c.normal_bad;
+    }
+  return c;
+}
+
+void print(const char* what, const SphereComparison& c) {
+  std::printf("%s: %d px, %d hits compared, %d grazing excluded, mask mismatches %d, max |Z-exact| %.3g, max |Z-Zq| %.3g, "
+              "min normal dot %.6f (%d crease pixels not compared)\n",
+              what, c.pixels, c.hits, c.grazing, c.mask_mismatch, c.max_z_error, c.max_z_diff, c.min_normal_dot, c.creases);
+}
+
+/// Hit mask and Z of an expression render against the equivalent quadric scene. Grazing pixels are
+/// those where the quadric scene with its surfaces moved out (`grown`) and in (`shrunk`) by the
+/// tolerance disagrees about hit/miss, or where their depths jump (> 0.1: one of them grazes a
+/// feature the other does not see); the rest must agree in hit/miss and be within 2 tolerances in Z.
+struct SceneComparison {
+  int pixels = 0, hits = 0, grazing = 0, mask_mismatch = 0, z_bad = 0, normal_bad = 0, edges = 0;
+  double max_z_diff = 0;
+};
+
+SceneComparison compare_scenes(const Rendered& e, const Rendered& q, const Rendered& grown, const Rendered& shrunk, double tol) {
+  SceneComparison c;
+  for (size_t k = 0; k < e.fb.depth.size(); ++k) {
+    ++c.pixels;
+    bool hg = grown.hit(k), hs = shrunk.hit(k);
+    if (hg != hs || (hg && std::fabs(grown.fb.depth[k] - shrunk.fb.depth[k]) > 0.1)) {
+      ++c.grazing;
+      continue;
+    }
+    if (e.hit(k) != hg || q.hit(k) != hg) {
+      ++c.mask_mismatch;
+      continue;
+    }
+    if (!hg) continue;
+    ++c.hits;
+    double diff = std::fabs(e.fb.depth[k] - q.fb.depth[k]);
+    c.max_z_diff = std::max(c.max_z_diff, diff);
+    if (diff > 2 * tol * (1 + 1e-9)) ++c.z_bad;
+    // Near a CSG edge either face may be hit within the tolerance: normals are compared where the
+    // quadric scene and its grown and shrunk versions all see the same face (their normals agree).
+    auto normal = [k](const Rendered& r) { return glm::dvec3(r.fb.nx[k], r.fb.ny[k], r.fb.nz[k]); };
+    if (glm::dot(normal(q), normal(grown)) < 0.999 || glm::dot(normal(q), normal(shrunk)) < 0.999) {
+      ++c.edges;
+      continue;
+    }
+    if (!(glm::dot(normal(e), normal(q)) > 0.999)) ++c.normal_bad;
+  }
+  return c;
+}
+
+void expect_no_nan(const barcast::FrameBuffer& fb, const char* what) {
+  int nan = 0;
+  for (auto ch : {&barcast::FrameBuffer::r, &barcast::FrameBuffer::g, &barcast::FrameBuffer::b, &barcast::FrameBuffer::a,
+                  &barcast::FrameBuffer::z, &barcast::FrameBuffer::nx, &barcast::FrameBuffer::ny, &barcast::FrameBuffer::nz,
+                  &barcast::FrameBuffer::px, &barcast::FrameBuffer::py, &barcast::FrameBuffer::pz, &barcast::FrameBuffer::id}) {
+    EXPECT_EQ((fb.*ch).size(), size_t(fb.width) * size_t(fb.height)) << what;
+    for (float v : fb.*ch) nan += std::isnan(v);
+  }
+  for (double v : fb.depth) nan += std::isnan(v);
+  EXPECT_EQ(nan, 0) << what << ": NaN values in the frame";
+}
+
+std::string error_of(const json& doc, const std::string& source = "scene.json") {
+  try {
+    barcast::parse_scene(doc, source);
+  } catch (const barcast::Error& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+json sphere_expr(double r, const char* inside = "negative") {
+  char f[128];
+  std::snprintf(f, sizeof f, "sqrt(x^2+y^2+z^2) - %.17g", r);
+  return {{"type", "expression"}, {"formula", f}, {"inside", inside}};
+}
+
+}  // namespace
+
+// --------------------------------------------------------------- expression sphere = quadric sphere ---
+
+TEST(RenderExpr, SphereEqualsQuadricSphere) {
+  for (const json& cam : {ortho(), persp()}) {
+    const bool perspective = cam["type"] == "perspective";
+    json e = scene(cam, 96, 80, json::array({sphere_expr(0.5)}));
+    json q = scene(cam, 96, 80, json::array({{{"type", "sphere"}, {"radius", 0.5}}}));
+    Rendered re = render(e), rq = render(q);
+    SphereComparison c = compare_spheres(re, rq, {{{0, 0, 0}, 0.5}}, kTol);
+    print(perspective ? "expression sphere, perspective" : "expression sphere, orthographic", c);
+    EXPECT_GT(c.hits, 1000);
+    EXPECT_EQ(c.mask_mismatch, 0);
+    EXPECT_EQ(c.z_bad, 0);
+    EXPECT_EQ(c.normal_bad, 0);
+    EXPECT_LT(c.grazing, 60);  // the silhouette ring only
+    EXPECT_EQ(re.stats.hit_pixels, size_t(std::count_if(re.fb.depth.begin(), re.fb.depth.end(),
+                                                        [](double z) { return std::isfinite(z); })));
+  }
+}
+
+TEST(RenderExpr, InsideConventionsAndVmFileAgree) {
+  // The same sphere written positive-inside, negative-inside, with defines, and as a fidget .vm file
+  // (negative inside by default): the same image.
+  std::string vm = ::testing::TempDir() + "render_expr_sphere.vm";
+  {
+    std::ofstream f(vm);
+    f << "# sphere of radius 0.5, fidget convention\n_0 var-x\n_1 var-y\n_2 var-z\n_3 square _0\n_4 square _1\n"
+         "_5 square _2\n_6 add _3 _4\n_7 add _6 _5\n_8 sqrt _7\n_9 const 0.5\n_a sub _8 _9\n";
+  }
+  json variants = json::array({
+      sphere_expr(0.5),
+      {{"type", "expression"}, {"formula", "0.5 - sqrt(x^2+y^2+z^2)"}},
+      {{"type", "expression"}, {"formula", "r - sqrt(rr)"}, {"define", {{"rr", "x^2+y^2+z^2"}, {"r", "0.5"}}}, {"inside", "positive"}},
+      {{"type", "expression"}, {"file", vm}},
+  });
+  Rendered first = render(scene(ortho(), 64, 64, json::array({variants[0]})));
+  EXPECT_GT(first.stats.hit_pixels, 700u);  // pi (0.5 * 32)^2 = 804
+  for (size_t v = 1; v < variants.size(); ++v) {
+    Rendered r = render(scene(ortho(), 64, 64, json::array({variants[v]})));
+    EXPECT_EQ(r.stats.hit_pixels, first.stats.hit_pixels) << variants[v].dump();
+    for (size_t k = 0; k < r.fb.depth.size(); ++k) {
+      ASSERT_EQ(r.hit(k), first.hit(k)) << variants[v].dump() << " pixel " << k;
+      if (r.hit(k)) ASSERT_NEAR(r.fb.depth[k], first.fb.depth[k], 2 * kTol) << variants[v].dump() << " pixel " << k;
+    }
+  }
+  // The wrong convention is the complement: everything outside the ball, so the frame is full.
+  Rendered inverted = render(scene(ortho(), 64, 64, json::array({sphere_expr(0.5, "positive")})));
+  EXPECT_EQ(inverted.stats.hit_pixels, 64u * 64u);
+  std::remove(vm.c_str());
+}
+
+// ------------------------------------------------------------------------------------------ CSG ---
+
+TEST(RenderExpr, CsgWithQuadricsAndTransforms) {
+  // Each case: the scene with expressions, and the all-quadric scene as a function of an offset
+  // `grow` of its surfaces (0 for the comparison, +-tolerance to find the grazing pixels).
+  struct Case {
+    const char* name;
+    json with_expr;
+    std::function<json(double grow)> quadric;
+  };
+  auto sph = [](double r, std::array<double, 3> c) { return json{{"type", "sphere"}, {"radius", r}, {"center", c}}; };
+  auto cyl = [](double r) { return json{{"type", "cylinder"}, {"axis", {0, 0, 1}}, {"radius", r}}; };
+  const json tf = {{"rotate", {30, 45, 10}}, {"scale", {1, 0.6, 0.8}}, {"translate", {0.1, -0.1, 0}}};
+  std::vector<Case> cases = {
+      {"union of an expression sphere and a quadric sphere",
+       json::array({{{"type", "union"}, {"children", json::array({
+           {{"type", "expression"}, {"formula", "0.4 - sqrt((x+0.3)^2 + y^2 + z^2)"}},
+           sph(0.4, {0.3, 0.1, -0.2})})}}}),
+       [&](double g) { return json::array({{{"type", "union"}, {"children", json::array({
+           sph(0.4 + g, {-0.3, 0, 0}), sph(0.4 + g, {0.3, 0.1, -0.2})})}}}); }},
+      {"expression sphere minus a quadric cylinder",
+       json::array({{{"type", "difference"}, {"children", json::array({sphere_expr(0.8), cyl(0.25)})}}}),
+       [&](double g) { return json::array({{{"type", "difference"}, {"children", json::array({
+           sph(0.8 + g, {0, 0, 0}), cyl(0.25 - g)})}}}); }},
+      {"quadric sphere minus an expression cylinder, intersected with an expression half space",
+       json::array({{{"type", "intersection"}, {"children", json::array({
+           {{"type", "difference"}, {"children", json::array({
+               sph(0.8, {0, 0, 0}),
+               {{"type", "expression"}, {"formula", "sqrt(x^2+y^2) - 0.25"}, {"inside", "negative"}}})}},
+           {{"type", "expression"}, {"formula", "0.3 - y"}}})}}}),
+       [&](double g) { return json::array({{{"type", "intersection"}, {"children", json::array({
+           {{"type", "difference"}, {"children", json::array({sph(0.8 + g, {0, 0, 0}), cyl(0.25 - g)})}},
+           {{"type", "half_space"}, {"normal", {0, 1, 0}}, {"point", {0, 0.3 + g, 0}}}})}}}); }},
+      {"expression sphere under a rotate/scale/translate transform (an ellipsoid)",
+       json::array({{{"type", "group"}, {"transform", tf}, {"children", json::array({sphere_expr(0.7)})}}}),
+       [&](double g) { return json::array({{{"type", "group"}, {"transform", tf}, {"children", json::array({
+           sph(0.7 + g / 0.6, {0, 0, 0})})}}}); }},
+      {"transform on the expression leaf itself, in a union with a quadric",
+       json::array({{{"type", "union"}, {"children", json::array({
+           {{"type", "expression"}, {"formula", "0.3 - sqrt(x^2 + y^2 + z^2)"},
+            {"transform", {{"translate", {-0.4, 0.2, 0.1}}, {"scale", {1.5, 1, 0.5}}}}},
+           sph(0.3, {0.4, -0.2, 0})})}}}),
+       [&](double g) { return json::array({{{"type", "union"}, {"children", json::array({
+           {{"type", "sphere"}, {"radius", 0.3 + g / 0.5}, {"transform", {{"translate", {-0.4, 0.2, 0.1}}, {"scale", {1.5, 1, 0.5}}}}},
+           sph(0.3 + g, {0.4, -0.2, 0})})}}}); }},
+  };
+  for (const Case& cs : cases)
+    for (const json& cam : {ortho(), persp()}) {
+      Rendered e = render(scene(cam, 96, 96, cs.with_expr));
+      Rendered q = render(scene(cam, 96, 96, cs.quadric(0)));
+      Rendered g = render(scene(cam, 96, 96, cs.quadric(kTol)));
+      Rendered s = render(scene(cam, 96, 96, cs.quadric(-kTol)));
+      SceneComparison c = compare_scenes(e, q, g, s, kTol);
+      std::printf("%s (%s): %d hits compared, %d grazing excluded, mask mismatches %d, Z beyond 2 tol %d, "
+                  "max |dZ| %.3g, normals off %d (%d edge pixels not compared)\n",
+                  cs.name, cam["type"].get<std::string>().c_str(), c.hits, c.grazing, c.mask_mismatch, c.z_bad,
+                  c.max_z_diff, c.normal_bad, c.edges);
+      EXPECT_GT(c.hits, 800) << cs.name;
+      EXPECT_LT(c.grazing, c.pixels / 20) << cs.name;
+      EXPECT_EQ(c.mask_mismatch, 0) << cs.name;
+      EXPECT_EQ(c.z_bad, 0) << cs.name;
+      EXPECT_EQ(c.normal_bad, 0) << cs.name;
+    }
+}
+
+// ------------------------------------------------------------- gyroid against a dense reference ---
+
+namespace {
+
+/// The reference for one pixel: values of the scene's own expression tape (positive inside) at
+/// `steps` points evenly over the view depth (only those inside the bounding ball of radius `ball`,
+/// outside which the formula is certainly outside), the first sign change bisected to 1e-15.
+///
+/// Both this march and the renderer can miss an inside sliver shorter than their resolution along
+/// the ray (a step here, about tolerance / 64 for the renderer's thin-feature search), so the
+/// reference is ambiguous where such a sliver may decide the first hit:
+///  - graze: before the first inside sample (or anywhere on a ray with none) the samples have a
+///    local maximum within two steps of the surface, f + 2 step |grad f| >= 0 (first order): the ray
+///    passes a tangency it may or may not touch between samples;
+///  - sliver: the first inside run is a single sample, which the renderer's search may step over.
+/// On every other ray the reference's answer is unique at this resolution: a miss must be a miss,
+/// and a hit must be within tolerance + step of the bisected crossing.
+struct RefPixel {
+  enum Kind : uint8_t { Miss, Hit, Graze, Sliver } kind = Miss;
+  double z = kInf;  ///< Z of the reference hit
+};
+
+struct DenseReference {
+  const ex::Tape& tape;
+  double lipschitz;  ///< bound of |grad f|: gradients are computed only where f >= -2 step lipschitz
+  int steps;
+  double ball;
+
+  RefPixel pixel(const Ray& ray) const {
+    const size_t B = ex::kBatchBlock;
+    std::vector<double> scratch, xs(B), ys(B), zs(B), fs(B);
+    std::vector<ex::Gradient> gs;
+    RefPixel out;
+    const double dt = (ray.t1 - ray.t0) / steps, near = 2 * dt;
+    auto value = [&](double t) {
+      glm::dvec3 p = ray.at(t);
+      return ex::eval(tape, p.x, p.y, p.z, scratch);
+    };
+    auto near_surface = [&](double t, double f) {
+      if (!(f >= -near * lipschitz)) return false;  // (NaN: not near)
+      glm::dvec3 p = ray.at(t);
+      ex::Gradient g = ex::eval_gradient(tape, p.x, p.y, p.z, gs);
+      return f + near * std::sqrt(g.dx * g.dx + g.dy * g.dy + g.dz * g.dz) >= 0;
+    };
+    const double b = glm::dot(ray.o, ray.d), c = glm::dot(ray.o, ray.o) - (ball + near) * (ball + near);
+    if (b * b - c < 0) return out;
+    const double ta = std::max(ray.t0, -b - std::sqrt(b * b - c)), tb = std::min(ray.t1, -b + std::sqrt(b * b - c));
+    if (ta >= tb) return out;
+    const int k0 = std::max(0, int(std::floor((ta - ray.t0) / dt)) - 1);
+    const int k1 = std::min(steps, int(std::ceil((tb - ray.t0) / dt)) + 1);
+    double f2 = -kInf, f1 = -kInf;  // values at k - 2 and k - 1 (NaN read as -inf: outside, never near)
+    int entry = -1;
+    for (int kb = k0; kb <= k1; kb += int(B)) {
+      const int n = std::min(int(B), k1 + 1 - kb);
+      for (int l = 0; l < n; ++l) {
+        glm::dvec3 p = ray.at(ray.t0 + (kb + l) * dt);
+        xs[size_t(l)] = p.x, ys[size_t(l)] = p.y, zs[size_t(l)] = p.z;
+      }
+      ex::eval_batch(tape, xs.data(), ys.data(), zs.data(), size_t(n), fs.data(), scratch);
+      for (int l = 0; l < n; ++l) {
+        const int k = kb + l;
+        const double f = fs[size_t(l)] != fs[size_t(l)] ? -kInf : fs[size_t(l)];
+        if (entry >= 0) {  // the sample after the first inside one
+          if (!(f >= 0)) {
+            out.kind = RefPixel::Sliver;
+            return out;
+          }
+          double lo = ray.t0 + (entry - 1) * dt, hi = ray.t0 + entry * dt;
+          for (int it = 0; it < 80 && hi - lo > 1e-15; ++it) {
+            double mid = 0.5 * (lo + hi);
+            (value(mid) >= 0 ? hi : lo) = mid;
+          }
+          out.kind = RefPixel::Hit;
+          out.z = ray.z_offset + hi;
+          return out;
+        }
+        if (f1 >= f2 && f1 >= f && f1 < 0 && near_surface(ray.t0 + (k - 1) * dt, f1)) {
+          out.kind = RefPixel::Graze;
+          return out;
+        }
+        if (f >= 0) entry = k;
+        f2 = f1, f1 = f;
+      }
+    }
+    if (entry >= 0) out.kind = RefPixel::Sliver;  // (the span ended right after it)
+    return out;
+  }
+};
+
+json gyroid_doc() {
+  std::ifstream in(std::string(BARCAST_SOURCE_DATA_DIR) + "/scenes/gyroid_sphere.json");
+  return json::parse(in);
+}
+
+}  // namespace
+
+TEST(RenderExpr, GyroidMatchesDenseReference) {
+  json doc = gyroid_doc();
+  const int n = 128;
+  doc["image"] = {{"width", n}, {"height", n}};
+  const double tol = doc["tolerance"].get<double>();
+  Rendered r = render(doc);
+  // The renderer's own tape (parse, then negated: the scene's formula is negative inside).
+  ex::Tape tape = ex::negated(ex::parse(doc["objects"][0]["formula"].get<std::string>(), {}, "gyroid"));
+  const int steps = 20000;
+  // |grad f| <= 50: the sphere part has 1, the gyroid part at most 3 terms * 10 sqrt(2) = 42.4.
+  DenseReference ref{tape, 50, steps, 0.9};
+  barcast::View view = r.view();
+  std::vector<RefPixel> px(size_t(n) * n);
+  tbb::parallel_for(0, n * n, [&](int k) { px[size_t(k)] = ref.pixel(pixel_ray(view, k % n, k / n)); });
+  const double step = 2.0 / steps;
+  int hits = 0, misses = 0, grazes = 0, slivers = 0, mask_mismatch = 0, z_bad = 0;
+  double max_err = 0;
+  for (int k = 0; k < n * n; ++k) {
+    const RefPixel& p = px[size_t(k)];
+    if (p.kind == RefPixel::Graze || p.kind == RefPixel::Sliver) {
+      ++(p.kind == RefPixel::Graze ? grazes : slivers);
+      continue;
+    }
+    const bool rh = r.hit(size_t(k));
+    if (rh != (p.kind == RefPixel::Hit)) {
+      ++mask_mismatch;
+      std::printf("mismatch at pixel (%d, %d): render %s (Z %.6f), reference %s\n", k % n, k / n, rh ? "hit" : "miss",
+                  r.fb.depth[size_t(k)], rh ? "miss" : "hit");
+      continue;
+    }
+    if (!rh) {
+      ++misses;
+      continue;
+    }
+    ++hits;
+    double err = std::fabs(r.fb.depth[size_t(k)] - p.z);
+    max_err = std::max(max_err, err);
+    if (err > tol + step) {
+      ++z_bad;
+      std::printf("Z off at pixel (%d, %d): render %.6f, reference %.6f\n", k % n, k / n, r.fb.depth[size_t(k)], p.z);
+    }
+  }
+  std::printf("gyroid %dx%d: %d hits, %d misses, excluded %d grazes + %d slivers, %d mask mismatches, %d Z beyond "
+              "tol + step, max |Z - Zref| %.3g (tol %.3g, step %.3g)\n",
+              n, n, hits, misses, grazes, slivers, mask_mismatch, z_bad, max_err, tol, step);
+  EXPECT_GT(hits, n * n / 2);
+  EXPECT_GT(misses, n * n / 8);
+  EXPECT_LT(grazes + slivers, n * n / 200);
+  EXPECT_EQ(mask_mismatch, 0);
+  EXPECT_EQ(z_bad, 0);
+}
+
+// ------------------------------------------------------------------------------ thin features ---
+
+TEST(RenderExpr, ThinFeaturesAreNeverMissed) {
+  // Tilted slabs (normal (0.6, 0, 0.8)) crossing every ray of the view: 0.025 thick along the ray for
+  // the first, 0.0025 for the second. A point march at the tolerance (0.1 in the first case) steps
+  // over them on most rays; the bar tests and the depth search are conservative, so every pixel
+  // hits, at the slab's front within the tolerance.
+  struct Case {
+    const char* formula;
+    double half, tol;
+  };
+  for (const Case& cs : {Case{"0.01 - abs(0.6*x + 0.8*z)", 0.01, 0.1}, Case{"0.01 - abs(0.6*x + 0.8*z)", 0.01, kTol},
+                         Case{"0.001 - abs(0.6*x + 0.8*z)", 0.001, kTol}, Case{"0.001 - abs(0.6*x + 0.8*z)", 0.001, 0.05}}) {
+    Rendered r = render(scene(ortho(), 128, 128, json::array({{{"type", "expression"}, {"formula", cs.formula}}}), cs.tol));
+    barcast::View view = r.view();
+    int missed = 0, z_bad = 0;
+    double max_err = 0;
+    for (int j = 0; j < 128; ++j)
+      for (int i = 0; i < 128; ++i) {
+        size_t k = r.fb.index(i, j);
+        if (!r.hit(k)) {
+          ++missed;
+          continue;
+        }
+        // Entry from z = +1 downwards where 0.6 x + 0.8 z falls to +half.
+        double z = (cs.half - 0.6 * view.pixel_x(i)) / 0.8;
+        double err = std::fabs(r.fb.depth[k] - (1 - z));
+        max_err = std::max(max_err, err);
+        z_bad += err > cs.tol;
+      }
+    std::printf("%s at tolerance %g: %d of %d pixels missed, max Z error %.3g\n", cs.formula, cs.tol, missed, 128 * 128, max_err);
+    EXPECT_EQ(missed, 0) << cs.formula << " tol " << cs.tol;
+    EXPECT_EQ(z_bad, 0) << cs.formula << " tol " << cs.tol;
+  }
+}
+
+// --------------------------------------------------------------------------- NaN and domains ---
+
+TEST(RenderExpr, DomainErrorsGiveNoNaNAndTheRightPixels) {
+  // A coarse tolerance: where the formula is NaN on a whole ray, every depth slab is undecided (see
+  // the report printed below), so the cost of a NaN ray grows with depth / tolerance.
+  const int n = 32;
+  const double tol = 1.0 / 64;
+  // (formula, expected hit for the ortho ray through pixel centre (x, y) along z in [-1, 1]);
+  // pixel centres are odd multiples of 1/64, never on these boundaries.
+  struct Case {
+    const char* formula;
+    std::function<bool(double x, double y)> hit;
+  };
+  std::vector<Case> cases = {
+      // NaN outside the ball, >= 0 inside it.
+      {"sqrt(0.25 - x^2 - y^2 - z^2)", [](double x, double y) { return x * x + y * y <= 0.25; }},
+      // NaN for x < 0, -inf at 0, inside for x >= 0.5.
+      {"log(2*x)", [](double x, double) { return x >= 0.5; }},
+      // +-inf across x = 0: inside only for 0 < x <= 0.25.
+      {"1/x - 4", [](double x, double) { return x > 0 && x <= 0.25; }},
+      // NaN where x < 0 inside a CSG union with a finite object.
+      // Max propagates NaN: where x < 0 the union is NaN (outside), even inside the small ball.
+      {"max(sqrt(x) - 0.7, 0.3 - sqrt(x^2 + y^2 + z^2))",
+       [](double x, double y) { return x >= 0.49 || (x >= 0 && x * x + y * y <= 0.09); }},
+      // Everywhere NaN: nothing is inside.
+      {"sqrt(-1 - x^2)", [](double, double) { return false; }},
+      // log of a negative everywhere except a small cylinder.
+      {"log(0.04 - x^2 - y^2) - log(0.04)", [](double x, double y) { return x * x + y * y <= 0; }},
+  };
+  for (const Case& cs : cases) {
+    Rendered r = render(scene(ortho(), n, n, json::array({{{"type", "expression"}, {"formula", cs.formula}}}), tol));
+    expect_no_nan(r.fb, cs.formula);
+    barcast::View view = r.view();
+    int wrong = 0, skipped = 0, hits = 0;
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        double x = view.pixel_x(i), y = view.pixel_y(j);
+        // The ball's silhouette: rays within a tolerance of it are decided by the tolerance.
+        double rr = std::sqrt(x * x + y * y);
+        if (std::fabs(rr - 0.5) < tol || std::fabs(rr - 0.3) < tol || std::fabs(x - 0.49) < tol) {
+          ++skipped;
+          continue;
+        }
+        bool h = r.hit(r.fb.index(i, j));
+        hits += h;
+        if (h != cs.hit(x, y)) {
+          if (++wrong <= 5) std::printf("  %s: pixel (%d, %d) x=%.4f y=%.4f: %s\n", cs.formula, i, j, x, y, h ? "hit" : "miss");
+        }
+      }
+    std::printf("%s: %d hits, %d wrong, %d on a boundary skipped; %.0f depth steps per pixel, %.0f ms\n", cs.formula, hits,
+                wrong, skipped, double(r.stats.depth_steps) / (n * n), r.stats.render_seconds * 1e3);
+    EXPECT_EQ(wrong, 0) << cs.formula;
+    // Hit pixels have finite, unit normals and a point on the ray.
+    for (size_t k = 0; k < r.fb.depth.size(); ++k)
+      if (r.hit(k)) {
+        double len = std::sqrt(double(r.fb.nx[k]) * r.fb.nx[k] + double(r.fb.ny[k]) * r.fb.ny[k] + double(r.fb.nz[k]) * r.fb.nz[k]);
+        EXPECT_NEAR(len, 1.0, 1e-3) << cs.formula << " pixel " << k;
+        if (std::fabs(len - 1) > 1e-3) break;
+      }
+  }
+}
+
+TEST(RenderExpr, NaNIsOutsideUnderComplementToo) {
+  // NaN reads as "not inside" (expr_eval.h), so subtracting an expression removes only where it is
+  // inside: a sphere minus sqrt(x) - 2 (inside nowhere in view, NaN for x < 0) is the whole sphere,
+  // and the complement of that expression is everything in view.
+  const int n = 32;
+  const double tol = 1.0 / 64;
+  json diff = json::array({{{"type", "difference"}, {"children", json::array({{{"type", "sphere"}, {"radius", 0.8}},
+      {{"type", "expression"}, {"formula", "sqrt(x) - 2"}}})}}});
+  json sphere = json::array({{{"type", "sphere"}, {"radius", 0.8}}});
+  Rendered d = render(scene(ortho(), n, n, diff, tol)), s = render(scene(ortho(), n, n, sphere, tol));
+  expect_no_nan(d.fb, "difference");
+  int differ = 0;
+  for (size_t k = 0; k < d.fb.depth.size(); ++k) differ += d.hit(k) != s.hit(k);
+  std::printf("sphere minus an expression NaN for x < 0: %d of %d pixels differ from the sphere (hits %llu vs %llu)\n",
+              differ, n * n, (unsigned long long)d.stats.hit_pixels, (unsigned long long)s.stats.hit_pixels);
+  EXPECT_EQ(differ, 0);
+  json comp = json::array({{{"type", "complement"}, {"child", {{"type", "expression"}, {"formula", "sqrt(x) - 2"}}}}});
+  Rendered c = render(scene(ortho(), n, n, comp, tol));
+  expect_no_nan(c.fb, "complement");
+  std::printf("complement of an expression NaN for x < 0: %llu of %d pixels hit\n", (unsigned long long)c.stats.hit_pixels, n * n);
+  EXPECT_EQ(c.stats.hit_pixels, uint64_t(n) * n);
+  // The same where the expression is NaN on every point of the view (no bound of any bar is finite).
+  for (const char* f : {"sqrt(-1 - x^2)", "sqrt(x - 2)"}) {
+    json all_nan = json::array({{{"type", "difference"}, {"children", json::array({{{"type", "sphere"}, {"radius", 0.8}},
+        {{"type", "expression"}, {"formula", f}}})}}});
+    Rendered dn = render(scene(ortho(), n, n, all_nan, tol));
+    json comp_nan = json::array({{{"type", "complement"}, {"child", {{"type", "expression"}, {"formula", f}}}}});
+    Rendered cn = render(scene(ortho(), n, n, comp_nan, tol));
+    std::printf("%s (NaN everywhere in view): sphere minus it hits %llu px (the sphere %llu), its complement %llu of %d\n", f,
+                (unsigned long long)dn.stats.hit_pixels, (unsigned long long)s.stats.hit_pixels,
+                (unsigned long long)cn.stats.hit_pixels, n * n);
+    EXPECT_EQ(dn.stats.hit_pixels, s.stats.hit_pixels) << f;
+    // Intersection with its complement, in both orders: CSG must not depend on the operand order.
+    for (bool sphere_first : {true, false}) {
+      json a = {{"type", "sphere"}, {"radius", 0.8}};
+      json b = {{"type", "complement"}, {"child", {{"type", "expression"}, {"formula", f}}}};
+      json in = json::array({{{"type", "intersection"}, {"children", sphere_first ? json::array({a, b}) : json::array({b, a})}}});
+      Rendered ri = render(scene(ortho(), n, n, in, tol));
+      std::printf("  intersection(%s): %llu px\n", sphere_first ? "sphere, complement" : "complement, sphere",
+                  (unsigned long long)ri.stats.hit_pixels);
+      EXPECT_EQ(ri.stats.hit_pixels, s.stats.hit_pixels) << f << (sphere_first ? " sphere first" : " complement first");
+    }
+    EXPECT_EQ(cn.stats.hit_pixels, uint64_t(n) * n) << f;
+  }
+}
+
+// ------------------------------------------------------------------------------- determinism ---
+
+TEST(RenderExpr, GyroidIdenticalForAnyThreadCount) {
+  json doc = gyroid_doc();
+  doc["image"] = {{"width", 256}, {"height", 256}};
+  Rendered a = render(doc, 1), b = render(doc, 2);
+  EXPECT_GT(a.stats.hit_pixels, 20000u);
+  EXPECT_EQ(a.stats.hit_pixels, b.stats.hit_pixels);
+  for (auto ch : {&barcast::FrameBuffer::r, &barcast::FrameBuffer::g, &barcast::FrameBuffer::b, &barcast::FrameBuffer::a,
+                  &barcast::FrameBuffer::z, &barcast::FrameBuffer::nx, &barcast::FrameBuffer::ny, &barcast::FrameBuffer::nz,
+                  &barcast::FrameBuffer::px, &barcast::FrameBuffer::py, &barcast::FrameBuffer::pz, &barcast::FrameBuffer::id}) {
+    EXPECT_TRUE(same_bits(a.fb.*ch, b.fb.*ch));
+  }
+  EXPECT_EQ(0, std::memcmp(a.fb.depth.data(), b.fb.depth.data(), a.fb.depth.size() * sizeof(double)));
+}
+
+// ------------------------------------------------------------------------------- tape pruning ---
+
+TEST(RenderExpr, ThousandSphereFormulaIsPrunedAndMatchesSphereObjects) {
+  // 1000 spheres of radius 0.05, centres uniform in [-0.9,0.9]^3 (std::mt19937_64, seed 3): one
+  // formula max(0.05 - sqrt((x-a)^2+(y-b)^2+(z-c)^2), ...) (positive inside: union = max), and the
+  // same as 1000 sphere objects.
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-0.9, 0.9);
+  std::vector<Sphere> spheres;
+  std::string formula = "max(";
+  json objects = json::array();
+  auto term = [](char v, double a) {
+    char s[64];
+    std::snprintf(s, sizeof s, "(%c%c%.17g)^2", v, a < 0 ? '+' : '-', std::fabs(a));
+    return std::string(s);
+  };
+  for (int k = 0; k < 1000; ++k) {
+    Sphere s{{u(rng), u(rng), u(rng)}, 0.05};
+    spheres.push_back(s);
+    formula += (k ? ", " : "") + std::string("0.05 - sqrt(") + term('x', s.c.x) + "+" + term('y', s.c.y) + "+" + term('z', s.c.z) + ")";
+    objects.push_back({{"type", "sphere"}, {"center", {s.c.x, s.c.y, s.c.z}}, {"radius", s.r}});
+  }
+  formula += ")";
+  const int n = 256;
+  Rendered e = render(scene(ortho(), n, n, json::array({{{"type", "expression"}, {"formula", formula}}})));
+  Rendered q = render(scene(ortho(), n, n, objects));
+  const size_t full = ex::parse(formula, {}, "spheres").size();
+  const auto& by_size = e.stats.tape_length_by_bar_size;
+  ASSERT_GE(by_size.size(), 3u);
+  for (auto [size, length] : by_size) std::printf("bar size %4d: mean tape length %.1f\n", size, length);
+  const double top = by_size.rbegin()->second, bottom = by_size.begin()->second;
+  std::printf("formula tape %zu instructions; top level %.1f, smallest bars (%d px) %.1f: %.0fx shorter; %.0f ms vs %.0f ms "
+              "for the sphere objects\n",
+              full, top, by_size.begin()->first, bottom, top / bottom, e.stats.render_seconds * 1e3, q.stats.render_seconds * 1e3);
+  EXPECT_GT(full, 10000u);
+  EXPECT_EQ(top, double(full + 1));  // the root bar tests all of it (and the scene tape's one Expr leaf)
+  EXPECT_LE(bottom * 10, top);
+  EXPECT_LT(bottom, 100.0);
+
+  SphereComparison c = compare_spheres(e, q, spheres, kTol);
+  print("1000 spheres, formula vs objects", c);
+  EXPECT_GT(c.hits, n * n / 4);
+  EXPECT_EQ(c.mask_mismatch, 0);
+  EXPECT_EQ(c.z_bad, 0);
+  EXPECT_EQ(c.normal_bad, 0);
+}
+
+// ------------------------------------------------------------------------------ scene errors ---
+
+TEST(RenderExpr, SceneErrors) {
+  auto with = [](json object) { return scene(ortho(), 8, 8, json::array({object})); };
+  EXPECT_EQ(error_of(with({{"type", "expression"}, {"formula", "x + 2*sinn(y)"}})),
+            "scene.json: (root).objects[0].formula: column 7: unknown function 'sinn'");
+  EXPECT_EQ(error_of(with({{"type", "union"}, {"children", json::array({sphere_expr(0.5), {{"type", "expression"}, {"formula", "x +"}}})}})),
+            "scene.json: (root).objects[0].children[1].formula: column 4: expected an expression, found end of formula");
+  // An error in a define names it and the column in its own formula.
+  std::string d = error_of(with({{"type", "expression"}, {"formula", "r - x"}, {"define", {{"r", "2*(y"}}}}));
+  EXPECT_NE(d.find("scene.json: (root).objects[0].formula"), std::string::npos) << d;
+  EXPECT_NE(d.find("define 'r': column 5: expected ')'"), std::string::npos) << d;
+  // Cycles name the definitions.
+  std::string cyc = error_of(with({{"type", "expression"}, {"formula", "a"}, {"define", {{"a", "b + 1"}, {"b", "2*a"}, {"c", "x"}}}}));
+  EXPECT_NE(cyc.find("scene.json: (root).objects[0].define"), std::string::npos) << cyc;
+  EXPECT_NE(cyc.find("a, b"), std::string::npos) << cyc;
+  EXPECT_NE(cyc.find("the definitions a, b refer"), std::string::npos) << cyc;  // not c, which is fine
+  std::string self = error_of(with({{"type", "expression"}, {"formula", "a"}, {"define", {{"a", "a + 1"}}}}));
+  EXPECT_NE(self.find("(root).objects[0].define.a"), std::string::npos) << self;
+  EXPECT_NE(self.find("itself"), std::string::npos) << self;
+  // Exactly one of formula and file.
+  std::string both = error_of(with({{"type", "expression"}, {"formula", "x"}, {"file", "m.vm"}}));
+  EXPECT_NE(both.find("scene.json: (root).objects[0]"), std::string::npos) << both;
+  EXPECT_NE(both.find("either"), std::string::npos) << both;
+  std::string neither = error_of(with({{"type", "expression"}}));
+  EXPECT_NE(neither.find("either"), std::string::npos) << neither;
+  // A missing .vm file is named, with the JSON path.
+  std::string missing = error_of(with({{"type", "expression"}, {"file", "/nonexistent/model.vm"}}));
+  EXPECT_NE(missing.find("(root).objects[0].file"), std::string::npos) << missing;
+  EXPECT_NE(missing.find("/nonexistent/model.vm"), std::string::npos) << missing;
+  // Bad "inside", unknown fields, define with a file.
+  EXPECT_NE(error_of(with({{"type", "expression"}, {"formula", "x"}, {"inside", "outside"}})).find("(root).objects[0].inside"),
+            std::string::npos);
+  EXPECT_NE(error_of(with({{"type", "expression"}, {"formula", "x"}, {"formulas", "x"}})).find("(root).objects[0].formulas"),
+            std::string::npos);
+  EXPECT_NE(error_of(with({{"type", "expression"}, {"file", "m.vm"}, {"define", {{"a", "1"}}}})).find("(root).objects[0].define"),
+            std::string::npos);
+  // The same through load_scene: the message names the scene file.
+  std::string path = ::testing::TempDir() + "scene.json";
+  {
+    std::ofstream f(path);
+    f << with({{"type", "expression"}, {"formula", "x + 2*sinn(y)"}}).dump();
+  }
+  try {
+    barcast::load_scene(path);
+    ADD_FAILURE() << "no error";
+  } catch (const barcast::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("scene.json: (root).objects[0].formula: column 7: unknown function 'sinn'"),
+              std::string::npos)
+        << e.what();
+  }
+  std::remove(path.c_str());
+}
