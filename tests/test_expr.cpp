@@ -409,6 +409,43 @@ TEST(ExprInterval, TightForms) {
   EXPECT_GT(e.lo, 1 - 1e-15);
 }
 
+TEST(ExprInterval, SinCosBoundsContainLibmAndLongDoubleAndStayTight) {
+  // Interval sin/cos use their own reduction and kernels (expr_eval.cpp) with a stated error bound;
+  // degenerate and tiny intervals must contain both libm's value and the long-double value, and be
+  // no wider than the bound demands. Wide intervals must contain dense samples.
+  const Tape s = parse("sin(x)", {}, "t"), c = parse("cos(x)", {}, "t");
+  std::vector<Interval> scratch;
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> wide(-1e5, 1e5), narrow(-10, 10), log_scale(-12, 5);
+  double widest = 0;
+  for (int i = 0; i < 400000; ++i) {
+    const double x = i % 3 == 0 ? wide(rng) : i % 3 == 1 ? narrow(rng) : std::copysign(std::pow(10.0, log_scale(rng)), narrow(rng));
+    for (const Tape* t : {&s, &c}) {
+      const Interval r = eval_interval(*t, Interval(x), Interval(0.0), Interval(0.0), scratch);
+      const double libm = t == &s ? std::sin(x) : std::cos(x);
+      const long double exact = t == &s ? sinl((long double)x) : cosl((long double)x);
+      ASSERT_LE(r.lo, libm) << x;
+      ASSERT_GE(r.hi, libm) << x;
+      ASSERT_LE((long double)r.lo, exact) << x;
+      ASSERT_GE((long double)r.hi, exact) << x;
+      widest = std::max(widest, r.hi - r.lo);
+    }
+  }
+  EXPECT_LT(widest, 5e-15);
+  for (int i = 0; i < 20000; ++i) {
+    const double lo = wide(rng) * (i % 2 ? 1 : 1e-4), w = std::pow(10.0, log_scale(rng) / 2);
+    for (const Tape* t : {&s, &c}) {
+      const Interval r = eval_interval(*t, Interval(lo, lo + w), Interval(0.0), Interval(0.0), scratch);
+      for (int k = 0; k <= 16; ++k) {
+        const double x = lo + w * k / 16;
+        const double v = t == &s ? std::sin(x) : std::cos(x);
+        ASSERT_LE(r.lo, v) << lo << " + " << w;
+        ASSERT_GE(r.hi, v) << lo << " + " << w;
+      }
+    }
+  }
+}
+
 TEST(ExprInterval, ChoicesAndNaN) {
   std::vector<Interval> s;
   std::vector<uint8_t> ch;
