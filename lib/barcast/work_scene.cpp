@@ -33,8 +33,21 @@ openvdb::CoordBBox index_box(const glm::dmat4& m_to_index, const Box3& b) {
 
 /// A local coordinate over an M box: (row . m) / (w . m), with m = (x, y, z, 1) in the box.
 /// Affine views (w = 1) give the exact range of the linear form; projective ones divide by W's range.
+/// In centre-radius form with one a-posteriori rounding bound, not interval operations step by step:
+/// the bar test asks this three times per expression leaf, and the step-by-step form is a long chain
+/// of dependent roundings (it was an eighth of the gyroid's render time).
 Interval local_axis(const glm::dvec4& row, const Box3& b, Interval inv_w, bool projective) {
-  Interval r = Interval(row[3]) + row[0] * b.axis(0) + row[1] * b.axis(1) + row[2] * b.axis(2);
+  double mid = row[3], rad = 0, mag = std::fabs(row[3]);
+  for (int k = 0; k < 3; ++k) {
+    const double c = 0.5 * (b.lo[k] + b.hi[k]), h = 0.5 * (b.hi[k] - b.lo[k]);
+    const double t = row[k] * c;
+    mid += t, rad += std::fabs(row[k]) * h, mag += std::fabs(t) + std::fabs(row[k]) * h;
+  }
+  // Each of the 13 operations above errs by at most half an ulp of a partial sum bounded by `mag`
+  // (the centre and half width of an interval of doubles, too, up to half an ulp of the bounds);
+  // 16 ulps of mag cover them all.
+  const double e = mag * 0x1p-48 + 0x1p-1022;
+  const Interval r{round_down(mid - rad - e), round_up(mid + rad + e)};
   return projective ? r * inv_w : r;
 }
 
