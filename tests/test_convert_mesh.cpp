@@ -368,6 +368,33 @@ TEST(mesh_to_level_set, open_mesh_is_signed_by_the_winding_number) {
   EXPECT_LT(worst, 1e-3);
 }
 
+TEST(mesh_to_level_set, renormalizes_only_meshes_that_self_intersect) {
+  const TriangleMesh one = cube(1.0);
+  EXPECT_FALSE(barcast::self_intersects(one));
+  // Two overlapping cubes in one soup: closed and oriented, but their faces cross.
+  TriangleMesh two = one;
+  for (const auto& p : one.points) two.points.push_back(p + glm::dvec3(0.7, 0.4, 0.3));
+  for (const auto& t : one.triangles) two.triangles.push_back({t[0] + 8, t[1] + 8, t[2] + 8});
+  EXPECT_TRUE(barcast::self_intersects(two));
+  MeshReport r1, r2;
+  barcast::count_topology(one, r1);
+  barcast::count_topology(two, r2);
+  ASSERT_TRUE(r1.closed() && r2.closed());
+  barcast::MeshToLevelSetOptions o;
+  o.voxel_size = 0.1;
+  o.renormalize = barcast::Renormalize::automatic;
+  barcast::MeshConversion c1, c2, c3;
+  barcast::mesh_to_level_set(one, r1, o, &c1);
+  barcast::mesh_to_level_set(two, r2, o, &c2);
+  o.renormalize = barcast::Renormalize::on;
+  barcast::mesh_to_level_set(one, r1, o, &c3);
+  EXPECT_FALSE(c1.renormalized);
+  EXPECT_FALSE(c1.self_intersecting);
+  EXPECT_TRUE(c2.renormalized);
+  EXPECT_TRUE(c2.self_intersecting);
+  EXPECT_TRUE(c3.renormalized);
+}
+
 TEST(mesh_to_level_set, bad_options_are_errors) {
   const TriangleMesh c = cube();
   barcast::MeshToLevelSetOptions o;

@@ -22,7 +22,7 @@ namespace barcast::cli {
 namespace {
 
 struct MeshArgs {
-  std::string input, output, fog, report, sign = "auto", name = "surface";
+  std::string input, output, fog, report, sign = "auto", renormalize = "on", name = "surface";
   double voxel_size = 0, band = 3;
   int dim = 0, error_samples = 100000;
   bool quiet = false;
@@ -96,6 +96,10 @@ int run_mesh() {
   else if (a.sign == "flood") options.sign = MeshSign::flood_fill;
   else if (a.sign == "winding") options.sign = MeshSign::winding_number;
   else throw Error("--sign " + a.sign + ": expected auto, flood or winding");
+  if (a.renormalize == "auto") options.renormalize = Renormalize::automatic;
+  else if (a.renormalize == "on") options.renormalize = Renormalize::on;
+  else if (a.renormalize == "off") options.renormalize = Renormalize::off;
+  else throw Error("--renormalize " + a.renormalize + ": expected auto, on or off");
 
   MeshReport report;
   const TriangleMesh mesh = read_mesh(a.input, &report);
@@ -119,6 +123,7 @@ int run_mesh() {
   if (fog) write_vdb(a.fog, {fog});
   if (!a.quiet) {
     std::cerr << "barcast: " << a.output << ": voxel " << conversion.voxel_size << ", sign by " << to_string(conversion.sign)
+              << (conversion.sign == MeshSign::flood_fill ? (conversion.renormalized ? ", renormalized" : ", not renormalized") : "")
               << ", " << conversion.active_voxels << " active voxels, " << format_mb(conversion.memory_bytes) << ", "
               << short_number(conversion.seconds) << " s\n";
     if (error.samples)
@@ -134,6 +139,8 @@ int run_mesh() {
                          {{"voxel_size", conversion.voxel_size},
                           {"half_width", a.band},
                           {"sign", to_string(conversion.sign)},
+                          {"renormalized", conversion.renormalized},
+                          {"self_intersecting", conversion.self_intersecting},
                           {"active_voxels", conversion.active_voxels},
                           {"memory_bytes", conversion.memory_bytes},
                           {"seconds", conversion.seconds}}}};
@@ -231,6 +238,10 @@ void add_convert_command(CLI::App& app) {
   mesh_app->add_option("--band", a.band, "Narrow-band half width in voxels (default 3)")->check(CLI::Range(1.0, 1000.0));
   mesh_app->add_option("--sign", a.sign,
                        "How inside is found: auto (flood fill for closed meshes, winding number otherwise), flood, winding");
+  mesh_app->add_option("--renormalize", a.renormalize,
+                       "OpenVDB's renormalization after a flood fill, which smooths self-intersections and evens the outer band "
+                       "but moves the zero set: on (default, as vdb_tool), auto (only for meshes CGAL finds self-intersecting: "
+                       "the closest zero set), off");
   mesh_app->add_option("--name", a.name, "Name of the level-set grid (default: surface)");
   mesh_app->add_option("--fog", a.fog, "Also write a fog volume of the shape (OpenVDB's sdfToFogVolume) to this .vdb");
   mesh_app->add_option("--report", a.report, "Write a JSON report (mesh repair, topology, level set, surface error)");

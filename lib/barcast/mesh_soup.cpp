@@ -12,7 +12,10 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/IO/polygon_soup_io.h>
 #include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
+#include <CGAL/Polygon_mesh_processing/polygon_soup_to_polygon_mesh.h>
 #include <CGAL/Polygon_mesh_processing/repair_polygon_soup.h>
+#include <CGAL/Polygon_mesh_processing/self_intersections.h>
+#include <CGAL/Surface_mesh.h>
 
 #include "atomic_file.h"
 #include "error.h"
@@ -176,6 +179,19 @@ TriangleMesh read_mesh(const std::string& path, MeshReport* out) {
   count_topology(mesh, report);
   if (out) *out = report;
   return mesh;
+}
+
+bool self_intersects(const TriangleMesh& mesh) {
+  std::vector<Point> points;
+  points.reserve(mesh.points.size());
+  for (const glm::dvec3& p : mesh.points) points.emplace_back(p.x, p.y, p.z);
+  std::vector<std::array<std::size_t, 3>> triangles;
+  triangles.reserve(mesh.triangles.size());
+  for (const auto& t : mesh.triangles) triangles.push_back({t[0], t[1], t[2]});
+  if (!PMP::is_polygon_soup_a_polygon_mesh(triangles)) return true;
+  CGAL::Surface_mesh<Point> surface;
+  PMP::polygon_soup_to_polygon_mesh(points, triangles, surface);
+  return PMP::does_self_intersect<CGAL::Parallel_if_available_tag>(surface);
 }
 
 void write_obj(const TriangleMesh& mesh, const std::string& path) {

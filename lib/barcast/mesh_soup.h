@@ -47,6 +47,11 @@ TriangleMesh read_mesh(const std::string& path, MeshReport* report = nullptr);
 /// Counts border edges, holes and non-manifold edges of `mesh` into `report`.
 void count_topology(const TriangleMesh& mesh, MeshReport& report);
 
+/// Whether two triangles of `mesh` that do not share an edge or vertex intersect (CGAL's
+/// does_self_intersect with exact predicates). A soup that is not a valid polygon mesh (as open or
+/// non-manifold soups may not be) counts as self-intersecting: nothing can be assumed of it.
+bool self_intersects(const TriangleMesh& mesh);
+
 /// Writes `mesh` as OBJ (for tests and tools that make meshes).
 void write_obj(const TriangleMesh& mesh, const std::string& path);
 

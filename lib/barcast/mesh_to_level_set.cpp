@@ -62,8 +62,20 @@ openvdb::FloatGrid::Ptr mesh_to_level_set(const TriangleMesh& mesh, const MeshRe
   if (sign == MeshSign::automatic) sign = report.closed() ? MeshSign::flood_fill : MeshSign::winding_number;
   const float band = float(options.half_width);
   openvdb::FloatGrid::Ptr grid;
+  bool renormalize = false, self_intersecting = false;
   if (sign == MeshSign::flood_fill) {
-    grid = openvdb::tools::meshToLevelSet<openvdb::FloatGrid>(*xform, points, triangles, quads, band);
+    if (options.renormalize == Renormalize::automatic) {
+      self_intersecting = !report.closed() || self_intersects(mesh);
+      renormalize = self_intersecting;
+    } else {
+      renormalize = options.renormalize == Renormalize::on;
+    }
+    // meshToVolume (which meshToLevelSet calls after this same mapping) takes index-space points.
+    std::vector<openvdb::Vec3s> index_points(points.size());
+    for (size_t i = 0; i < points.size(); ++i) index_points[i] = openvdb::Vec3s(xform->worldToIndex(points[i]));
+    const openvdb::tools::QuadAndTriangleDataAdapter<openvdb::Vec3s, openvdb::Vec3I> adapter(index_points, triangles);
+    grid = openvdb::tools::meshToVolume<openvdb::FloatGrid>(adapter, *xform, band, band,
+                                                            renormalize ? 0 : openvdb::tools::DISABLE_RENORMALIZATION);
   } else {
     grid = openvdb::tools::meshToUnsignedDistanceField<openvdb::FloatGrid>(*xform, points, triangles, quads, band);
     const WindingNumber winding(mesh);
@@ -82,6 +94,8 @@ openvdb::FloatGrid::Ptr mesh_to_level_set(const TriangleMesh& mesh, const MeshRe
   if (conversion) {
     conversion->voxel_size = voxel;
     conversion->sign = sign;
+    conversion->renormalized = renormalize;
+    conversion->self_intersecting = self_intersecting;
     conversion->active_voxels = grid->activeVoxelCount();
     conversion->memory_bytes = grid->memUsage();
     conversion->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

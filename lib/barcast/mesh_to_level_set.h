@@ -22,11 +22,23 @@ enum class MeshSign {
   winding_number,  ///< unsigned distance signed by the winding number whatever the mesh
 };
 
+/// OpenVDB's renormalization pass after a flood-fill conversion smooths the bumps that
+/// self-intersecting or overlapping parts of a mesh leave in the distances, and makes the outer band
+/// a better distance field, but it moves the zero set of clean meshes too. Measured at dim 256: on
+/// the bunny the zero set is within 0.86 voxel of the mesh without it and 1.49 with it; on a sphere
+/// the band 3 voxels out errs by 0.63 voxel without it and 0.16 with it.
+enum class Renormalize {
+  on,         ///< always (vdb_tool's and OpenVDB's meshToLevelSet's behaviour)
+  automatic,  ///< only for meshes that self-intersect (CGAL's exact test) or are not closed
+  off,
+};
+
 struct MeshToLevelSetOptions {
   double voxel_size = 0;    ///< world size of a voxel; 0: from `dim`
   int dim = 0;              ///< voxels across the longest side of the mesh's box, when voxel_size is 0
   double half_width = 3;    ///< narrow band half width in voxels (OpenVDB's default 3)
   MeshSign sign = MeshSign::automatic;
+  Renormalize renormalize = Renormalize::on;
   std::string name = "surface";
 };
 
@@ -34,6 +46,8 @@ struct MeshToLevelSetOptions {
 struct MeshConversion {
   double voxel_size = 0;
   MeshSign sign = MeshSign::automatic;  ///< the method used (never automatic)
+  bool renormalized = false;            ///< OpenVDB's renormalization ran (flood fill only)
+  bool self_intersecting = false;       ///< CGAL found intersecting triangles (asked only when it matters)
   std::uint64_t active_voxels = 0, memory_bytes = 0;
   double seconds = 0;
 };
