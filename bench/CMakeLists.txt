@@ -43,7 +43,7 @@ target_link_libraries(barcast_levelset_peer PUBLIC ${BARCAST_BENCH_LEVELSET_REFE
 target_compile_options(barcast_levelset_peer PRIVATE -Wall -Wextra)
 
 add_executable(bench_levelset_peer bench_levelset_peer.cpp)
-target_link_libraries(bench_levelset_peer PRIVATE barcast_levelset_peer CLI11::CLI11)
+target_link_libraries(bench_levelset_peer PRIVATE barcast_levelset_peer CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(bench_levelset_peer PRIVATE -Wall -Wextra)
 # ---- end of the level-set peer block
 
@@ -62,9 +62,20 @@ add_executable(bench_convert bench_convert.cpp)
 target_link_libraries(bench_convert PRIVATE barcast::convert CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(bench_convert PRIVATE -Wall -Wextra)
 
-# Expression objects (issue 3): the gyroid-in-sphere against a dense bisection reference, and 1000
-# spheres as one formula against the same spheres as objects (bench/README.md).
+# Expression objects (issue 3): the gyroid-in-sphere against a dense bisection reference
+# (tests/exact/expression_reference.cpp, reused from tests/ when configured), and 1000 spheres as one
+# formula against the same spheres as objects (bench/README.md).
+if(NOT TARGET barcast_expression_reference)
+  add_library(barcast_bench_expression_reference STATIC ${PROJECT_SOURCE_DIR}/tests/exact/expression_reference.cpp)
+  target_include_directories(barcast_bench_expression_reference PUBLIC ${PROJECT_SOURCE_DIR}/tests/exact)
+  target_link_libraries(barcast_bench_expression_reference PUBLIC barcast::barcast)
+  target_compile_options(barcast_bench_expression_reference PRIVATE -Wall -Wextra)
+  set(BARCAST_BENCH_EXPRESSION_REFERENCE barcast_bench_expression_reference)
+else()
+  set(BARCAST_BENCH_EXPRESSION_REFERENCE barcast_expression_reference)
+endif()
+
 add_executable(bench_expr bench_expr.cpp)
-target_link_libraries(bench_expr PRIVATE barcast::barcast CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(bench_expr PRIVATE barcast::barcast ${BARCAST_BENCH_EXPRESSION_REFERENCE} CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_expr PRIVATE BARCAST_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 target_compile_options(bench_expr PRIVATE -Wall -Wextra)

@@ -33,16 +33,13 @@
 
 #include "barcast/mesh_soup.h"
 #include "barcast/mesh_to_level_set.h"
+#include "bench_common.h"
 
 namespace fs = std::filesystem;
+using barcast::bench::max_rss_mb;
+using barcast::bench::median;
 
 namespace {
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
 struct ProcessRun {
   double seconds = 0;  ///< wall time from fork to the child's exit
@@ -69,7 +66,7 @@ ProcessRun run_process(const std::vector<std::string>& argv, const std::string& 
   if (wait4(pid, &status, 0, &ru) != pid) throw std::runtime_error("wait4 failed");
   ProcessRun r;
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  r.rss_mb = double(ru.ru_maxrss) / 1024.0;
+  r.rss_mb = max_rss_mb(ru);
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
     std::string cmd;
     for (const std::string& a : argv) cmd += a + " ";

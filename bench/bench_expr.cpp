@@ -3,67 +3,46 @@
 // (a) data/scenes/gyroid_sphere.json at 1024x1024, tolerance 2/1024: median render time (Z and N
 //     only, and fully shaded) and the depth error against a dense reference: every pixel's ray
 //     marched with expr::eval (the scene's own tape) at `--steps` points over the view depth, the
-//     first sign change bisected. The reference is cached in the work folder, keyed by resolution
-//     and step count. Its exclusion criterion is the test suite's (tests/test_render_expr.cpp):
-//     "graze" rays pass within two steps of a tangency before their first inside sample, "sliver"
-//     rays have a first inside run of one sample; there the answer depends on the resolution of
-//     either search and the pixel is counted apart, not compared.
+//     first sign change bisected (tests/exact/expression_reference.h, shared with the test suite's
+//     tests/test_render_expr.cpp). The reference is cached in the work folder, keyed by resolution
+//     and step count. "graze" rays pass within two steps of a tangency before their first inside
+//     sample, "sliver" rays have a first inside run of one sample; there the answer depends on the
+//     resolution of either search and the pixel is counted apart, not compared.
 // (b) the 1000 spheres of data/scenes/spheres1000.json as one formula (max of r - sqrt(...), positive
 //     inside) against the same scene of 1000 sphere objects: medians, ratio, mean tape length per
 //     bar size for the formula, and the largest Z difference between the two.
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <functional>
-#include <limits>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
-#include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
-#include <tbb/parallel_for.h>
 
 #include "barcast/camera.h"
-#include "barcast/expr_eval.h"
 #include "barcast/expr_parse.h"
 #include "barcast/expr_tape.h"
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
+#include "bench_common.h"
+#include "expression_reference.h"
 
+using barcast::bench::loadavg;
+using barcast::bench::median;
+using barcast::bench::now_seconds;
+using barcast::bench::read_json;
+using barcast::bench::tape_lengths_json;
+using barcast::reference::DenseReference;
+using barcast::reference::RefPixel;
 using nlohmann::json;
 namespace ex = barcast::expr;
 
 namespace {
-
-constexpr double kInf = std::numeric_limits<double>::infinity();
-
-double now_seconds() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
-std::string loadavg() {
-  std::ifstream in("/proc/loadavg");
-  std::string a, b, c;
-  in >> a >> b >> c;
-  return a + " " + b + " " + c;
-}
-
-json read_json(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path + ": cannot open file");
-  return json::parse(in);
-}
-
-double median_of(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
 // ------------------------------------------------------------------------------------ timing ---
 
@@ -93,16 +72,10 @@ Timing time_render(const barcast::Scene& scene, int threads, int runs, barcast::
     t.ms.push_back(t.stats.render_seconds * 1e3);
   }
   if (double_depth) t.depth = fb.depth;
-  t.median = median_of(t.ms);
+  t.median = median(t.ms);
   t.min = *std::min_element(t.ms.begin(), t.ms.end());
   t.max = *std::max_element(t.ms.begin(), t.ms.end());
   return t;
-}
-
-json by_size(const barcast::RenderStats& s) {
-  json j = json::object();
-  for (auto [size, len] : s.tape_length_by_bar_size) j[std::to_string(size)] = len;
-  return j;
 }
 
 json to_json(const barcast::RenderStats& s) {
@@ -110,7 +83,8 @@ json to_json(const barcast::RenderStats& s) {
           {"bar_tests", s.bar_tests}, {"depth_steps", s.depth_steps}, {"point_evals", s.point_evals},
           {"bars_culled", s.bars_culled}, {"tape_instructions", s.tape_instructions},
           {"mean_tape_length", s.mean_tape_length()}, {"unreachable_tolerance", s.unreachable_tolerance},
-          {"threads", s.threads}, {"tolerance", s.tolerance}, {"tape_length_by_bar_size", by_size(s)}};
+          {"threads", s.threads}, {"tolerance", s.tolerance},
+          {"tape_length_by_bar_size", tape_lengths_json(s.tape_length_by_bar_size)}};
 }
 
 json to_json(const Timing& t) {
@@ -126,93 +100,6 @@ std::vector<double> render_depth(const barcast::Scene& scene, int threads) {
 }
 
 // ------------------------------------------------------------------------- dense reference ---
-
-struct Ray {
-  glm::dvec3 o, d;
-  double t0, t1, z_offset;
-  glm::dvec3 at(double t) const { return o + t * d; }
-};
-
-Ray pixel_ray(const barcast::View& view, int i, int j) {
-  Ray r;
-  view.pixel_ray(i, j, r.o, r.d);
-  const barcast::Camera& cam = view.camera();
-  if (view.perspective()) {
-    double c = glm::dot(r.d, glm::normalize(cam.look_at - cam.position));
-    r.t0 = cam.near / c, r.t1 = cam.far / c, r.z_offset = 0;
-  } else {
-    r.t0 = 0, r.t1 = cam.far - cam.near, r.z_offset = cam.near;
-  }
-  return r;
-}
-
-/// The same reference as tests/test_render_expr.cpp (DenseReference): see the comment there.
-enum Kind : uint8_t { Miss = 0, Hit = 1, Graze = 2, Sliver = 3 };
-
-struct RefPixel {
-  uint8_t kind = Miss;
-  double z = kInf;
-};
-
-RefPixel reference_pixel(const ex::Tape& tape, double lipschitz, int steps, double ball, const Ray& ray) {
-  const size_t B = ex::kBatchBlock;
-  thread_local std::vector<double> scratch, xs(B), ys(B), zs(B), fs(B);
-  thread_local std::vector<ex::Gradient> gs;
-  RefPixel out;
-  const double dt = (ray.t1 - ray.t0) / steps, near = 2 * dt;
-  auto value = [&](double t) {
-    glm::dvec3 p = ray.at(t);
-    return ex::eval(tape, p.x, p.y, p.z, scratch);
-  };
-  auto near_surface = [&](double t, double f) {
-    if (!(f >= -near * lipschitz)) return false;
-    glm::dvec3 p = ray.at(t);
-    ex::Gradient g = ex::eval_gradient(tape, p.x, p.y, p.z, gs);
-    return f + near * std::sqrt(g.dx * g.dx + g.dy * g.dy + g.dz * g.dz) >= 0;
-  };
-  const double b = glm::dot(ray.o, ray.d), c = glm::dot(ray.o, ray.o) - (ball + near) * (ball + near);
-  if (b * b - c < 0) return out;
-  const double ta = std::max(ray.t0, -b - std::sqrt(b * b - c)), tb = std::min(ray.t1, -b + std::sqrt(b * b - c));
-  if (ta >= tb) return out;
-  const int k0 = std::max(0, int(std::floor((ta - ray.t0) / dt)) - 1);
-  const int k1 = std::min(steps, int(std::ceil((tb - ray.t0) / dt)) + 1);
-  double f2 = -kInf, f1 = -kInf;
-  int entry = -1;
-  for (int kb = k0; kb <= k1; kb += int(B)) {
-    const int n = std::min(int(B), k1 + 1 - kb);
-    for (int l = 0; l < n; ++l) {
-      glm::dvec3 p = ray.at(ray.t0 + (kb + l) * dt);
-      xs[size_t(l)] = p.x, ys[size_t(l)] = p.y, zs[size_t(l)] = p.z;
-    }
-    ex::eval_batch(tape, xs.data(), ys.data(), zs.data(), size_t(n), fs.data(), scratch);
-    for (int l = 0; l < n; ++l) {
-      const int k = kb + l;
-      const double f = fs[size_t(l)] != fs[size_t(l)] ? -kInf : fs[size_t(l)];
-      if (entry >= 0) {
-        if (!(f >= 0)) {
-          out.kind = Sliver;
-          return out;
-        }
-        double lo = ray.t0 + (entry - 1) * dt, hi = ray.t0 + entry * dt;
-        for (int it = 0; it < 80 && hi - lo > 1e-15; ++it) {
-          double mid = 0.5 * (lo + hi);
-          (value(mid) >= 0 ? hi : lo) = mid;
-        }
-        out.kind = Hit;
-        out.z = ray.z_offset + hi;
-        return out;
-      }
-      if (f1 >= f2 && f1 >= f && f1 < 0 && near_surface(ray.t0 + (k - 1) * dt, f1)) {
-        out.kind = Graze;
-        return out;
-      }
-      if (f >= 0) entry = k;
-      f2 = f1, f1 = f;
-    }
-  }
-  if (entry >= 0) out.kind = Sliver;
-  return out;
-}
 
 /// The reference for every pixel, from `cache` when it holds one for this scene and resolution.
 std::vector<RefPixel> dense_reference(const barcast::Scene& scene, const ex::Tape& tape, const std::string& formula,
@@ -231,7 +118,7 @@ std::vector<RefPixel> dense_reference(const barcast::Scene& scene, const ex::Tap
       in.read(reinterpret_cast<char*>(kinds.data()), std::streamsize(n));
       in.read(reinterpret_cast<char*>(zs.data()), std::streamsize(n * sizeof(double)));
       if (in) {
-        for (size_t k = 0; k < n; ++k) px[k] = {kinds[k], zs[k]};
+        for (size_t k = 0; k < n; ++k) px[k].kind = RefPixel::Kind(kinds[k]), px[k].z = zs[k];
         cached = true;
         seconds = 0;
         return px;
@@ -240,10 +127,8 @@ std::vector<RefPixel> dense_reference(const barcast::Scene& scene, const ex::Tap
   }
   cached = false;
   const double t0 = now_seconds();
-  barcast::View view(scene.camera, w, h);
-  tbb::parallel_for(size_t(0), n, [&](size_t k) {
-    px[k] = reference_pixel(tape, 50, steps, 0.9, pixel_ray(view, int(k % size_t(w)), int(k / size_t(w))));
-  });
+  // |grad f| <= 50 and the bounding ball of radius 0.9, as in tests/test_render_expr.cpp.
+  px = DenseReference{tape, 50, steps, 0.9}.pixels(barcast::View(scene.camera, w, h));
   seconds = now_seconds() - t0;
   std::ofstream out(cache, std::ios::binary);
   out << key << "\n";
@@ -265,12 +150,12 @@ ErrorReport measure(const std::vector<double>& depth, const std::vector<RefPixel
   std::vector<double> errs;
   for (size_t k = 0; k < ref.size(); ++k) {
     const RefPixel& p = ref[k];
-    if (p.kind == Graze) { ++e.grazes; continue; }
-    if (p.kind == Sliver) { ++e.slivers; continue; }
+    if (p.kind == RefPixel::Graze) { ++e.grazes; continue; }
+    if (p.kind == RefPixel::Sliver) { ++e.slivers; continue; }
     const bool rh = std::isfinite(depth[k]);
-    (p.kind == Hit ? e.ref_hits : e.ref_misses) += 1;
-    if (p.kind == Hit && !rh) { ++e.missed; continue; }
-    if (p.kind == Miss && rh) { ++e.extra; continue; }
+    (p.kind == RefPixel::Hit ? e.ref_hits : e.ref_misses) += 1;
+    if (p.kind == RefPixel::Hit && !rh) { ++e.missed; continue; }
+    if (p.kind == RefPixel::Miss && rh) { ++e.extra; continue; }
     if (!rh) continue;
     double err = std::fabs(depth[k] - p.z);
     errs.push_back(err);

@@ -6,8 +6,6 @@
 //   bench_fog [--vdb FILE.vdb] [--res 512] [--runs 5] [--threads 2] [--translate X,Y,Z --lookat X,Y,Z] [--json FILE]
 //
 // Without --vdb it makes a fog volume from the benchmark torus knot (bench/levelset_peer.h).
-#include <sys/resource.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -26,14 +24,13 @@
 #include "barcast/image_output.h"
 #include "barcast/renderer.h"
 #include "barcast/vdb_scene.h"
+#include "bench_common.h"
 #include "levelset_peer.h"
 
-namespace {
+using barcast::bench::peak_rss_mb;
+using barcast::bench::upper_median;
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
+namespace {
 
 /// Colour channels as RGB triples, from a frame buffer or an EXR.
 std::vector<float> rgb(const barcast::FrameBuffer& fb) {
@@ -63,11 +60,6 @@ std::string vec(const glm::dvec3& v) {
   char b[128];
   std::snprintf(b, sizeof b, "%.6g,%.6g,%.6g", v.x, v.y, v.z);
   return b;
-}
-double peak_rss_mb() {
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  return double(u.ru_maxrss) / 1024.0;
 }
 
 }  // namespace
@@ -134,7 +126,7 @@ int main(int argc, char** argv) {
       barcast::render(s, opt, fb, &st);
       t.push_back(st.render_seconds);
     }
-    return std::pair{median(t), rgb(fb)};
+    return std::pair{upper_median(t), rgb(fb)};
   };
   barcast::RenderStats st, st_jitter;
   const double rss_before = peak_rss_mb();
@@ -168,7 +160,7 @@ int main(int argc, char** argv) {
       if (pclose(p) != 0 || sec < 0) throw std::runtime_error("failed: " + cmd);
       t.push_back(sec);
     }
-    return std::pair{median(t), rgb(out, res, res)};
+    return std::pair{upper_median(t), rgb(out, res, res)};
   };
   auto [t_peer, img_peer] = run_peer("", "vdb_render_defaults");
   auto [t_peer0, img_peer0] = run_peer("-gain 0", "vdb_render_gain0");

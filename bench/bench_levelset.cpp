@@ -16,19 +16,14 @@
 #include <nlohmann/json.hpp>
 
 #include "barcast/renderer.h"
+#include "bench_common.h"
 #include "levelset_peer.h"
 #include "levelset_reference.h"
 
+using barcast::bench::seconds_since;
+using barcast::bench::upper_median;
+
 namespace {
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
 
 nlohmann::json errors_json(const barcast::reference::DepthErrors& e) {
   return {{"compared", e.compared}, {"missed", e.missed}, {"extra", e.extra},
@@ -103,7 +98,7 @@ int main(int argc, char** argv) {
       if (stats) *stats = st;
     }
     if (depth) depth->assign(fb.depth.begin(), fb.depth.end());
-    return median(times);
+    return upper_median(times);
   };
   std::vector<double> ours;
   barcast::RenderStats stats;
@@ -118,7 +113,7 @@ int main(int argc, char** argv) {
     if (r > 0) times.push_back(seconds_since(t));
     peer = std::move(z);
   }
-  const double peer_s = median(times);
+  const double peer_s = upper_median(times);
   const std::vector<double> exact = barcast::reference::first_crossings(*grid, rays, 0.0);
   const auto e_ours = barcast::reference::depth_errors(ours, exact, voxel);
   const auto e_peer = barcast::reference::depth_errors(peer, exact, voxel);

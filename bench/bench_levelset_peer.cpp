@@ -23,16 +23,14 @@
 #include <numbers>
 #include <vector>
 
+#include "bench_common.h"
 #include "levelset_peer.h"
 #include "levelset_reference.h"
 
 namespace ref = barcast::reference;
+using barcast::bench::seconds_since;
 
 namespace {
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 /// Perspective rays, pixel centres, row-major from the top-left, looking at the centre of the grid's
 /// world bounding box from `view_dir` (from the object towards the eye), at the distance where the

@@ -33,9 +33,15 @@
 #include "barcast/camera.h"
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
+#include "bench_common.h"
 #include "exact_reference.h"
 
 namespace ex = barcast::exact;
+using barcast::bench::loadavg;
+using barcast::bench::median;
+using barcast::bench::now_seconds;
+using barcast::bench::read_json;
+using barcast::bench::tape_lengths_json;
 using CGAL::Gmpq;
 using nlohmann::json;
 
@@ -43,10 +49,6 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kBenchTolerance = 2.0 / 1024;
-
-double now_seconds() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 
 std::string cpu_model() {
   std::ifstream in("/proc/cpuinfo");
@@ -56,19 +58,6 @@ std::string cpu_model() {
   return "unknown";
 }
 
-std::string loadavg() {
-  std::ifstream in("/proc/loadavg");
-  std::string a, b, c;
-  in >> a >> b >> c;
-  return a + " " + b + " " + c;
-}
-
-json read_json(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path + ": cannot open file");
-  return json::parse(in);
-}
-
 // ------------------------------------------------------------------------------------ timing ---
 
 struct Timing {
@@ -76,12 +65,6 @@ struct Timing {
   barcast::RenderStats stats;  ///< of the last timed run
   double median = 0, min = 0, max = 0;
 };
-
-double median_of(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
 /// One warm-up render, then `runs` timed ones (RenderStats::render_seconds), without double depth.
 /// `reuse`: every render goes into the same FrameBuffer (the library's API for frame sequences and
@@ -103,7 +86,7 @@ Timing time_render(const barcast::Scene& scene, double tol, int threads, int run
     once();
     t.ms.push_back(t.stats.render_seconds * 1e3);
   }
-  t.median = median_of(t.ms);
+  t.median = median(t.ms);
   t.min = *std::min_element(t.ms.begin(), t.ms.end());
   t.max = *std::max_element(t.ms.begin(), t.ms.end());
   return t;
@@ -434,18 +417,12 @@ json to_json(const DepthError& d) {
           {"grazing_missed", d.grazing_missed}, {"grazing_extra", d.grazing_extra}, {"within_tolerance", d.within}};
 }
 
-json by_size(const barcast::RenderStats& s) {
-  json j = json::object();
-  for (const auto& [size, length] : s.tape_length_by_bar_size) j[std::to_string(size)] = length;
-  return j;
-}
-
 json to_json(const barcast::RenderStats& s) {
   return {{"render_seconds", s.render_seconds}, {"pixels", s.pixels}, {"hit_pixels", s.hit_pixels},
           {"bar_tests", s.bar_tests}, {"depth_steps", s.depth_steps}, {"point_evals", s.point_evals},
           {"bars_culled", s.bars_culled}, {"tape_instructions", s.tape_instructions},
           {"unreachable_tolerance", s.unreachable_tolerance}, {"threads", s.threads}, {"tolerance", s.tolerance},
-          {"tape_length_by_bar_size", by_size(s)}};
+          {"tape_length_by_bar_size", tape_lengths_json(s.tape_length_by_bar_size)}};
 }
 
 // ------------------------------------------------------------------------------- scenes ---

@@ -39,8 +39,19 @@ barcast_test(test_batch test_batch.cpp)
 barcast_test(test_expr test_expr.cpp)
 target_link_libraries(test_expr PRIVATE barcast_exact_reference)
 
+# ---- Expression reference (barcast::reference, tests/exact/expression_reference.h): the first
+# crossing of each pixel ray by a dense march of expr::eval and bisection, with the pixels it cannot
+# decide classified apart. No CGAL, so bench/ can build the same source when the tests are off. Used
+# by test_render_expr and bench_expr.
+add_library(barcast_expression_reference STATIC exact/expression_reference.cpp)
+target_include_directories(barcast_expression_reference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/exact)
+target_link_libraries(barcast_expression_reference PUBLIC barcast::barcast)
+target_compile_options(barcast_expression_reference PRIVATE -Wall -Wextra)
+# ---- end of the expression reference block
+
 # Expression objects rendered: against quadric scenes, a dense reference march, NaN, pruning, errors.
 barcast_test(test_render_expr test_render_expr.cpp)
+target_link_libraries(test_render_expr PRIVATE barcast_expression_reference)
 
 # The command line end to end: exit codes, messages, nothing written on failure.
 add_test(NAME cli_end_to_end

@@ -19,18 +19,21 @@
 
 #include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
-#include <tbb/parallel_for.h>
 
 #include "barcast/camera.h"
 #include "barcast/error.h"
-#include "barcast/expr_eval.h"
 #include "barcast/expr_parse.h"
 #include "barcast/expr_tape.h"
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
+#include "expression_reference.h"
 
 using nlohmann::json;
 namespace ex = barcast::expr;
+using barcast::reference::DenseReference;
+using barcast::reference::pixel_ray;
+using barcast::reference::PixelRay;
+using barcast::reference::RefPixel;
 
 namespace {
 
@@ -73,33 +76,13 @@ bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
 }
 
-/// A pixel's world ray: point(t) = o + t d (d unit), visible for t in [t0, t1], Z = z_offset + t.
-struct Ray {
-  glm::dvec3 o, d;
-  double t0, t1, z_offset;
-  glm::dvec3 at(double t) const { return o + t * d; }
-};
-
-Ray pixel_ray(const barcast::View& view, int i, int j) {
-  Ray r;
-  view.pixel_ray(i, j, r.o, r.d);
-  const barcast::Camera& cam = view.camera();
-  if (view.perspective()) {
-    double c = glm::dot(r.d, glm::normalize(cam.look_at - cam.position));
-    r.t0 = cam.near / c, r.t1 = cam.far / c, r.z_offset = 0;
-  } else {
-    r.t0 = 0, r.t1 = cam.far - cam.near, r.z_offset = cam.near;
-  }
-  return r;
-}
-
 struct Sphere {
   glm::dvec3 c;
   double r;
 };
 
 /// The first t in [t0, t1] inside sphere s (radius + grow) on the ray, or +inf. Long double.
-double sphere_entry(const Sphere& s, const Ray& ray, double grow = 0) {
+double sphere_entry(const Sphere& s, const PixelRay& ray, double grow = 0) {
   long double oc[3] = {(long double)ray.o.x - s.c.x, (long double)ray.o.y - s.c.y, (long double)ray.o.z - s.c.z};
   long double d[3] = {ray.d.x, ray.d.y, ray.d.z};
   long double r = (long double)s.r + grow;
@@ -129,7 +112,7 @@ SphereComparison compare_spheres(const Rendered& e, const Rendered& q, const std
   for (int j = 0; j < view.height(); ++j)
     for (int i = 0; i < view.width(); ++i) {
       size_t k = e.fb.index(i, j);
-      Ray ray = pixel_ray(view, i, j);
+      PixelRay ray = pixel_ray(view, i, j);
       double exact = kInf, second = kInf;  // the nearest entry, and the next sphere's
       for (const Sphere& s : spheres) {
         double t = sphere_entry(s, ray);
@@ -361,93 +344,10 @@ TEST(RenderExpr, CsgWithQuadricsAndTransforms) {
 }
 
 // ------------------------------------------------------------- gyroid against a dense reference ---
+// The reference (dense march of expr::eval, bisected; graze and sliver pixels not compared) is
+// tests/exact/expression_reference.h.
 
 namespace {
-
-/// The reference for one pixel: values of the scene's own expression tape (positive inside) at
-/// `steps` points evenly over the view depth (only those inside the bounding ball of radius `ball`,
-/// outside which the formula is certainly outside), the first sign change bisected to 1e-15.
-///
-/// Both this march and the renderer can miss an inside sliver shorter than their resolution along
-/// the ray (a step here, about tolerance / 64 for the renderer's thin-feature search), so the
-/// reference is ambiguous where such a sliver may decide the first hit:
-///  - graze: before the first inside sample (or anywhere on a ray with none) the samples have a
-///    local maximum within two steps of the surface, f + 2 step |grad f| >= 0 (first order): the ray
-///    passes a tangency it may or may not touch between samples;
-///  - sliver: the first inside run is a single sample, which the renderer's search may step over.
-/// On every other ray the reference's answer is unique at this resolution: a miss must be a miss,
-/// and a hit must be within tolerance + step of the bisected crossing.
-struct RefPixel {
-  enum Kind : uint8_t { Miss, Hit, Graze, Sliver } kind = Miss;
-  double z = kInf;  ///< Z of the reference hit
-};
-
-struct DenseReference {
-  const ex::Tape& tape;
-  double lipschitz;  ///< bound of |grad f|: gradients are computed only where f >= -2 step lipschitz
-  int steps;
-  double ball;
-
-  RefPixel pixel(const Ray& ray) const {
-    const size_t B = ex::kBatchBlock;
-    std::vector<double> scratch, xs(B), ys(B), zs(B), fs(B);
-    std::vector<ex::Gradient> gs;
-    RefPixel out;
-    const double dt = (ray.t1 - ray.t0) / steps, near = 2 * dt;
-    auto value = [&](double t) {
-      glm::dvec3 p = ray.at(t);
-      return ex::eval(tape, p.x, p.y, p.z, scratch);
-    };
-    auto near_surface = [&](double t, double f) {
-      if (!(f >= -near * lipschitz)) return false;  // (NaN: not near)
-      glm::dvec3 p = ray.at(t);
-      ex::Gradient g = ex::eval_gradient(tape, p.x, p.y, p.z, gs);
-      return f + near * std::sqrt(g.dx * g.dx + g.dy * g.dy + g.dz * g.dz) >= 0;
-    };
-    const double b = glm::dot(ray.o, ray.d), c = glm::dot(ray.o, ray.o) - (ball + near) * (ball + near);
-    if (b * b - c < 0) return out;
-    const double ta = std::max(ray.t0, -b - std::sqrt(b * b - c)), tb = std::min(ray.t1, -b + std::sqrt(b * b - c));
-    if (ta >= tb) return out;
-    const int k0 = std::max(0, int(std::floor((ta - ray.t0) / dt)) - 1);
-    const int k1 = std::min(steps, int(std::ceil((tb - ray.t0) / dt)) + 1);
-    double f2 = -kInf, f1 = -kInf;  // values at k - 2 and k - 1 (NaN read as -inf: outside, never near)
-    int entry = -1;
-    for (int kb = k0; kb <= k1; kb += int(B)) {
-      const int n = std::min(int(B), k1 + 1 - kb);
-      for (int l = 0; l < n; ++l) {
-        glm::dvec3 p = ray.at(ray.t0 + (kb + l) * dt);
-        xs[size_t(l)] = p.x, ys[size_t(l)] = p.y, zs[size_t(l)] = p.z;
-      }
-      ex::eval_batch(tape, xs.data(), ys.data(), zs.data(), size_t(n), fs.data(), scratch);
-      for (int l = 0; l < n; ++l) {
-        const int k = kb + l;
-        const double f = fs[size_t(l)] != fs[size_t(l)] ? -kInf : fs[size_t(l)];
-        if (entry >= 0) {  // the sample after the first inside one
-          if (!(f >= 0)) {
-            out.kind = RefPixel::Sliver;
-            return out;
-          }
-          double lo = ray.t0 + (entry - 1) * dt, hi = ray.t0 + entry * dt;
-          for (int it = 0; it < 80 && hi - lo > 1e-15; ++it) {
-            double mid = 0.5 * (lo + hi);
-            (value(mid) >= 0 ? hi : lo) = mid;
-          }
-          out.kind = RefPixel::Hit;
-          out.z = ray.z_offset + hi;
-          return out;
-        }
-        if (f1 >= f2 && f1 >= f && f1 < 0 && near_surface(ray.t0 + (k - 1) * dt, f1)) {
-          out.kind = RefPixel::Graze;
-          return out;
-        }
-        if (f >= 0) entry = k;
-        f2 = f1, f1 = f;
-      }
-    }
-    if (entry >= 0) out.kind = RefPixel::Sliver;  // (the span ended right after it)
-    return out;
-  }
-};
 
 json gyroid_doc() {
   std::ifstream in(std::string(BARCAST_SOURCE_DATA_DIR) + "/scenes/gyroid_sphere.json");
@@ -467,9 +367,7 @@ TEST(RenderExpr, GyroidMatchesDenseReference) {
   const int steps = 20000;
   // |grad f| <= 50: the sphere part has 1, the gyroid part at most 3 terms * 10 sqrt(2) = 42.4.
   DenseReference ref{tape, 50, steps, 0.9};
-  barcast::View view = r.view();
-  std::vector<RefPixel> px(size_t(n) * n);
-  tbb::parallel_for(0, n * n, [&](int k) { px[size_t(k)] = ref.pixel(pixel_ray(view, k % n, k / n)); });
+  std::vector<RefPixel> px = ref.pixels(r.view());
   const double step = 2.0 / steps;
   int hits = 0, misses = 0, grazes = 0, slivers = 0, mask_mismatch = 0, z_bad = 0;
   double max_err = 0;
