@@ -19,6 +19,10 @@
 
 namespace barcast {
 
+namespace {
+constexpr double kSignAccuracy = 1.5;
+}  // namespace
+
 const char* to_string(MeshSign sign) {
   switch (sign) {
     case MeshSign::flood_fill: return "flood";
@@ -78,7 +82,12 @@ openvdb::FloatGrid::Ptr mesh_to_level_set(const TriangleMesh& mesh, const MeshRe
                                                             renormalize ? 0 : openvdb::tools::DISABLE_RENORMALIZATION);
   } else {
     grid = openvdb::tools::meshToUnsignedDistanceField<openvdb::FloatGrid>(*xform, points, triangles, quads, band);
-    const WindingNumber winding(mesh);
+    // Only the side of 1/2 matters, so the dipoles may be coarser than WindingNumber's default: at
+    // accuracy 1.5 the fast sum errs by at most 0.10-0.11 on the bunny, the soccer ball and a CAD link
+    // (3000 random points each, against the exact sum; 0.05-0.06 at 2), far from deciding a sign
+    // except where w itself is within 0.11 of 1/2 (in the openings of open meshes), and the
+    // conversions are 1.6x to 2x faster with the same voxels.
+    const WindingNumber winding(mesh, kSignAccuracy);
     openvdb::tree::LeafManager<openvdb::FloatTree> leaves(grid->tree());
     leaves.foreach([&](openvdb::FloatTree::LeafNodeType& leaf, size_t) {
       for (auto it = leaf.beginValueOn(); it; ++it) {
