@@ -21,6 +21,7 @@
 #include "barcast/camera.h"
 #include "barcast/error.h"
 #include "barcast/expression_scene.h"
+#include "barcast/file_name.h"
 #include "barcast/image_output.h"
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
@@ -132,12 +133,7 @@ double peak_rss_mb() {
   return double(u.ru_maxrss) / 1024.0;
 }
 
-/// A file's extension in lower case (".EXR" and ".exr" are the same format).
-std::string lower_extension(const std::string& path) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  for (char& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
-  return ext;
-}
+using barcast::lower_extension;
 
 bool is_vdb(const std::string& path) { return lower_extension(path) == ".vdb"; }
 

@@ -85,12 +85,7 @@ int run_batch_command() {
     const batch::Shard s = batch::parse_shard(a.shard);
     tasks = batch::shard(tasks, s.index, s.count);
   }
-  if (!a.report.empty()) {
-    std::filesystem::path dir = std::filesystem::path(a.report).parent_path();
-    std::error_code ec;
-    if (!dir.empty() && !std::filesystem::is_directory(dir, ec))
-      throw Error(a.report + ": directory " + dir.string() + " does not exist");
-  }
+  if (!a.report.empty()) check_output_directory(a.report);
   // Renders use every core by default: with several at once, share the cores out.
   if (a.jobs > 1) {
     const unsigned cores = std::max(1u, std::thread::hardware_concurrency());

@@ -13,6 +13,7 @@
 #include "barcast/dense_to_grid.h"
 #include "barcast/dense_volume.h"
 #include "barcast/error.h"
+#include "barcast/file_name.h"
 #include "barcast/mesh_soup.h"
 #include "barcast/mesh_to_level_set.h"
 #include "commands.h"
@@ -53,13 +54,8 @@ std::string short_number(double x) {
 std::string format_mb(std::uint64_t bytes) { return short_number(double(bytes) / (1024.0 * 1024.0)) + " MB"; }
 
 void check_vdb_output(const std::string& path) {
-  std::filesystem::path p(path);
-  std::string ext = p.extension().string();
-  for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-  if (ext != ".vdb") throw Error(path + ": the output must be a .vdb file");
-  std::filesystem::path dir = p.parent_path();
-  std::error_code ec;
-  if (!dir.empty() && !std::filesystem::is_directory(dir, ec)) throw Error(path + ": directory " + dir.string() + " does not exist");
+  if (lower_extension(path) != ".vdb") throw Error(path + ": the output must be a .vdb file");
+  check_output_directory(path);
 }
 
 /// Writes `grids` to `path` through a temporary renamed on success.

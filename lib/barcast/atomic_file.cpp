@@ -74,10 +74,14 @@ void write_atomically(const std::string& target, const std::function<void(const 
   file.commit(target);
 }
 
-void write_text_atomically(const std::string& target, const std::string& text) {
-  fs::path dir = fs::path(target).parent_path();
+void check_output_directory(const std::string& path) {
+  const fs::path dir = fs::path(path).parent_path();
   std::error_code ec;
-  if (!dir.empty() && !fs::is_directory(dir, ec)) throw Error(target + ": directory " + dir.string() + " does not exist");
+  if (!dir.empty() && !fs::is_directory(dir, ec)) throw Error(path + ": directory " + dir.string() + " does not exist");
+}
+
+void write_text_atomically(const std::string& target, const std::string& text) {
+  check_output_directory(target);
   write_atomically(target, [&](const fs::path& tmp) {
     std::ofstream out(tmp);
     out << text;

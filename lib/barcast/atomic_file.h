@@ -33,6 +33,10 @@ class AtomicFile {
   bool committed_ = false;
 };
 
+/// Throws barcast::Error "PATH: directory DIR does not exist" unless the folder `path` would be
+/// written into exists, so a command can refuse an output before spending time on it.
+void check_output_directory(const std::string& path);
+
 /// Runs `write(temporary)` and commits it over `target`; the temporary is removed if `write` throws.
 void write_atomically(const std::string& target, const std::function<void(const std::filesystem::path&)>& write);
 

@@ -16,6 +16,7 @@
 #include <zlib.h>
 
 #include "dense_volume_internal.h"
+#include "file_name.h"
 #include "error.h"
 
 namespace barcast {
@@ -372,7 +373,7 @@ DenseVolume read_dense_volume(const std::string& path, const std::optional<RawLa
   if (ends(".nrrd") || ends(".nhdr")) return read_nrrd(path);
   if (ends(".inr") || ends(".inr.gz")) return read_inr(path);
   if (ends(".npy")) return read_npy(path);
-  std::string ext = lower(fs::path(path).extension().string());
+  const std::string ext = lower_extension(path);
   if (!ext.empty()) {
     // OpenImageIO's "format:ext,ext;format:ext" list.
     std::string list = OIIO::get_string_attribute("extension_list");

@@ -5,7 +5,6 @@
 #include <glm/matrix.hpp>
 #include <OpenImageIO/imageio.h>
 
-#include <algorithm>
 #include <cctype>
 #include <cstdlib>
 #include <filesystem>
@@ -16,6 +15,7 @@
 
 #include "atomic_file.h"
 #include "error.h"
+#include "file_name.h"
 
 namespace OCIO = OCIO_NAMESPACE;
 namespace fs = std::filesystem;
@@ -33,8 +33,7 @@ struct Format {
 };
 
 Format format_for(const std::string& path) {
-  std::string ext = fs::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  const std::string ext = lower_extension(path);
   if (ext == ".exr") return {"openexr", OIIO::TypeUnknown};
   if (ext == ".png") return {"png", OIIO::TypeUInt8};
   if (ext == ".jpg" || ext == ".jpeg") return {"jpeg", OIIO::TypeUInt8};
@@ -231,10 +230,7 @@ void ImageWriteOptions::set_camera(const View& view) {
 
 void check_image_path(const std::string& path) {
   format_for(path);
-  fs::path dir = fs::path(path).parent_path();
-  if (dir.empty()) dir = ".";
-  std::error_code ec;
-  if (!fs::is_directory(dir, ec)) throw Error(path + ": directory " + dir.string() + " does not exist");
+  check_output_directory(path);
 }
 
 void write_image(const FrameBuffer& fb, const std::string& path, const ImageWriteOptions& opt) {

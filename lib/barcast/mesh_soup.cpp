@@ -19,6 +19,7 @@
 
 #include "atomic_file.h"
 #include "error.h"
+#include "file_name.h"
 
 namespace barcast {
 
@@ -29,12 +30,6 @@ namespace PMP = CGAL::Polygon_mesh_processing;
 using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Point = Kernel::Point_3;
 using Polygon = std::vector<std::size_t>;
-
-std::string lower_extension(const std::string& path) {
-  std::string ext = fs::path(path).extension().string();
-  for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-  return ext.empty() ? ext : ext.substr(1);
-}
 
 /// OBJ is read by CGAL, which says only that it failed; this pass finds the line. It checks what
 /// barcast relies on: vertex lines have three numbers, face indices exist (1-based, or negative
@@ -125,6 +120,7 @@ void count_topology(const TriangleMesh& mesh, MeshReport& report) {
 TriangleMesh read_mesh(const std::string& path, MeshReport* out) {
   MeshReport report;
   report.format = lower_extension(path);
+  if (!report.format.empty()) report.format.erase(0, 1);  // "obj", without the dot
   if (report.format != "obj" && report.format != "ply" && report.format != "stl" && report.format != "off")
     throw Error(path + ": unknown mesh format \"" + report.format + "\" (expected .obj, .ply, .stl or .off)");
   std::error_code ec;

@@ -522,7 +522,7 @@ class BarCaster {
     glm::dvec3 gradient;
     int leaf;
     if (surface) {
-      gradient = ws_.gradient_world(*surface, out.position, &tape), leaf = int(surface->leaf);
+      gradient = ws_.gradient_world(tape, *surface, out.position), leaf = int(surface->leaf);
     } else {
       WorkScene::PointSample sample = ws_.sample_world(tape, out.position, s.samples);
       gradient = sample.gradient, leaf = sample.leaf >= 0 ? sample.leaf : 0;

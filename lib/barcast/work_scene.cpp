@@ -135,7 +135,6 @@ uint32_t WorkScene::add_leaf(const Node& n, const glm::dmat4& to_world, int mate
       l.index = int(expr_.size());
       l.w_power = 0;
       expr_.push_back(ExprLeaf{g});
-      expr_tapes_.push_back(n.expression);
       ins.a = uint32_t(tape_.exprs.size());
       tape_.exprs.push_back(n.expression);
       break;
@@ -427,7 +426,7 @@ bool PixelProgram::lone_grid_entry(double z0, double z1, double tolerance, doubl
   return grid_[0].first_entry(z0, z1, tolerance, accessor(0), z, blocks_[size_t(grid_index_[0])].get());
 }
 
-WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3& p, const Tape* t) const {
+WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, const glm::dvec3& p) const {
   const Leaf& l = leaves_[ins.leaf];
   PointSample r;
   r.leaf = int(ins.leaf);
@@ -444,8 +443,7 @@ WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3
   glm::dvec3 g;
   if (ins.op == Op::Expr) {
     thread_local std::vector<expr::Gradient> scratch;
-    const expr::Tape& e_tape = t ? *t->exprs[ins.a] : *expr_tapes_[size_t(l.index)];
-    const expr::Gradient e = expr::eval_gradient(e_tape, x.x, x.y, x.z, scratch);
+    const expr::Gradient e = expr::eval_gradient(*t.exprs[ins.a], x.x, x.y, x.z, scratch);
     r.value = leaf_value(e.value), g = glm::dvec3(e.dx, e.dy, e.dz);
   } else if (ins.op == Op::Quadric) {
     r.value = quadric_local_[l.index].eval(x), g = quadric_local_[l.index].gradient(x);
@@ -458,10 +456,10 @@ WorkScene::PointSample WorkScene::sample_leaf(const Instr& ins, const glm::dvec3
   return r;
 }
 
-glm::dvec3 WorkScene::gradient_world(const Instr& ins, const glm::dvec3& p, const Tape* t) const {
+glm::dvec3 WorkScene::gradient_world(const Tape& t, const Instr& ins, const glm::dvec3& p) const {
   const Leaf& l = leaves_[ins.leaf];
   if (ins.op == Op::Quadric) return quadric_world_[l.index].gradient(p);
-  if (ins.op == Op::Grid || ins.op == Op::Expr) return sample_leaf(ins, p, t).gradient;
+  if (ins.op == Op::Grid || ins.op == Op::Expr) return sample_leaf(t, ins, p).gradient;
   glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
   glm::dvec3 g = ins.op == Op::Polynomial ? poly_local_[l.index].gradient(x) : freeform_local_[l.index].gradient(x);
   return l.gradient_to_world * g;
@@ -469,7 +467,7 @@ glm::dvec3 WorkScene::gradient_world(const Instr& ins, const glm::dvec3& p, cons
 
 WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& p,
                                                std::vector<PointSample>& v) const {
-  if (t.code.size() == 1 && t.code[0].op != Op::Const) return sample_leaf(t.code[0], p, &t);
+  if (t.code.size() == 1 && t.code[0].op != Op::Const) return sample_leaf(t, t.code[0], p);
   v.resize(t.code.size());
   for (size_t s = 0; s < t.code.size(); ++s) {
     const Instr& ins = t.code[s];
@@ -483,7 +481,7 @@ WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& 
       case Op::Freeform:
       case Op::Grid:
       case Op::Expr:
-        r = sample_leaf(ins, p, &t);
+        r = sample_leaf(t, ins, p);
         break;
       case Op::Max:
       case Op::Min: {

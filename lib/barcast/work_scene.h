@@ -112,12 +112,12 @@ class WorkScene {
     int leaf;
   };
   PointSample sample_world(const Tape& t, const glm::dvec3& p, std::vector<PointSample>& scratch) const;
-  /// The same for one leaf instruction of tape `t` (an expression leaf evaluates t's pruned copy
-  /// of its formula; without `t`, the whole formula), when the caller knows whose surface it is.
-  PointSample sample_leaf(const Instr& leaf, const glm::dvec3& p, const Tape* t = nullptr) const;
-  /// Only the world gradient of one leaf: for quadrics straight from the world-space quadric (its
-  /// value would be imprecise far from the origin, its gradient is not).
-  glm::dvec3 gradient_world(const Instr& leaf, const glm::dvec3& p, const Tape* t = nullptr) const;
+  /// The same for one leaf instruction of tape `t`, when the caller knows whose surface it is (an
+  /// expression leaf evaluates t's pruned copy of its formula).
+  PointSample sample_leaf(const Tape& t, const Instr& leaf, const glm::dvec3& p) const;
+  /// Only the world gradient of one leaf of `t`: for quadrics straight from the world-space quadric
+  /// (its value would be imprecise far from the origin, its gradient is not).
+  glm::dvec3 gradient_world(const Tape& t, const Instr& leaf, const glm::dvec3& p) const;
 
  private:
   uint32_t compile(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
@@ -139,7 +139,6 @@ class WorkScene {
     glm::dmat4 m_to_local;  ///< projective: local = (m_to_local * m).xyz / w
   };
   std::vector<ExprLeaf> expr_;
-  std::vector<std::shared_ptr<const expr::Tape>> expr_tapes_;  ///< per expression leaf, unpruned (hits)
   glm::dmat4 m_to_world_;
   double w_[4];  ///< W(m) = w_[0] x + w_[1] y + w_[2] z + w_[3]
   bool projective_;
