@@ -410,12 +410,9 @@ struct Parser {
         if (!glm::all(glm::lessThan(sampling.lo, sampling.hi))) b.fail("expected each min below its max");
       }
       if (v.has("voxels")) sampling.voxels = v["voxels"].integer(2, 4096);
-      try {
-        fog = fog_volume_of(sample_density(expression_of(e), sampling, source + ": " + e.path()), source + ": " + e.path(), cutoff);
-      } catch (const Error& err) {
-        if (std::string(err.what()).rfind(source, 0) == 0) throw;
-        e.fail(err.what());
-      }
+      // Every error below already names the scene and the JSON path.
+      const std::string where = source + ": " + e.path();
+      fog = fog_volume_of(sample_density(expression_of(e), sampling, where), where, cutoff);
     } else {
       for (const char* key : {"bounds", "voxels"})
         if (v.has(key)) v[key].fail("only with \"expression\"");
