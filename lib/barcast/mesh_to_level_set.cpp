@@ -69,8 +69,9 @@ openvdb::FloatGrid::Ptr mesh_to_level_set(const TriangleMesh& mesh, const MeshRe
   bool renormalize = false, self_intersecting = false;
   if (sign == MeshSign::flood_fill) {
     if (options.renormalize == Renormalize::automatic) {
-      self_intersecting = !report.closed() || self_intersects(mesh);
-      renormalize = self_intersecting;
+      // An open or non-manifold mesh forced through the flood fill is renormalized unasked.
+      self_intersecting = report.closed() && self_intersects(mesh);
+      renormalize = !report.closed() || self_intersecting;
     } else {
       renormalize = options.renormalize == Renormalize::on;
     }
