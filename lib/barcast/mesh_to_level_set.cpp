@@ -96,7 +96,6 @@ openvdb::FloatGrid::Ptr mesh_to_level_set(const TriangleMesh& mesh, const MeshRe
         if (winding(glm::dvec3(p.x(), p.y(), p.z())) >= 0.5) it.setValue(-it.getValue());
       }
     });
-    grid->setGridClass(openvdb::GRID_LEVEL_SET);
     openvdb::tools::signedFloodFill(grid->tree());
   }
   grid->setName(options.name);

@@ -92,9 +92,6 @@ template <class T> T perlin(double x, double y, double z) {
 
 bool finite3(double x, double y, double z) { return std::isfinite(x) && std::isfinite(y) && std::isfinite(z); }
 
-// Outward rounding that is safe at infinity (interval.h's helpers turn inf into NaN).
-double down(double x) { return x - (std::fabs(x) * 0x1p-52 + 0x1p-1022); }
-double up(double x) { return x + (std::fabs(x) * 0x1p-52 + 0x1p-1022); }
 
 }  // namespace
 
@@ -122,12 +119,12 @@ Interval noise_bound(Interval x, Interval y, Interval z) {
   const Interval* b[3] = {&x, &y, &z};
   for (int i = 0; i < 3; ++i) {
     c[i] = 0.5 * b[i]->lo + 0.5 * b[i]->hi;
-    h = up(h + up(std::max(b[i]->hi - c[i], c[i] - b[i]->lo)));
+    h = round_up(h + round_up(std::max(b[i]->hi - c[i], c[i] - b[i]->lo)));
   }
-  double r = up(up(kNoiseSlope * h) + 2 * kNoiseRounding);
+  double r = round_up(round_up(kNoiseSlope * h) + 2 * kNoiseRounding);
   if (!(r < 2)) return whole;
   double v = noise(c[0], c[1], c[2]);
-  return {std::max(-1.0, down(v - r)), std::min(1.0, up(v + r))};
+  return {std::max(-1.0, round_down(v - r)), std::min(1.0, round_up(v + r))};
 }
 
 }  // namespace barcast::expr
