@@ -53,6 +53,12 @@ check "the converted level set renders" '[ $rc -eq 0 ] && [ -s "$dir/sphere.png"
 "$BARCAST" convert mesh "$dir/open.obj" "$dir/open.vdb" --dim 40 --report "$dir/open.json" -q; rc=$?
 check "a mesh with a hole is signed by the winding number" '[ $rc -eq 0 ] && json "$dir/open.json" "not d[\"mesh\"][\"closed\"] and d[\"mesh\"][\"holes\"] == 1 and d[\"level_set\"][\"sign\"] == \"winding\""'
 
+"$BARCAST" convert mesh "$dir/sphere.obj" "$dir/sphere_auto.vdb" --dim 40 --renormalize auto --report "$dir/auto.json" -q; rc=$?
+check "--renormalize auto skips the pass for a clean closed mesh" '[ $rc -eq 0 ] && json "$dir/auto.json" "d[\"level_set\"][\"renormalized\"] is False and d[\"level_set\"][\"self_intersecting\"] is False"'
+check "the default renormalizes, as vdb_tool" 'json "$dir/sphere.json" "d[\"level_set\"][\"renormalized\"] is True"'
+"$BARCAST" convert mesh "$dir/sphere.obj" "$dir/x.vdb" --renormalize sometimes 2> "$dir/err.txt"; rc=$?
+check "a bad --renormalize exits 2" '[ $rc -eq 2 ] && grep -q "expected auto, on or off" "$dir/err.txt" && [ ! -e "$dir/x.vdb" ]'
+
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n' > "$dir/bad.obj"
 "$BARCAST" convert mesh "$dir/bad.obj" "$dir/bad.vdb" 2> "$dir/err.txt"; rc=$?
 check "a bad mesh exits 2 naming the file and line, writes nothing" '[ $rc -eq 2 ] && grep -q "bad.obj: line 4: face index 7 refers to no vertex" "$dir/err.txt" && [ ! -e "$dir/bad.vdb" ]'
@@ -104,6 +110,7 @@ head -c 300 "$dir/seq/ball.0007.vdb" > "$dir/seq/cut" && mv "$dir/seq/cut" "$dir
 job=(batch --step render --input "$dir/seq/ball.####.vdb" --output "$dir/out/ball.####.png" --args "--res 48x32 --translate 0,0,3")
 batch=("${job[@]}" --frames 1-20)
 "$BARCAST" "${batch[@]}" --jobs 2 --report "$dir/report.json" 2> "$dir/err.txt"; rc=$?
+check "with --jobs 2 each render is given its share of the cores" 'json "$dir/report.json" "all(\"--threads\" in t[\"argv\"] for t in d[\"tasks\"])"'
 check "batch renders the 19 good frames and exits 1" '[ $rc -eq 1 ] && [ "$(ls "$dir/out" | wc -l)" -eq 19 ] && [ ! -e "$dir/out/ball.0007.png" ]'
 check "the report names frame 7 and why" 'json "$dir/report.json" "d[\"summary\"][\"done\"] == 19 and d[\"summary\"][\"failed\"] == 1 and [t[\"frame\"] for t in d[\"tasks\"] if t[\"status\"] == \"failed\"] == [7] and \"ball.0007.vdb: truncated VDB file\" in [t for t in d[\"tasks\"] if t[\"frame\"] == 7][0][\"error\"]"'
 check "stderr names the failed frame" 'grep -q "failed: job \"render\" frame 7: .*ball.0007.vdb: truncated" "$dir/err.txt"'
