@@ -17,7 +17,9 @@ add_library(barcast
   barcast/freeform.cpp
   barcast/image_output.cpp
   barcast/json_file.cpp
+  barcast/mapping.cpp
   barcast/noise.cpp
+  barcast/pixel_footprint.cpp
   barcast/poly1.cpp
   barcast/polynomial.cpp
   barcast/quadric.cpp
@@ -26,6 +28,9 @@ add_library(barcast
   barcast/shading.cpp
   barcast/shadow_cache.cpp
   barcast/tape.cpp
+  barcast/texture.cpp
+  barcast/texture_json.cpp
+  barcast/texture_shader.cpp
   barcast/vdb_file.cpp
   barcast/vdb_scene.cpp
   barcast/volume_integrator.cpp

@@ -280,6 +280,14 @@ int run_render(RenderArgs a) {
                   {"setup_seconds", v.setup_seconds},
                   {"shadow_cache_bytes", v.cache_bytes}};
     }
+    if (!scene.textures.empty()) {
+      const barcast::TextureStats& t = st.textures;
+      j["textures"] = {{"image_lookups", t.lookups},
+                       {"bytes_read", t.bytes_read},
+                       {"cache_memory_bytes", t.cache_memory},
+                       {"tiles", t.tiles},
+                       {"files", t.files}};
+    }
     barcast::write_text_atomically(a.stats, j.dump(2) + "\n");
   }
   if (!a.quiet)

@@ -13,6 +13,7 @@
 #include <oneapi/tbb/info.h>
 #include <oneapi/tbb/task_group.h>
 
+#include "pixel_footprint.h"
 #include "shading.h"
 #include "work_scene.h"
 
@@ -58,8 +59,9 @@ class BarCaster {
  public:
   BarCaster(const Scene& s, const View& v, const WorkScene& ws, double tol, FrameBuffer& fb,
             tbb::enumerable_thread_specific<Counters>& counters, const std::function<void(double)>& progress,
-            const FogFrame* fog)
+            const FogFrame* fog, const TextureShader* textures)
       : scene_(s), view_(v), ws_(ws), shader_(s), tol_(tol), fb_(fb), counters_(counters), progress_(progress), fog_(fog),
+        textures_(textures),
         ortho_to_eye_(glm::normalize(v.camera().position - v.camera().look_at)) {}
 
   void run() {
@@ -76,6 +78,8 @@ class BarCaster {
     std::vector<WorkScene::PointSample> samples;
     Tape pool[kMaxDepth];
     std::unique_ptr<FogFrame::Scratch> fog;  ///< made on the first surface shaded under fog
+    /// Made on the first textured surface.
+    std::unique_ptr<TextureShader::Thread, void (*)(TextureShader::Thread*)> textures{nullptr, nullptr};
   };
   struct Worker {
     Counters& c;
@@ -362,7 +366,7 @@ class BarCaster {
     const double a = q.a22;
     if (!(a < 0) || x1 - x0 > kQuadricBlock) return false;
     const Material& m = scene_.materials[size_t(ws_.leaf(int(tape.code[0].leaf)).material)];
-    if (m.opacity < 1) return false;  // layers behind: the general path composites them
+    if (m.may_be_translucent()) return false;  // layers behind: the general path composites them
     const double y = view_.pixel_y(j), ay = std::fabs(y);
     // Along the ray: a z^2 + b z + k with b, k functions of x (y fixed for the row).
     const double by = 2 * (q.a12 * y + q.b2), ky = y * (q.a11 * y + 2 * q.b1) + q.k;
@@ -528,11 +532,18 @@ class BarCaster {
       gradient = sample.gradient, leaf = sample.leaf >= 0 ? sample.leaf : 0;
     }
     const Leaf& l = ws_.leaf(leaf);
-    const Material& m = scene_.materials[size_t(l.material)];
     glm::dvec3 to_eye = view_.perspective() ? glm::normalize(view_.camera().position - out.position) : ortho_to_eye_;
     double gl = glm::length(gradient);
     out.normal = gl > 0 ? gradient * (-1 / gl) : to_eye;
     glm::dvec3 facing = glm::dot(out.normal, to_eye) < 0 ? -out.normal : out.normal;
+    const Material& own = scene_.materials[size_t(l.material)];
+    Material textured;
+    if (textures_ && own.textured()) {
+      if (!s.textures) s.textures = textures_->thread();
+      const PixelFootprint fp = pixel_footprint(view_, x, y, out.position, facing);
+      textured = textures_->apply(own, {out.position, facing, fp.dpdx, fp.dpdy, l.world_to_object}, *s.textures);
+    }
+    const Material& m = textures_ && own.textured() ? textured : own;
     if (fb_.r.empty()) {
       out.colour = glm::dvec3(0);
     } else if (fog_) {
@@ -542,6 +553,7 @@ class BarCaster {
     } else {
       out.colour = shader_.shade(m, out.position, facing, to_eye);
     }
+    out.colour += m.emission;
     out.alpha = m.opacity;
     out.distance = view_.distance(x, y, h.z);
     out.id = l.id;
@@ -572,6 +584,7 @@ class BarCaster {
   mutable tbb::enumerable_thread_specific<ThreadScratch> scratch_;
   const std::function<void(double)>& progress_;
   const FogFrame* fog_;
+  const TextureShader* textures_;
   std::atomic<uint64_t> done_{0};
   const glm::dvec3 ortho_to_eye_;
 };
@@ -593,6 +606,9 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
   const bool surfaces = !(scene.root.kind == NodeKind::Union && scene.root.children.empty());
   std::optional<WorkScene> ws;
   if (surfaces) ws.emplace(scene.root, view);
+  // Textures open their files before the frame starts: a missing one fails the render up front.
+  std::optional<TextureShader> textures;
+  if (surfaces && !scene.textures.empty() && opt.aovs.colour) textures.emplace(scene, view);
   tbb::enumerable_thread_specific<Counters> counters;
   // Fog is composited over the surfaces up to their distances: it needs the Z channel.
   const bool fog = !scene.volumes.empty() && opt.aovs.colour;
@@ -604,7 +620,10 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
     // Fog first prepared, so surfaces under it get the light that passes through it.
     std::optional<FogFrame> fog_frame;
     if (fog) fog_frame.emplace(scene, opt.volume_quality);
-    if (surfaces) BarCaster(scene, view, *ws, tol, fb, counters, opt.progress, fog_frame ? &*fog_frame : nullptr).run();
+    if (surfaces)
+      BarCaster(scene, view, *ws, tol, fb, counters, opt.progress, fog_frame ? &*fog_frame : nullptr,
+                textures ? &*textures : nullptr)
+          .run();
     if (fog) fog_frame->composite(view, fb, volume_stats);
     if (!opt.aovs.depth) fb.z = {};
   };
@@ -635,6 +654,7 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
       s.tape_instructions += instr;
     }
     s.volumes = volume_stats;
+    if (textures) s.textures = textures->stats();
     s.threads = threads;
     s.tolerance = tol;
     *stats = s;

@@ -15,6 +15,7 @@
 
 #include "frame_buffer.h"
 #include "scene.h"
+#include "texture_shader.h"
 #include "volume_render.h"
 
 namespace barcast {
@@ -42,6 +43,7 @@ struct RenderStats {
   uint64_t grid_bar_tests = 0;             ///< bar tests that read a grid's tree
   uint64_t grid_bar_tests_above_leaf = 0;  ///< ... and were decided without reading leaf voxels
   VolumeStats volumes;                     ///< the fog pass (empty without fog volumes)
+  TextureStats textures;                   ///< image textures (empty without them)
   int threads = 0;
   double tolerance = 0;
 

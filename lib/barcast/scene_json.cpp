@@ -20,6 +20,8 @@
 #include "expr_tape.h"
 #include "expr_vm.h"
 #include "json_file.h"
+#include "json_value.h"
+#include "texture_json.h"
 #include "vdb_scene.h"
 
 namespace barcast {
@@ -27,93 +29,10 @@ namespace barcast {
 namespace {
 
 using nlohmann::json;
-
-/// A JSON value with its path, so every complaint can say where it is.
-class Value {
- public:
-  Value(const json& j, std::string path, const std::string& source) : j_(j), path_(std::move(path)), src_(source) {}
-
-  [[noreturn]] void fail(const std::string& what) const { throw Error(src_ + ": " + path_ + ": " + what); }
-  const std::string& path() const { return path_; }
-  const json& raw() const { return j_; }
-
-  bool has(const char* key) const { return j_.is_object() && j_.contains(key); }
-  Value operator[](const char* key) const {
-    if (!has(key)) fail(std::string("missing field \"") + key + "\"");
-    return Value(j_.at(key), path_ + "." + key, src_);
-  }
-  Value at(size_t i) const { return Value(j_.at(i), path_ + "[" + std::to_string(i) + "]", src_); }
-  size_t size() const { return j_.size(); }
-
-  void expect_object(std::initializer_list<const char*> allowed) const {
-    if (!j_.is_object()) fail("expected an object");
-    std::set<std::string> ok(allowed.begin(), allowed.end());
-    for (auto it = j_.begin(); it != j_.end(); ++it)
-      if (!ok.count(it.key())) {
-        std::string list;
-        for (const auto& k : ok) list += (list.empty() ? "" : ", ") + k;
-        Value(it.value(), path_ + "." + it.key(), src_).fail("unknown field (expected one of: " + list + ")");
-      }
-  }
-  const json& array(size_t min_size = 0) const {
-    if (!j_.is_array()) fail("expected an array");
-    if (j_.size() < min_size) fail("expected at least " + std::to_string(min_size) + " elements");
-    return j_;
-  }
-  double number() const {
-    if (!j_.is_number()) fail("expected a number");
-    double v = j_.get<double>();
-    if (!std::isfinite(v)) fail("expected a finite number");
-    return v;
-  }
-  double positive() const {
-    if (!j_.is_number() || !(j_.get<double>() > 0) || !std::isfinite(j_.get<double>())) fail("expected a positive number");
-    return j_.get<double>();
-  }
-  double nonnegative() const {
-    if (!j_.is_number() || !(j_.get<double>() >= 0) || !std::isfinite(j_.get<double>()))
-      fail("expected a non-negative number");
-    return j_.get<double>();
-  }
-  double in_range(double lo, double hi) const {
-    double v = number();
-    if (v < lo || v > hi) {
-      std::ostringstream s;
-      s << "expected a number in [" << lo << ", " << hi << "]";
-      fail(s.str());
-    }
-    return v;
-  }
-  int integer(int lo, int hi) const {
-    if (!j_.is_number_integer()) fail("expected an integer");
-    long long v = j_.get<long long>();
-    if (v < lo || v > hi) fail("expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
-    return int(v);
-  }
-  std::string string() const {
-    if (!j_.is_string()) fail("expected a string");
-    return j_.get<std::string>();
-  }
-  glm::dvec3 vec3() const {
-    if (!j_.is_array() || j_.size() != 3) fail("expected an array of 3 numbers");
-    return {at(0).number(), at(1).number(), at(2).number()};
-  }
-  glm::dvec3 direction() const {
-    glm::dvec3 v = vec3();
-    if (glm::length(v) == 0) fail("expected a non-zero direction");
-    return glm::normalize(v);
-  }
-  glm::dvec3 color() const {
-    glm::dvec3 c = vec3();
-    if (c.r < 0 || c.g < 0 || c.b < 0) fail("expected a non-negative colour");
-    return c;
-  }
-
- private:
-  const json& j_;
-  std::string path_;
-  const std::string& src_;
-};
+using detail::Value;
+using detail::TextureJsonContext;
+using detail::parse_bindings;
+using detail::parse_textures;
 
 // An orthonormal frame whose local +z is `axis`.
 glm::dmat4 frame_along(const glm::dvec3& axis) {
@@ -162,6 +81,8 @@ Quadric q_from(std::array<double, 10> c) { return Quadric::from_coefficients(c);
 struct Parser {
   const std::string& source;
   std::map<std::string, int> materials;
+  std::vector<Material>* material_list = nullptr;  ///< the scene's: objects' "textures" add to them
+  std::map<std::string, int> textures = {};
   /// Grids already loaded (file, grid, isovalue): a grid used twice is read once.
   std::map<std::tuple<std::string, std::string, double>, std::shared_ptr<const GridObject>> grids = {};
 
@@ -172,26 +93,25 @@ struct Parser {
     return (std::filesystem::path(source).parent_path() / p).lexically_normal().string();
   }
 
-  static constexpr const char* kCommon[] = {"type", "material", "id", "transform", "name"};
+  static constexpr const char* kCommon[] = {"type", "material", "textures", "id", "transform", "name"};
 
   void common(const Value& v, Node& n, std::initializer_list<const char*> own) {
     std::vector<const char*> allowed(std::begin(kCommon), std::end(kCommon));
     allowed.insert(allowed.end(), own.begin(), own.end());
-    if (!v.raw().is_object()) v.fail("expected an object");
-    for (auto it = v.raw().begin(); it != v.raw().end(); ++it) {
-      bool ok = false;
-      for (const char* a : allowed) ok |= it.key() == a;
-      if (!ok) {
-        std::string list;
-        for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-        Value(it.value(), v.path() + "." + it.key(), source).fail("unknown field (expected one of: " + list + ")");
-      }
-    }
+    v.expect_keys(allowed);
     if (v.has("material")) {
       Value m = v["material"];
       auto it = materials.find(m.string());
       if (it == materials.end()) m.fail("unknown material \"" + m.string() + "\"");
       n.material = it->second;
+    }
+    if (v.has("textures")) {
+      // The object's own material (named, else the default) with these properties textured.
+      Material m = (*material_list)[size_t(std::max(n.material, 0))];
+      m.name = v.path();
+      parse_bindings(v["textures"], textures, m.textures);
+      n.material = int(material_list->size());
+      material_list->push_back(m);
     }
     if (v.has("id")) n.id = v["id"].integer(1, 1 << 24);
     if (v.has("transform")) n.to_parent = parse_transform(v["transform"]);
@@ -237,7 +157,7 @@ struct Parser {
       Node cyl = quadric_node(q_from({-1, -1, 0, 0, 0, 0, 0, 0, 0, r * r}), place);
       if (v.has("height")) {
         double h = v["height"].positive() / 2;
-        n = with(n, capped(cyl, quadric_node(q_from({0, 0, -1, 0, 0, 0, 0, 0, 0, h * h}), place)));
+        n = with(n, capped(cyl, quadric_node(q_from({0, 0, -1, 0, 0, 0, 0, 0, 0, h * h}), place), place));
       } else {
         n = with(n, cyl);
       }
@@ -250,7 +170,7 @@ struct Parser {
       Node cone = quadric_node(q_from({-1, -1, t * t, 0, 0, 0, 0, 0, 0, 0}), place);
       if (v.has("height")) {
         double h = v["height"].positive() / 2;  // keep the nappe along +axis, up to the height
-        n = with(n, capped(cone, quadric_node(q_from({0, 0, -1, 0, 0, 0, 0, 0, 2 * h, 0}), place)));
+        n = with(n, capped(cone, quadric_node(q_from({0, 0, -1, 0, 0, 0, 0, 0, 2 * h, 0}), place), place));
       } else {
         n = with(n, cone);
       }
@@ -370,10 +290,14 @@ struct Parser {
     shape.where = outer.where;
     return shape;
   }
-  static Node capped(Node a, Node b) {
+  // a and b, both placed by `place`: the placement moves to the intersection, so the capped
+  // primitive's frame (where textures are mapped) is its own, as for the uncapped ones.
+  static Node capped(Node a, Node b, const glm::dmat4& place) {
     Node n;
     n.kind = NodeKind::Intersection;
+    a.to_parent = b.to_parent = glm::dmat4(1.0);
     n.children = {std::move(a), std::move(b)};
+    n.to_parent = place;
     return n;
   }
 
@@ -571,7 +495,8 @@ Camera parse_camera(const Value& v) {
 
 Scene parse_scene(const json& doc, const std::string& source) {
   Value root(doc, "(root)", source);
-  root.expect_object({"barcast", "image", "tolerance", "background", "ambient_light", "camera", "materials", "lights", "objects", "description"});
+  root.expect_object({"barcast", "image", "tolerance", "background", "ambient_light", "camera", "textures", "materials",
+                      "lights", "objects", "description"});
   Scene s;
   if (root.has("barcast")) {
     int version = root["barcast"].integer(0, 1 << 20);
@@ -588,14 +513,20 @@ Scene parse_scene(const json& doc, const std::string& source) {
   if (root.has("ambient_light")) s.ambient_light = root["ambient_light"].color();
   if (root.has("camera")) s.camera = parse_camera(root["camera"]);
   Parser p{source, {}};
+  p.material_list = &s.materials;
   s.materials.push_back(Material{"default"});
   p.materials["default"] = 0;
+  if (root.has("textures")) {
+    TextureJsonContext ctx{[&](const std::string& f) { return p.resolve(f); }, parse_transform,
+                           [&](const Value& e) { return p.expression_of(e); }, [&](const Value& o) { return p.object(o); }};
+    parse_textures(root["textures"], ctx, s.textures, p.textures);
+  }
   if (root.has("materials")) {
     Value ms = root["materials"];
     if (!ms.raw().is_object()) ms.fail("expected an object of named materials");
     for (auto it = ms.raw().begin(); it != ms.raw().end(); ++it) {
       Value m(it.value(), ms.path() + "." + it.key(), source);
-      m.expect_object({"color", "ambient", "diffuse", "specular", "shininess", "opacity"});
+      m.expect_object({"color", "ambient", "diffuse", "specular", "shininess", "opacity", "emission", "textures"});
       Material mat{it.key()};
       if (m.has("color")) mat.color = m["color"].color();
       if (m.has("ambient")) mat.ambient = m["ambient"].nonnegative();
@@ -603,6 +534,8 @@ Scene parse_scene(const json& doc, const std::string& source) {
       if (m.has("specular")) mat.specular = m["specular"].nonnegative();
       if (m.has("shininess")) mat.shininess = m["shininess"].positive();
       if (m.has("opacity")) mat.opacity = m["opacity"].in_range(0, 1);
+      if (m.has("emission")) mat.emission = m["emission"].color();
+      if (m.has("textures")) parse_bindings(m["textures"], p.textures, mat.textures);
       if (it.key() == "default") {
         s.materials[0] = mat;
       } else {

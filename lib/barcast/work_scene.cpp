@@ -85,6 +85,7 @@ uint32_t WorkScene::add_leaf(const Node& n, const glm::dmat4& to_world, int mate
   l.material = material;
   l.id = id;
   l.world_to_local = glm::inverse(to_world);
+  l.world_to_object = glm::inverse(object_to_world_);
   l.gradient_to_world = glm::transpose(glm::dmat3(l.world_to_local));
   glm::dmat4 g = l.world_to_local * m_to_world_;
   Instr ins;
@@ -149,6 +150,13 @@ uint32_t WorkScene::add_leaf(const Node& n, const glm::dmat4& to_world, int mate
 uint32_t WorkScene::compile(const Node& n, const glm::dmat4& parent_to_world, int material, int id, bool value) {
   glm::dmat4 to_world = parent_to_world * n.to_parent;
   if (n.material >= 0) material = n.material;
+  // Textures are mapped in the frame of the node that was given the material.
+  struct Restore {
+    glm::dmat4& frame;
+    glm::dmat4 saved;
+    ~Restore() { frame = saved; }
+  } restore{object_to_world_, object_to_world_};
+  if (n.material >= 0) object_to_world_ = to_world;
   if (n.id > 0) id = n.id;
   auto child = [&](size_t i, bool v) { return compile(n.children[i], to_world, material, id, v); };
   auto negate = [&](uint32_t s, bool v) {

@@ -34,6 +34,7 @@ struct Leaf {
   int id;
   glm::dmat4 world_to_local;  ///< affine
   glm::dmat3 gradient_to_world;  ///< transpose of the linear part of world_to_local
+  glm::dmat4 world_to_object;    ///< into the frame of the node given the material (where textures map)
 };
 
 /// One pixel's ray restricted from a tape: every leaf as a polynomial in z (freeforms as a base and
@@ -140,6 +141,7 @@ class WorkScene {
   };
   std::vector<ExprLeaf> expr_;
   glm::dmat4 m_to_world_;
+  glm::dmat4 object_to_world_{1.0};  ///< while compiling: the frame of the nearest node with a material
   double w_[4];  ///< W(m) = w_[0] x + w_[1] y + w_[2] z + w_[3]
   bool projective_;
 };

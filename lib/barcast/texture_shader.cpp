@@ -1,0 +1,303 @@
+#include "texture_shader.h"
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <mutex>
+
+#include <glm/geometric.hpp>
+#include <glm/mat3x3.hpp>
+#include <OpenImageIO/imagecache.h>
+#include <OpenImageIO/texture.h>
+#include <openvdb/tools/Interpolation.h>
+
+#include "error.h"
+#include "expr_eval.h"
+#include "mapping.h"
+#include "work_scene.h"
+
+namespace barcast {
+
+namespace {
+
+double luminance(const glm::dvec3& c) { return 0.2126 * c.r + 0.7152 * c.g + 0.0722 * c.b; }
+
+double srgb_to_linear(double v) { return v <= 0.04045 ? v / 12.92 : std::pow((v + 0.055) / 1.055, 2.4); }
+
+double smoothstep(double e0, double e1, double x) {
+  if (!(e1 > e0)) return x >= e0 ? 1.0 : 0.0;
+  const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
+  return t * t * (3 - 2 * t);
+}
+
+// Until texture tools land their shared definition: a ramp one pixel wide across the zero crossing
+// when magnified, the filtered coverage when a pixel spans 2 texels or more, linear in between.
+double contour_alpha(double coverage, double distance, double pixel_width) {
+  const double w = std::max(pixel_width, 1e-6);
+  const double sharp = smoothstep(-w / 2, w / 2, distance);
+  const double t = std::clamp(pixel_width - 1, 0.0, 1.0);
+  return sharp + t * (std::clamp(coverage, 0.0, 1.0) - sharp);
+}
+
+OIIO::TextureOpt::Wrap oiio_wrap(Texture::Wrap w) {
+  switch (w) {
+    case Texture::Wrap::Black: return OIIO::TextureOpt::WrapBlack;
+    case Texture::Wrap::Clamp: return OIIO::TextureOpt::WrapClamp;
+    case Texture::Wrap::Mirror: return OIIO::TextureOpt::WrapMirror;
+    default: return OIIO::TextureOpt::WrapPeriodic;
+  }
+}
+
+}  // namespace
+
+/// A SurfacePoint in the textured object's frame.
+struct TextureShader::ObjectPoint {
+  glm::dvec3 p, n, dpdx, dpdy;
+};
+
+struct TextureShader::Impl {
+  OIIO::TextureSystem* ts = nullptr;
+  struct Image {
+    OIIO::TextureSystem::TextureHandle* handle = nullptr;
+    int channels = 0;
+    int width = 1, height = 1;
+    bool decode_srgb = false;
+    OIIO::TextureOpt opt;
+  };
+  std::vector<Image> images;  ///< per texture (image and contour kinds)
+  /// Object textures as a scene of their own, in T space.
+  std::vector<std::unique_ptr<WorkScene>> objects;
+  mutable std::atomic<uint64_t> lookups{0};
+  /// Every thread's OIIO state, destroyed with the texture system: OIIO merges their statistics
+  /// when asked, so they must outlive the threads that used them.
+  mutable std::mutex perthread_mutex;
+  mutable std::vector<OIIO::TextureSystem::Perthread*> perthread;
+};
+
+struct TextureShader::Thread {
+  OIIO::TextureSystem* ts = nullptr;
+  OIIO::TextureSystem::Perthread* oiio = nullptr;
+  std::vector<std::unique_ptr<openvdb::FloatGrid::ConstAccessor>> float_access;
+  std::vector<std::unique_ptr<openvdb::Vec3SGrid::ConstAccessor>> vec3_access;
+  std::vector<double> expr_scratch;
+  std::vector<WorkScene::PointSample> samples;
+  uint64_t lookups = 0;
+  std::atomic<uint64_t>* total_lookups = nullptr;
+};
+
+TextureShader::ObjectPoint TextureShader::object_point(const SurfacePoint& sp) {
+  const glm::dmat3 lin(sp.world_to_object);
+  return {glm::dvec3(sp.world_to_object * glm::dvec4(sp.p, 1)), glm::transpose(glm::inverse(lin)) * sp.n,
+          lin * sp.dpdx, lin * sp.dpdy};
+}
+
+TextureShader::TextureShader(const Scene& scene, const View& view) : scene_(scene), impl_(std::make_unique<Impl>()) {
+  impl_->images.resize(scene.textures.size());
+  impl_->objects.resize(scene.textures.size());
+  bool images = false;
+  for (const Texture& t : scene.textures) images |= t.kind == Texture::Kind::Image || t.kind == Texture::Kind::Contour;
+  if (images) {
+    // A cache of this frame's own: its statistics are the frame's, and nothing leaks between scenes.
+    impl_->ts = OIIO::TextureSystem::create(false);
+    impl_->ts->attribute("automip", 1);        // plain images get their MIP pyramid on first use
+    impl_->ts->attribute("autotile", 64);
+    impl_->ts->attribute("accept_untiled", 1);
+    impl_->ts->attribute("max_memory_MB", 1024.0f);
+  }
+  for (size_t i = 0; i < scene.textures.size(); ++i) {
+    const Texture& t = scene.textures[i];
+    if (t.kind == Texture::Kind::Object) {
+      impl_->objects[i] = std::make_unique<WorkScene>(*t.object, view);
+      continue;
+    }
+    if (t.kind != Texture::Kind::Image && t.kind != Texture::Kind::Contour) continue;
+    Impl::Image& im = impl_->images[i];
+    const OIIO::ustring name(t.file);
+    im.handle = impl_->ts->get_texture_handle(name);
+    OIIO::ImageSpec spec;
+    if (!im.handle || !impl_->ts->get_imagespec(im.handle, nullptr, 0, spec)) {
+      std::string why = impl_->ts->geterror();
+      throw Error(t.file + ": cannot read texture \"" + t.name + "\" (" + t.where + ")" + (why.empty() ? "" : ": " + why));
+    }
+    im.channels = spec.nchannels;
+    im.width = spec.width, im.height = spec.height;
+    if (t.kind == Texture::Kind::Contour && im.channels < 2)
+      throw Error(t.file + ": texture \"" + t.name + "\" is not a contour texture (it has " +
+                  std::to_string(im.channels) + " channel(s); make one with `barcast texture contour`)");
+    const std::string cs = spec.get_string_attribute("oiio:ColorSpace");
+    const bool eight_bit = spec.format.basetype == OIIO::TypeDesc::UINT8;
+    im.decode_srgb = t.kind == Texture::Kind::Image &&
+                     (t.color_space == Texture::ColorSpace::SRGB ||
+                      (t.color_space == Texture::ColorSpace::Auto && eight_bit &&
+                       (cs.empty() || OIIO::Strutil::iequals(cs, "sRGB"))));
+    OIIO::TextureOpt& o = im.opt;
+    o.swrap = oiio_wrap(t.wrap_s), o.twrap = oiio_wrap(t.wrap_t);
+    o.interpmode = OIIO::TextureOpt::InterpBilinear;
+    switch (t.filter) {
+      case Texture::Filter::Nearest:
+        o.mipmode = OIIO::TextureOpt::MipModeNoMIP, o.interpmode = OIIO::TextureOpt::InterpClosest;
+        break;
+      case Texture::Filter::Bilinear: o.mipmode = OIIO::TextureOpt::MipModeNoMIP; break;
+      case Texture::Filter::Trilinear: o.mipmode = OIIO::TextureOpt::MipModeTrilinear; break;
+      case Texture::Filter::Anisotropic: o.mipmode = OIIO::TextureOpt::MipModeAniso; break;
+    }
+  }
+}
+
+TextureShader::~TextureShader() {
+  if (!impl_->ts) return;
+  for (OIIO::TextureSystem::Perthread* p : impl_->perthread) impl_->ts->destroy_thread_info(p);
+  OIIO::TextureSystem::destroy(impl_->ts);
+}
+
+std::unique_ptr<TextureShader::Thread, void (*)(TextureShader::Thread*)> TextureShader::thread() const {
+  auto* t = new Thread;
+  t->ts = impl_->ts;
+  if (impl_->ts) {
+    t->oiio = impl_->ts->create_thread_info();
+    std::lock_guard<std::mutex> lock(impl_->perthread_mutex);
+    impl_->perthread.push_back(t->oiio);
+  }
+  t->float_access.resize(scene_.textures.size());
+  t->vec3_access.resize(scene_.textures.size());
+  t->total_lookups = &impl_->lookups;
+  return {t, [](Thread* p) {
+            *p->total_lookups += p->lookups;
+            delete p;
+          }};
+}
+
+Material TextureShader::apply(const Material& m, const SurfacePoint& sp, Thread& t) const {
+  const ObjectPoint op = object_point(sp);
+  Material out = m;
+  for (size_t k = 0; k < kPropertyCount; ++k) {
+    const TextureBinding& b = m.textures[k];
+    if (!b.bound()) continue;
+    const TextureSample s = sample(b.texture, op, t);
+    const glm::dvec3 c = b.offset + b.scale * s.color;
+    const double v = b.offset + b.scale * s.scalar;
+    switch (Property(k)) {
+      case Property::Color: out.color = glm::max(c, glm::dvec3(0)); break;
+      case Property::Emission: out.emission = glm::max(c, glm::dvec3(0)); break;
+      case Property::Ambient: out.ambient = std::max(v, 0.0); break;
+      case Property::Diffuse: out.diffuse = std::max(v, 0.0); break;
+      case Property::Specular: out.specular = std::max(v, 0.0); break;
+      case Property::Shininess: out.shininess = std::max(v, 1e-3); break;
+      case Property::Opacity: out.opacity = std::clamp(v, 0.0, 1.0); break;
+    }
+  }
+  return out;
+}
+
+TextureSample TextureShader::sample(int index, const SurfacePoint& sp, Thread& t) const {
+  return sample(index, object_point(sp), t);
+}
+
+glm::dvec3 TextureShader::input(const ColorInput& c, const ObjectPoint& op, Thread& t) const {
+  return c.texture >= 0 ? sample(c.texture, op, t).color : c.value;
+}
+
+TextureSample TextureShader::sample(int index, const ObjectPoint& op, Thread& t) const {
+  const Texture& tex = scene_.textures[size_t(index)];
+  std::array<MappedFootprint, 3> fp;
+  const int n = map_footprint(tex.mapping, op.p, op.n, op.dpdx, op.dpdy, fp);
+  TextureSample sum;
+  for (int k = 0; k < n; ++k) {
+    const MappedFootprint& f = fp[size_t(k)];
+    TextureSample s;
+    // A scalar field's value and how much it changes across the pixel (for a one-pixel edge).
+    auto scalar_field = [&](auto&& value) {
+      const double v = value(f.uvw);
+      s.scalar = v;
+      if (!tex.ramp.empty()) {
+        s.color = tex.ramp.at(v);
+        return;
+      }
+      const double ex = value(f.uvw + f.duvw_dx) - v, ey = value(f.uvw + f.duvw_dy) - v;
+      const double width = std::sqrt(ex * ex + ey * ey);
+      const double a = std::isfinite(width) ? smoothstep(-width / 2, width / 2, v) : (v >= 0 ? 1.0 : 0.0);
+      s.color = glm::mix(input(tex.outside, op, t), input(tex.inside, op, t), a);
+    };
+    switch (tex.kind) {
+      case Texture::Kind::Image:
+      case Texture::Kind::Contour: {
+        const Impl::Image& im = impl_->images[size_t(index)];
+        OIIO::TextureOpt opt = im.opt;
+        // T's v goes up, an image's t down its rows.
+        const float s0 = float(f.uvw.x), t0 = float(1 - f.uvw.y);
+        const float dsdx = float(f.duvw_dx.x), dtdx = float(-f.duvw_dx.y), dsdy = float(f.duvw_dy.x),
+                    dtdy = float(-f.duvw_dy.y);
+        float r[4] = {0, 0, 0, 0}, rs[4] = {0, 0, 0, 0}, rt[4] = {0, 0, 0, 0};
+        const int nc = std::min(im.channels, 4);
+        ++t.lookups;
+        if (tex.kind == Texture::Kind::Contour) {
+          t.ts->texture(im.handle, t.oiio, opt, s0, t0, dsdx, dtdx, dsdy, dtdy, 2, r, rs, rt);
+          // Distance change across the pixel, in texels: the edge is ramped over that width.
+          const double gx = rs[1] * dsdx + rt[1] * dtdx, gy = rs[1] * dsdy + rt[1] * dtdy;
+          double width = std::sqrt(gx * gx + gy * gy);
+          if (!(width > 0)) {
+            const double fx = std::hypot(dsdx * im.width, dtdx * im.height), fy = std::hypot(dsdy * im.width, dtdy * im.height);
+            width = std::max(fx, fy);
+          }
+          const double a = contour_alpha(r[0], r[1], width);
+          s.scalar = a;
+          s.color = glm::mix(input(tex.outside, op, t), input(tex.inside, op, t), a);
+          break;
+        }
+        t.ts->texture(im.handle, t.oiio, opt, s0, t0, dsdx, dtdx, dsdy, dtdy, nc, r);
+        glm::dvec3 c = nc >= 3 ? glm::dvec3(r[0], r[1], r[2]) : glm::dvec3(r[0]);
+        if (im.decode_srgb) c = {srgb_to_linear(c.r), srgb_to_linear(c.g), srgb_to_linear(c.b)};
+        s.color = c;
+        s.scalar = nc >= 3 ? luminance(c) : c.r;
+        break;
+      }
+      case Texture::Kind::FloatGrid: {
+        auto& acc = t.float_access[size_t(index)];
+        if (!acc) acc = std::make_unique<openvdb::FloatGrid::ConstAccessor>(tex.float_grid->getConstAccessor());
+        const openvdb::math::Transform& xf = tex.float_grid->transform();
+        scalar_field([&](const glm::dvec3& u) {
+          return double(openvdb::tools::BoxSampler::sample(*acc, xf.worldToIndex(openvdb::Vec3d(u.x, u.y, u.z))));
+        });
+        break;
+      }
+      case Texture::Kind::Vec3Grid: {
+        auto& acc = t.vec3_access[size_t(index)];
+        if (!acc) acc = std::make_unique<openvdb::Vec3SGrid::ConstAccessor>(tex.vec3_grid->getConstAccessor());
+        const openvdb::Vec3s v = openvdb::tools::BoxSampler::sample(
+            *acc, tex.vec3_grid->transform().worldToIndex(openvdb::Vec3d(f.uvw.x, f.uvw.y, f.uvw.z)));
+        s.color = {v.x(), v.y(), v.z()};
+        s.scalar = luminance(s.color);
+        break;
+      }
+      case Texture::Kind::Expression:
+        scalar_field([&](const glm::dvec3& u) { return expr::eval(*tex.expression, u.x, u.y, u.z, t.expr_scratch); });
+        break;
+      case Texture::Kind::Object: {
+        const WorkScene& ws = *impl_->objects[size_t(index)];
+        scalar_field([&](const glm::dvec3& u) { return ws.sample_world(ws.tape(), u, t.samples).value; });
+        break;
+      }
+    }
+    sum.color += f.weight * s.color;
+    sum.scalar += f.weight * s.scalar;
+  }
+  if (tex.tint.texture >= 0 || tex.tint.value != glm::dvec3(1)) sum.color *= input(tex.tint, op, t);
+  return sum;
+}
+
+TextureStats TextureShader::stats() const {
+  TextureStats s;
+  if (!impl_->ts) return s;
+  OIIO::ImageCache* ic = impl_->ts->imagecache();
+  long long v = 0;
+  int i = 0;
+  if (ic->getattribute("stat:bytes_read", OIIO::TypeInt64, &v)) s.bytes_read = uint64_t(v);
+  if (ic->getattribute("stat:cache_memory_used", OIIO::TypeInt64, &v)) s.cache_memory = uint64_t(v);
+  if (ic->getattribute("stat:tiles_created", OIIO::TypeInt, &i)) s.tiles = uint64_t(i);
+  if (ic->getattribute("stat:unique_files", OIIO::TypeInt, &i)) s.files = uint64_t(i);
+  s.lookups = impl_->lookups.load();
+  return s;
+}
+
+}  // namespace barcast

@@ -1,0 +1,74 @@
+#pragma once
+/// Evaluating textures (texture.h) at shaded surface points, and the material they make there.
+///
+/// Images go through OpenImageIO's TextureSystem: MIP pyramids made on the fly for plain images
+/// (or read from `barcast texture make` files), filtered over the pixel's footprint mapped to T
+/// space. VDB grids are sampled trilinearly, formulas and objects evaluated at the point. One
+/// TextureShader serves one frame; each thread brings its own Thread state. Lookups do not depend
+/// on the thread that makes them, so images are the same for any thread count.
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <glm/mat4x4.hpp>
+#include <glm/vec3.hpp>
+
+#include "camera.h"
+#include "scene.h"
+
+namespace barcast {
+
+/// A shaded point as textures see it: world position, unit normal, the pixel footprint there
+/// (pixel_footprint.h) and the map into the frame of the object the material belongs to.
+struct SurfacePoint {
+  glm::dvec3 p, n, dpdx, dpdy;
+  glm::dmat4 world_to_object{1.0};
+};
+
+/// A texture's value at a point: its colour and its scalar (texture.h says which is which).
+struct TextureSample {
+  glm::dvec3 color{0.0};
+  double scalar = 0;
+};
+
+/// What the image textures cost in a frame (OpenImageIO's cache statistics).
+struct TextureStats {
+  uint64_t lookups = 0;        ///< filtered image lookups
+  uint64_t bytes_read = 0;     ///< texel data read from files
+  uint64_t cache_memory = 0;   ///< texel data held in memory at the end of the frame
+  uint64_t tiles = 0;          ///< tiles made (read or MIP-mapped)
+  uint64_t files = 0;          ///< image files opened
+};
+
+class TextureShader {
+ public:
+  /// Opens every image texture of the scene (a missing or unreadable file throws Error naming it
+  /// and the texture), and prepares object textures for `view`.
+  TextureShader(const Scene& scene, const View& view);
+  ~TextureShader();
+  TextureShader(const TextureShader&) = delete;
+  TextureShader& operator=(const TextureShader&) = delete;
+
+  struct Thread;
+  std::unique_ptr<Thread, void (*)(Thread*)> thread() const;
+
+  /// `m` with each textured property set from its texture at `sp`.
+  Material apply(const Material& m, const SurfacePoint& sp, Thread& t) const;
+  /// Texture `index` at `sp` (a point in world space, mapped through the object frame).
+  TextureSample sample(int index, const SurfacePoint& sp, Thread& t) const;
+
+  bool any() const { return !scene_.textures.empty(); }
+  TextureStats stats() const;
+
+ private:
+  struct ObjectPoint;  // a SurfacePoint in the object frame
+  static ObjectPoint object_point(const SurfacePoint& sp);
+  TextureSample sample(int index, const ObjectPoint& op, Thread& t) const;
+  glm::dvec3 input(const ColorInput& c, const ObjectPoint& op, Thread& t) const;
+
+  const Scene& scene_;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace barcast
