@@ -3,6 +3,7 @@ add_library(barcast
   barcast/batch_plan.cpp
   barcast/batch_run.cpp
   barcast/camera.cpp
+  barcast/contour_texture.cpp
   barcast/density_line.cpp
   barcast/expr_eval.cpp
   barcast/expr_parse.cpp
@@ -26,6 +27,7 @@ add_library(barcast
   barcast/shading.cpp
   barcast/shadow_cache.cpp
   barcast/tape.cpp
+  barcast/texture_make.cpp
   barcast/vdb_file.cpp
   barcast/vdb_scene.cpp
   barcast/volume_integrator.cpp

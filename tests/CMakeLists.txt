@@ -35,6 +35,10 @@ barcast_test(test_fog test_fog.cpp)
 barcast_test(test_expression_density test_expression_density.cpp)
 barcast_test(test_batch test_batch.cpp)
 
+# Texture tools: make_texture (maketx-like MIP maps) and contour textures (signed distance).
+barcast_test(test_texture_tools test_texture_tools.cpp)
+target_link_libraries(test_texture_tools PRIVATE OpenImageIO::OpenImageIO)
+
 # Expression objects (issue 3): parser, .vm import, evaluators, pruning, noise; exact checks with CGAL.
 barcast_test(test_expr test_expr.cpp)
 target_link_libraries(test_expr PRIVATE barcast_exact_reference)
