@@ -215,4 +215,53 @@ check "a bad .vm exits 2 naming the line" '[ $rc -eq 2 ] && grep -q "bad.vm: lin
 "$BARCAST" render "$DATA/scenes/hypertexture.json" -o "$dir/hyper.png" --res 160x90 -q; rc=$?
 check "data/scenes/hypertexture.json renders" '[ $rc -eq 0 ] && [ -s "$dir/hyper.png" ]'
 
+# barcast texture make|contour: tiled, MIP-mapped files for OIIO's TextureSystem; bad inputs exit 2 and write nothing.
+"$BARCAST" texture make --help > "$dir/thelp.txt"
+check "texture make --help lists every option" 'for o in --wrap --filter --tile --format --no-linearize --quiet; do grep -q -- "$o" "$dir/thelp.txt" || exit 1; done'
+"$BARCAST" texture contour --help > "$dir/chelp.txt"
+check "texture contour --help lists every option" 'for o in --threshold --invert --spread --resolution --channel --wrap --tile; do grep -q -- "$o" "$dir/chelp.txt" || exit 1; done'
+"$BARCAST" texture make "$DATA/textures/checker.png" "$dir/checker.tx" --wrap periodic --tile 32 2> "$dir/err.txt"; rc=$?
+cat > "$dir/tx.py" <<'PY'
+import sys, OpenImageIO as oiio
+inp = oiio.ImageInput.open(sys.argv[1])
+spec = inp.spec()
+levels = 0
+while inp.seek_subimage(0, levels): levels += 1
+inp.seek_subimage(0, 0)
+pixels = inp.read_image(0, 0, 0, 3, oiio.FLOAT)
+decode = lambda v: v / 12.92 if v <= 0.04045 else ((v + 0.055) / 1.055) ** 2.4
+# checker.png: 512x512, its top-left square is sRGB (224, 200, 160), decoded to linear in 16 bits.
+ok = levels == 10 and spec.tile_width == 32 and spec.get_string_attribute("wrapmodes") == "periodic,periodic"
+ok &= str(spec.format) == "uint16" and all(abs(pixels[0][0][c] - decode(v / 255)) < 1e-4 for c, v in enumerate((224, 200, 160)))
+sys.exit(0 if ok else 1)
+PY
+check "texture make writes a tiled 10-level .tx with its wrap modes, decoded to linear" '[ $rc -eq 0 ] && /usr/bin/python3 "$dir/tx.py" "$dir/checker.tx" && grep -q "10 MIP levels" "$dir/err.txt"'
+"$BARCAST" texture contour "$DATA/textures/barcast_logo.png" "$dir/logo.exr" --resolution 256 --spread 4 -q; rc=$?
+cat > "$dir/contour.py" <<'PY'
+import sys, OpenImageIO as oiio
+inp = oiio.ImageInput.open(sys.argv[1])
+spec = inp.spec()
+px = inp.read_image(0, 0, 0, 2, oiio.FLOAT)
+cov = [p[0] for row in px for p in row]
+dist = [p[1] for row in px for p in row]
+ok = (spec.width, spec.height, tuple(spec.channelnames)) == (256, 64, ("coverage", "distance"))
+ok &= spec.get_int_attribute("barcast:contour") == 1 and spec.get_float_attribute("barcast:spread") == 4.0
+ok &= spec.get_string_attribute("barcast:source").endswith("barcast_logo.png")
+# Text and ground both present; distances clamped to the spread, positive where fully inside.
+ok &= min(cov) == 0 and max(cov) == 1 and min(dist) == -4 and 1 < max(dist) <= 4
+ok &= all(d > 0 for c, d in zip(cov, dist) if c == 1) and all(d < 0 for c, d in zip(cov, dist) if c == 0)
+sys.exit(0 if ok else 1)
+PY
+check "texture contour writes coverage, distance and its metadata" '[ $rc -eq 0 ] && /usr/bin/python3 "$dir/contour.py" "$dir/logo.exr"'
+"$BARCAST" texture make "$dir/nothere.png" "$dir/nothere.tx" 2> "$dir/err.txt"; rc=$?
+check "texture make of a missing file exits 2 naming it and writes nothing" '[ $rc -eq 2 ] && grep -q "nothere.png: no such file" "$dir/err.txt" && [ ! -e "$dir/nothere.tx" ]'
+echo "not pixels" > "$dir/notes.png"
+"$BARCAST" texture contour "$dir/notes.png" "$dir/notes.exr" 2> "$dir/err.txt"; rc=$?
+check "texture contour of a non-image exits 2 naming it and writes nothing" '[ $rc -eq 2 ] && grep -q "notes.png: cannot read image" "$dir/err.txt" && [ ! -e "$dir/notes.exr" ]'
+"$BARCAST" texture contour "$DATA/textures/barcast_logo.png" "$dir/nodir/logo.exr" 2> "$dir/err.txt"; rc=$?
+check "texture contour into a missing directory exits 2 naming it" '[ $rc -eq 2 ] && grep -q "nodir/logo.exr: directory .* does not exist" "$dir/err.txt"'
+"$BARCAST" texture make "$DATA/textures/checker.png" "$dir/bad.tx" --wrap repeat 2> "$dir/err.txt"; rc=$?
+check "texture make with an unknown wrap mode exits 2 and writes nothing" '[ $rc -eq 2 ] && grep -q "wrap mode \"repeat\"" "$dir/err.txt" && [ ! -e "$dir/bad.tx" ]'
+check "no texture temporaries left behind" '[ -z "$(ls -A "$dir" | grep -e "\.tmp-" -e "\.temp\.")" ]'
+
 exit $fail

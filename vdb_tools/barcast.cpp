@@ -352,6 +352,7 @@ int main(int argc, char** argv) {
   info->add_flag("--json", info_as_json, "Print JSON ({\"file\", \"grids\": [...]}) instead of a table");
   barcast::cli::add_convert_command(app);
   barcast::cli::add_batch_command(app, argv[0]);
+  barcast::cli::add_texture_command(app);
   std::vector<std::string> args(argv + 1, argv + argc);
   translate_vdb_render_options(args);
   std::reverse(args.begin(), args.end());  // CLI11 takes a vector in reverse order
@@ -365,6 +366,7 @@ int main(int argc, char** argv) {
     if (*render) return run_render(ra);
     if (barcast::cli::convert_command_given()) return barcast::cli::run_convert_command();
     if (barcast::cli::batch_command_given()) return barcast::cli::run_batch_command();
+    if (barcast::cli::texture_command_given()) return barcast::cli::run_texture_command();
   } catch (const Error& e) {
     std::cerr << "barcast: error: " << e.what() << "\n";
     return 2;

@@ -15,4 +15,9 @@ void add_batch_command(CLI::App& app, const char* executable);
 bool batch_command_given();
 int run_batch_command();
 
+/// `barcast texture make|contour IN OUT [...]`.
+void add_texture_command(CLI::App& app);
+bool texture_command_given();
+int run_texture_command();
+
 }  // namespace barcast::cli
