@@ -360,9 +360,19 @@ TEST(ContourTexture, SquareEdgesLieOnPixelBoundaries) {
 }
 
 TEST(ContourTexture, AllInsideOrAllOutsideClampToTheSpread) {
+  TempDir dir;
   for (std::uint8_t fill : {0, 1}) {
     const std::vector<float> sd = barcast::signed_distance_to_contour(std::vector<std::uint8_t>(12, fill), 4, 3);
-    for (float d : sd) EXPECT_EQ(d, fill ? 7.0f : -7.0f);  // +-(width + height)
+    for (float d : sd) EXPECT_EQ(d, fill ? INFINITY : -INFINITY);  // no contour anywhere
+    // A 4x3 image is narrower than the spread: the file still holds +-spread, not a size.
+    write_input(dir / "flat.png", Image{4, 3, 1, std::vector<float>(12, float(fill))}, OIIO::TypeUInt8);
+    barcast::make_contour_texture(dir / "flat.png", dir / "flat.exr", {});
+    const Image flat = read_level(dir / "flat.exr", 0).image;
+    for (int y = 0; y < 3; ++y)
+      for (int x = 0; x < 4; ++x) {
+        EXPECT_EQ(flat.at(x, y, 0), float(fill));
+        EXPECT_EQ(flat.at(x, y, 1), fill ? 8.0f : -8.0f);
+      }
   }
 }
 

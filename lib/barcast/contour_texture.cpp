@@ -39,14 +39,15 @@ void squared_distance_1d(double* data, int n, std::ptrdiff_t stride, std::vector
   }
 }
 
-/// Squared distance from each pixel centre to the nearest pixel with mask == `feature`.
-/// Doubles hold every squared distance of an image exactly (integers below 2^53).
+/// A large finite "no feature here": it keeps the envelope arithmetic free of inf - inf, and stays
+/// far above any real squared distance (below 2^31 for 2^15-pixel sides).
+constexpr double kNoFeature = 1e20;
+
+/// Squared distance from each pixel centre to the nearest pixel with mask == `feature`, or at
+/// least kNoFeature where there is none. Doubles hold every squared distance exactly.
 std::vector<double> squared_distance_to(const std::vector<std::uint8_t>& mask, bool feature, int width, int height) {
-  // A large finite "no feature here": 1e20 keeps the envelope arithmetic free of inf - inf,
-  // and stays far above any real squared distance.
-  constexpr double kFar = 1e20;
   std::vector<double> d(mask.size());
-  for (size_t i = 0; i < mask.size(); ++i) d[i] = (mask[i] != 0) == feature ? 0.0 : kFar;
+  for (size_t i = 0; i < mask.size(); ++i) d[i] = (mask[i] != 0) == feature ? 0.0 : kNoFeature;
   const size_t longest = size_t(std::max(width, height));
   std::vector<double> f(longest), z(longest + 1);
   std::vector<int> v(longest);
@@ -93,14 +94,14 @@ std::vector<float> signed_distance_to_contour(const std::vector<std::uint8_t>& i
                 std::to_string(std::max(0, width) * std::max(0, height)) + " values, got " + std::to_string(inside.size()));
   const std::vector<double> to_outside = squared_distance_to(inside, false, width, height);
   const std::vector<double> to_inside = squared_distance_to(inside, true, width, height);
-  // Beyond this no centre of the other kind exists (the image is all one kind).
-  const double none = double(width + height);
+  constexpr float kNoContour = std::numeric_limits<float>::infinity();
   std::vector<float> sd(inside.size());
   for (size_t i = 0; i < inside.size(); ++i) {
     // The nearest centre of the other kind is at least one pixel away; the boundary lies half a
     // pixel before it along a row or column, which is where the zero crossing is put.
-    if (inside[i]) sd[i] = float(std::min(std::sqrt(to_outside[i]) - 0.5, none));
-    else sd[i] = float(-std::min(std::sqrt(to_inside[i]) - 0.5, none));
+    const double squared = inside[i] ? to_outside[i] : to_inside[i];
+    const float distance = squared >= kNoFeature ? kNoContour : float(std::sqrt(squared) - 0.5);
+    sd[i] = inside[i] ? distance : -distance;
   }
   return sd;
 }

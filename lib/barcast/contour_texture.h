@@ -61,8 +61,8 @@ void make_contour_texture(const std::string& input, const std::string& output, c
 /// mask (row by row, nonzero = inside) to the boundary between inside and outside pixels:
 /// the distance to the nearest pixel centre of the other kind minus half a pixel, positive
 /// inside. So the pixels on either side of a straight edge get +0.5 and -0.5 and the zero
-/// crossing lies on the pixel edge. Without pixels of the other kind a pixel gets +-(width +
-/// height). Linear time: Felzenszwalb and Huttenlocher's lower envelope of parabolas, along
+/// crossing lies on the pixel edge. Without pixels of the other kind (a mask all one kind) every
+/// pixel gets +-infinity. Linear time: Felzenszwalb and Huttenlocher's lower envelope of parabolas, along
 /// columns then rows.
 std::vector<float> signed_distance_to_contour(const std::vector<std::uint8_t>& inside, int width, int height);
 
