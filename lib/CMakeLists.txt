@@ -3,6 +3,7 @@ add_library(barcast
   barcast/batch_plan.cpp
   barcast/batch_run.cpp
   barcast/camera.cpp
+  barcast/contour_texture.cpp
   barcast/density_line.cpp
   barcast/expr_eval.cpp
   barcast/expr_parse.cpp
@@ -30,6 +31,7 @@ add_library(barcast
   barcast/tape.cpp
   barcast/texture.cpp
   barcast/texture_json.cpp
+  barcast/texture_make.cpp
   barcast/texture_shader.cpp
   barcast/vdb_file.cpp
   barcast/vdb_scene.cpp

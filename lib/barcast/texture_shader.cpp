@@ -12,6 +12,7 @@
 #include <OpenImageIO/texture.h>
 #include <openvdb/tools/Interpolation.h>
 
+#include "contour_texture.h"
 #include "error.h"
 #include "expr_eval.h"
 #include "mapping.h"
@@ -29,15 +30,6 @@ double smoothstep(double e0, double e1, double x) {
   if (!(e1 > e0)) return x >= e0 ? 1.0 : 0.0;
   const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
   return t * t * (3 - 2 * t);
-}
-
-// Until texture tools land their shared definition: a ramp one pixel wide across the zero crossing
-// when magnified, the filtered coverage when a pixel spans 2 texels or more, linear in between.
-double contour_alpha(double coverage, double distance, double pixel_width) {
-  const double w = std::max(pixel_width, 1e-6);
-  const double sharp = smoothstep(-w / 2, w / 2, distance);
-  const double t = std::clamp(pixel_width - 1, 0.0, 1.0);
-  return sharp + t * (std::clamp(coverage, 0.0, 1.0) - sharp);
 }
 
 OIIO::TextureOpt::Wrap oiio_wrap(Texture::Wrap w) {
