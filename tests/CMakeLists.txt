@@ -101,3 +101,7 @@ gtest_discover_tests(test_convert_mesh DISCOVERY_TIMEOUT 60 PROPERTIES
 # barcast convert and barcast batch end to end (sequences, resume, shards, a killed batch).
 add_test(NAME pipeline_end_to_end
   COMMAND ${CMAKE_COMMAND} -E env BARCAST=$<TARGET_FILE:barcast_cli> bash ${CMAKE_CURRENT_SOURCE_DIR}/pipeline_test.sh)
+
+# Textures through the renderer: contour sharpness, grid textures, chains, bad references.
+barcast_test(test_textures test_textures.cpp)
+target_link_libraries(test_textures PRIVATE OpenImageIO::OpenImageIO)

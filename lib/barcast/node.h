@@ -44,6 +44,10 @@ struct Node {
   std::vector<Node> children;
   double alpha = 0, a0 = 0, a1 = 1, a2 = 1;  ///< R-function parameter; blend a0, a1, a2
   glm::dmat4 to_parent{1.0};  ///< affine map of this node's frame into its parent's
+  /// The object frame textures are mapped in, in this node's frame. Primitives placed along an
+  /// axis undo the rotation that placement implies, so a mapping's axes are the scene's (y up)
+  /// while its origin is the primitive's centre, apex or vertex.
+  glm::dmat4 texture_frame{1.0};
   int material = -1;          ///< index into Scene::materials; -1 inherits from the parent
   int id = 0;                 ///< object id written to the id AOV; 0 inherits from the parent
   std::string where;          ///< JSON path of the node, for messages

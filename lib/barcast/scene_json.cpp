@@ -154,6 +154,7 @@ struct Parser {
       common(v, n, {"center", "axis", "radius", "height"});
       double r = v["radius"].positive();
       glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("center")) * frame_along(axis());
+      n.texture_frame = glm::transpose(frame_along(axis()));
       Node cyl = quadric_node(q_from({-1, -1, 0, 0, 0, 0, 0, 0, 0, r * r}), place);
       if (v.has("height")) {
         double h = v["height"].positive() / 2;
@@ -166,6 +167,7 @@ struct Parser {
       double a = v["angle"].in_range(1e-6, 89.999);
       double t = std::tan(glm::radians(a));
       glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("apex")) * frame_along(axis());
+      n.texture_frame = glm::transpose(frame_along(axis()));
       // Double cone around +z: z^2 tan^2 - x^2 - y^2 >= 0.
       Node cone = quadric_node(q_from({-1, -1, t * t, 0, 0, 0, 0, 0, 0, 0}), place);
       if (v.has("height")) {
@@ -178,12 +180,14 @@ struct Parser {
       common(v, n, {"vertex", "axis", "curvature"});
       double k = v["curvature"].positive();
       glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("vertex")) * frame_along(axis());
+      n.texture_frame = glm::transpose(frame_along(axis()));
       n = with(n, quadric_node(q_from({-k, -k, 0, 0, 0, 0, 0, 0, 1, 0}), place));
     } else if (type == "hyperboloid") {
       common(v, n, {"center", "axis", "radius", "slope", "sheets"});
       double r = v["radius"].positive(), s = v.has("slope") ? v["slope"].positive() : 1.0;
       int sheets = v.has("sheets") ? v["sheets"].integer(1, 2) : 1;
       glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("center")) * frame_along(axis());
+      n.texture_frame = glm::transpose(frame_along(axis()));
       // One sheet: x^2 + y^2 <= r^2 + s^2 z^2. Two sheets: s^2 z^2 >= x^2 + y^2 + r^2.
       Quadric q = sheets == 1 ? q_from({-1, -1, s * s, 0, 0, 0, 0, 0, 0, r * r}) : q_from({-1, -1, s * s, 0, 0, 0, 0, 0, 0, -r * r});
       n = with(n, quadric_node(q, place));
@@ -285,6 +289,7 @@ struct Parser {
   // Node `shape` placed under the user's transform/material/id carried by `outer`.
   static Node with(const Node& outer, Node shape) {
     shape.to_parent = outer.to_parent * shape.to_parent;
+    shape.texture_frame = outer.texture_frame;
     shape.material = outer.material;
     shape.id = outer.id;
     shape.where = outer.where;

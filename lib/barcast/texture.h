@@ -12,8 +12,8 @@
 ///  - vec3 grid:  a VDB vec3 grid; colour = the vector, scalar = its luminance;
 ///  - expression: a formula of (u, v, w) = (x, y, z); scalar = its value;
 ///  - object:     a scene node's F (positive inside); scalar = F.
-/// Scalar textures give colour through `ramp` (stops of scalar -> colour), or else `inside` where
-/// the scalar is >= 0 and `outside` elsewhere (with an edge one pixel wide). Every colour input
+/// Scalar textures give colour through `ramp` (stops of scalar -> colour), or `inside` where the
+/// scalar is >= 0 and `outside` elsewhere (with an edge one pixel wide), or else the scalar as grey. Every colour input
 /// (`tint`, `inside`, `outside`) may be another texture: chains.
 #include <array>
 #include <cstdint>
@@ -63,7 +63,7 @@ struct ColorRamp {
 struct Texture {
   enum class Kind { Image, Contour, FloatGrid, Vec3Grid, Expression, Object };
   enum class Filter { Nearest, Bilinear, Trilinear, Anisotropic };
-  enum class Wrap { Black, Clamp, Periodic, Mirror };
+  enum class Wrap { FromFile, Black, Clamp, Periodic, Mirror };  ///< FromFile: the file's wrapmodes
   enum class ColorSpace { Auto, Linear, SRGB };
 
   std::string name;
@@ -74,7 +74,7 @@ struct Texture {
   // Image and contour textures.
   std::string file;
   Filter filter = Filter::Anisotropic;
-  Wrap wrap_s = Wrap::Periodic, wrap_t = Wrap::Periodic;
+  Wrap wrap_s = Wrap::Periodic, wrap_t = Wrap::Periodic;  ///< contours: FromFile
   ColorSpace color_space = ColorSpace::Auto;  ///< Auto: 8-bit images tagged sRGB (or untagged) are decoded
   // Grid textures.
   openvdb::FloatGrid::ConstPtr float_grid;
@@ -88,6 +88,11 @@ struct Texture {
   ColorInput tint{{1, 1, 1}, -1};     ///< multiplies the colour
   ColorInput inside{{1, 1, 1}, -1};   ///< contour and scalar textures without a ramp
   ColorInput outside{{0, 0, 0}, -1};
+  bool colours_given = false;         ///< "inside" or "outside" was given
+
+  /// The colour is `inside` or `outside` by the sign of the scalar (contours and objects always,
+  /// grids and formulas when given those colours); otherwise grey levels of the scalar.
+  bool two_colour() const { return kind == Kind::Contour || kind == Kind::Object || colours_given; }
 };
 
 }  // namespace barcast

@@ -105,8 +105,10 @@ Texture parse_texture(const Value& v, const std::string& name, const TextureJson
   } else if (type == "contour") {
     allow({"file", "filter", "wrap", "inside", "outside"});
     t.kind = Texture::Kind::Contour;
+    t.wrap_s = t.wrap_t = Texture::Wrap::FromFile;  // `barcast texture contour` writes clamp
   } else if (type == "grid") {
     allow({"file", "grid", "ramp", "inside", "outside"});
+    t.kind = Texture::Kind::FloatGrid;  // or Vec3Grid: the grid's value type decides below
   } else if (type == "expression") {
     allow({"formula", "define", "file", "ramp", "inside", "outside"});
     t.kind = Texture::Kind::Expression;
@@ -121,6 +123,7 @@ Texture parse_texture(const Value& v, const std::string& name, const TextureJson
   if (v.has("tint")) t.tint = color_input(v["tint"], names);
   if (v.has("inside")) t.inside = color_input(v["inside"], names);
   if (v.has("outside")) t.outside = color_input(v["outside"], names);
+  t.colours_given = v.has("inside") || v.has("outside");
   if (v.has("ramp")) {
     if (v.has("inside") || v.has("outside")) v["ramp"].fail("give either \"ramp\" or \"inside\"/\"outside\" colours");
     t.ramp = parse_ramp(v["ramp"]);
@@ -152,7 +155,8 @@ Texture parse_texture(const Value& v, const std::string& name, const TextureJson
     case Texture::Kind::Object:
       t.object = std::make_shared<const Node>(ctx.object(v["object"]));
       break;
-    default: {  // "grid": its value type decides
+    case Texture::Kind::FloatGrid:
+    case Texture::Kind::Vec3Grid: {
       const std::string f = file(), g = v.has("grid") ? v["grid"].string() : "";
       std::string value_type;
       for (const VdbGridInfo& info : read_vdb_info(f))

@@ -37,6 +37,7 @@ OIIO::TextureOpt::Wrap oiio_wrap(Texture::Wrap w) {
     case Texture::Wrap::Black: return OIIO::TextureOpt::WrapBlack;
     case Texture::Wrap::Clamp: return OIIO::TextureOpt::WrapClamp;
     case Texture::Wrap::Mirror: return OIIO::TextureOpt::WrapMirror;
+    case Texture::Wrap::FromFile: return OIIO::TextureOpt::WrapDefault;
     default: return OIIO::TextureOpt::WrapPeriodic;
   }
 }
@@ -204,6 +205,10 @@ TextureSample TextureShader::sample(int index, const ObjectPoint& op, Thread& t)
       s.scalar = v;
       if (!tex.ramp.empty()) {
         s.color = tex.ramp.at(v);
+        return;
+      }
+      if (!tex.two_colour()) {
+        s.color = glm::dvec3(v);
         return;
       }
       const double ex = value(f.uvw + f.duvw_dx) - v, ey = value(f.uvw + f.duvw_dy) - v;

@@ -156,7 +156,7 @@ uint32_t WorkScene::compile(const Node& n, const glm::dmat4& parent_to_world, in
     glm::dmat4 saved;
     ~Restore() { frame = saved; }
   } restore{object_to_world_, object_to_world_};
-  if (n.material >= 0) object_to_world_ = to_world;
+  if (n.material >= 0) object_to_world_ = to_world * n.texture_frame;
   if (n.id > 0) id = n.id;
   auto child = [&](size_t i, bool v) { return compile(n.children[i], to_world, material, id, v); };
   auto negate = [&](uint32_t s, bool v) {

@@ -1,0 +1,264 @@
+// Textures as objects, end to end through the renderer: contour edges stay sharp at any
+// magnification, grid textures read the grid at the hit, chains, opacity and emission textures,
+// object textures, and every kind of bad reference fails with the JSON path named.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/LevelSetSphere.h>
+
+#include "barcast/contour_texture.h"
+#include "barcast/error.h"
+#include "barcast/renderer.h"
+#include "barcast/scene_json.h"
+#include "temp_dir.h"
+
+using nlohmann::json;
+
+namespace {
+
+barcast::FrameBuffer render(const json& doc, int threads = 2, barcast::RenderStats* st = nullptr) {
+  barcast::RenderOptions o;
+  o.threads = threads;
+  return barcast::render(barcast::parse_scene(doc, "test.json"), o, st);
+}
+
+// A material whose shaded colour is exactly its colour (ambient only, under white ambient light),
+// so pixels read back the texture.
+json flat(const json& textures) {
+  return {{"ambient", 1}, {"diffuse", 0}, {"specular", 0}, {"textures", textures}};
+}
+
+// An orthographic view of the plane z = 0, `height` world units tall, looking down -z.
+json plane_scene(double height, int pixels, const json& textures, const json& binding, double cx = 0, double cy = 0) {
+  return {{"image", {{"width", pixels}, {"height", pixels}}},
+          {"camera", {{"type", "orthographic"}, {"position", {cx, cy, 1}}, {"look_at", {cx, cy, 0}}, {"height", height},
+                      {"near", 0.5}, {"far", 2}}},
+          {"ambient_light", {1, 1, 1}},
+          {"textures", textures},
+          {"materials", {{"flat", flat(binding)}}},
+          {"lights", json::array()},
+          {"objects", {{{"type", "half_space"}, {"normal", {0, 0, 1}}, {"material", "flat"}}}}};
+}
+
+// A binary image of a vertical edge: the left `inside` columns are white.
+std::string edge_image(const barcast::testing::TempDir& dir, int size, int inside) {
+  OIIO::ImageBuf b(OIIO::ImageSpec(size, size, 1, OIIO::TypeDesc::UINT8));
+  OIIO::ImageBufAlgo::fill(b, {1.0f}, OIIO::ROI(0, inside, 0, size, 0, 1, 0, 1));
+  const std::string path = (dir.path / "edge.png").string();
+  EXPECT_TRUE(b.write(path));
+  return path;
+}
+
+// Width in pixels of the 10%-90% ramp of `row` (falling from 1 to 0; the usual edge-width
+// measure), by linear interpolation of the crossings.
+double ramp_width(const std::vector<double>& row) {
+  auto crossing = [&](double level) {
+    for (size_t i = 1; i < row.size(); ++i)
+      if (row[i - 1] >= level && row[i] < level) return double(i - 1) + (row[i - 1] - level) / (row[i - 1] - row[i]);
+    return std::nan("");
+  };
+  return crossing(0.1) - crossing(0.9);
+}
+
+std::vector<double> middle_row(const barcast::FrameBuffer& fb) {
+  std::vector<double> row;
+  for (int i = 0; i < fb.width; ++i) row.push_back(fb.r[fb.index(i, fb.height / 2)]);
+  return row;
+}
+
+}  // namespace
+
+// The check: contour width in pixels at several magnifications stays within 1-2 pixels,
+// while the same edge as a plain (bilinear-magnified) image widens with the magnification.
+TEST(Textures, ContourEdgesStaySharpAtEveryMagnification) {
+  barcast::testing::TempDir dir;
+  const int texels = 64;
+  const std::string png = edge_image(dir, texels, 29);
+  const std::string exr = (dir.path / "edge.exr").string();
+  barcast::make_contour_texture(png, exr, barcast::ContourOptions{});
+  // The texture covers [0,1]^2 of the plane; the edge is at u = 29/64.
+  const double edge_u = 29.0 / texels;
+  for (double pixels_per_texel : {0.5, 1.0, 4.0, 16.0, 64.0}) {
+    const int pixels = 64;
+    const double height = pixels / pixels_per_texel / texels;  // world units in view
+    json textures = {{"c", {{"type", "contour"}, {"file", exr}, {"mapping", {{"type", "planar"}}}}},
+                     {"img", {{"type", "image"}, {"file", png}, {"filter", "trilinear"}, {"colorspace", "linear"},
+                              {"wrap", "clamp"}, {"mapping", {{"type", "planar"}}}}}};
+    // Centre the view on the edge, a third of a pixel off so the ramp is not symmetric about a pixel.
+    const double cx = edge_u + height / pixels / 3;
+    const double contour = ramp_width(middle_row(render(plane_scene(height, pixels, textures, {{"color", "c"}}, cx, 0.5))));
+    const double image = ramp_width(middle_row(render(plane_scene(height, pixels, textures, {{"color", "img"}}, cx, 0.5))));
+    SCOPED_TRACE("pixels per texel " + std::to_string(pixels_per_texel));
+    std::printf("pixels per texel %5.1f: edge width %.2f px (contour), %.2f px (image, trilinear)\n", pixels_per_texel,
+                contour, image);
+    EXPECT_GE(contour, 1.0);  // antialiased: a hard step between two pixels measures 0.8
+    EXPECT_LE(contour, 2.0);
+    if (pixels_per_texel >= 16) EXPECT_GT(image, 4 * contour);  // what the contour texture is for
+  }
+}
+
+// A vec3 grid holding the linear field p + 2 is reproduced exactly by trilinear interpolation:
+// the colour at every hit of a VDB level set is its position (+2), read from the P AOV.
+TEST(Textures, Vec3GridColoursALevelSet) {
+  openvdb::initialize();
+  barcast::testing::TempDir dir;
+  auto ls = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(0.8f, openvdb::Vec3f(0), 0.05f);
+  ls->setName("ls");
+  auto colour = openvdb::Vec3SGrid::create(openvdb::Vec3s(0));
+  colour->setName("rgb");
+  colour->setTransform(openvdb::math::Transform::createLinearTransform(0.1));
+  auto acc = colour->getAccessor();
+  for (int i = -12; i <= 12; ++i)
+    for (int j = -12; j <= 12; ++j)
+      for (int k = -12; k <= 12; ++k)
+        acc.setValue({i, j, k}, openvdb::Vec3s(0.1f * i + 2, 0.1f * j + 2, 0.1f * k + 2));
+  const std::string vdb = (dir.path / "ls.vdb").string();
+  openvdb::io::File(vdb).write({ls, colour});
+  json doc = {{"image", {{"width", 48}, {"height", 48}}},
+              {"camera", {{"position", {0.3, 0.4, 4}}, {"look_at", {0, 0, 0}}, {"fov", 30}}},
+              {"ambient_light", {1, 1, 1}},
+              {"textures", {{"rgb", {{"type", "grid"}, {"file", vdb}, {"grid", "rgb"}}}}},
+              {"materials", {{"flat", flat({{"color", "rgb"}})}}},
+              {"lights", json::array()},
+              {"objects", {{{"type", "levelset"}, {"file", vdb}, {"grid", "ls"}, {"material", "flat"}}}}};
+  barcast::FrameBuffer fb = render(doc);
+  int hits = 0;
+  for (size_t k = 0; k < fb.r.size(); ++k) {
+    if (fb.a[k] == 0) continue;
+    ++hits;
+    EXPECT_NEAR(fb.r[k], fb.px[k] + 2, 1e-4);
+    EXPECT_NEAR(fb.g[k], fb.py[k] + 2, 1e-4);
+    EXPECT_NEAR(fb.b[k], fb.pz[k] + 2, 1e-4);
+  }
+  EXPECT_GT(hits, 500);
+}
+
+// A float grid sets a freeform's opacity: each pixel's alpha (nothing behind) is the density at
+// its hit, and the surface behind shows through in proportion.
+TEST(Textures, DensityGridModulatesOpacity) {
+  openvdb::initialize();
+  barcast::testing::TempDir dir;
+  auto density = openvdb::FloatGrid::create(0.0f);
+  density->setName("density");
+  density->setTransform(openvdb::math::Transform::createLinearTransform(0.1));
+  auto acc = density->getAccessor();
+  // Opacity varies with x from 0.2 to 0.8 across the sphere: linear, so trilinear reproduces it.
+  for (int i = -12; i <= 12; ++i)
+    for (int j = -12; j <= 12; ++j)
+      for (int k = -12; k <= 12; ++k) acc.setValue({i, j, k}, float(0.5 + 0.025 * i));
+  const std::string vdb = (dir.path / "d.vdb").string();
+  openvdb::io::File(vdb).write({density});
+  json doc = {{"image", {{"width", 32}, {"height", 32}}},
+              {"camera", {{"type", "orthographic"}, {"position", {0, 0, 4}}, {"look_at", {0, 0, 0}}, {"height", 2}}},
+              {"textures", {{"d", {{"type", "grid"}, {"file", vdb}}}}},
+              {"materials", {{"glass", {{"textures", {{"opacity", "d"}}}}}}},
+              {"objects",
+               {{{"type", "freeform"},
+                 {"base", {{"type", "sphere"}, {"radius", 0.8}}},
+                 {"perturbations", {{{"weight", 0.0}, {"support", {{"type", "sphere"}, {"radius", 0.3}}}}}},
+                 {"material", "glass"}}}}};
+  barcast::FrameBuffer fb = render(doc);
+  int checked = 0;
+  for (size_t k = 0; k < fb.a.size(); ++k) {
+    if (fb.a[k] == 0) continue;
+    // The front surface's opacity a, then the back surface's (same x) behind it: 1 - (1-a)^2.
+    const double a = 0.5 + 0.25 * fb.px[k];
+    EXPECT_NEAR(fb.a[k], 1 - (1 - a) * (1 - a), 2e-3);
+    ++checked;
+  }
+  EXPECT_GT(checked, 300);
+}
+
+// Chains: a texture's own input textured. A constant formula (0.5) tints an image; an object
+// texture (a sphere in T space) picks inside/outside colours, its inside colour another texture.
+TEST(Textures, ChainsAndObjectTextures) {
+  barcast::testing::TempDir dir;
+  OIIO::ImageBuf white(OIIO::ImageSpec(8, 8, 3, OIIO::TypeDesc::FLOAT));
+  OIIO::ImageBufAlgo::fill(white, {0.8f, 0.6f, 0.4f});
+  const std::string img = (dir.path / "white.exr").string();
+  ASSERT_TRUE(white.write(img));
+  json textures = {
+      {"img", {{"type", "image"}, {"file", img}, {"tint", "half"}}},
+      {"half", {{"type", "expression"}, {"formula", "0.5"}, {"ramp", {{0, {0, 0, 0}}, {1, {1, 1, 1}}}}}},
+      {"spot", {{"type", "object"}, {"object", {{"type", "sphere"}, {"center", {0.5, 0.5, 0}}, {"radius", 0.2}}},
+                {"inside", "img"}, {"outside", {0, 0, 1}}}}};
+  barcast::FrameBuffer fb = render(plane_scene(1, 32, textures, {{"color", "spot"}}, 0.5, 0.5));
+  const size_t centre = fb.index(16, 16), corner = fb.index(1, 1);
+  EXPECT_NEAR(fb.r[centre], 0.4, 1e-4);
+  EXPECT_NEAR(fb.g[centre], 0.3, 1e-4);
+  EXPECT_NEAR(fb.b[centre], 0.2, 1e-4);
+  EXPECT_NEAR(fb.r[corner], 0, 1e-6);
+  EXPECT_NEAR(fb.b[corner], 1, 1e-6);
+}
+
+// Emission adds unlit colour; scale and offset map a texture's scalar to a property.
+TEST(Textures, EmissionAndScaledBindings) {
+  json textures = {{"x", {{"type", "expression"}, {"formula", "x"}}}};
+  json doc = plane_scene(2, 16, textures, json::object());
+  doc["materials"]["flat"] = {{"ambient", 0}, {"diffuse", 0}, {"specular", 0}, {"color", {1, 1, 1}},
+                              {"textures", {{"emission", {{"texture", "x"}, {"scale", 2}, {"offset", 1}}}}}};
+  barcast::FrameBuffer fb = render(doc);
+  for (int i : {3, 8, 12}) {
+    const size_t k = fb.index(i, 8);
+    // The emission is 1 + 2x clamped at 0 (colours are never negative).
+    EXPECT_NEAR(fb.r[k], std::max(0.0, 1 + 2 * double(fb.px[k])), 1e-6) << i;
+  }
+}
+
+TEST(Textures, SameImageForAnyThreadCount) {
+  barcast::testing::TempDir dir;
+  const std::string png = edge_image(dir, 32, 11);
+  json textures = {{"img", {{"type", "image"}, {"file", png}, {"mapping", {{"type", "triplanar"}}}}},
+                   {"n", {{"type", "expression"}, {"formula", "noise(9*x, 9*y, 9*z)"}, {"tint", "img"}}}};
+  json doc = {{"image", {{"width", 64}, {"height", 48}}},
+              {"textures", textures},
+              {"materials", {{"m", {{"textures", {{"color", "n"}, {"specular", "img"}}}}}}},
+              {"objects", {{{"type", "sphere"}, {"radius", 1}, {"material", "m"}}}}};
+  barcast::FrameBuffer a = render(doc, 1), b = render(doc, 2);
+  EXPECT_EQ(a.r, b.r);
+  EXPECT_EQ(a.g, b.g);
+  EXPECT_EQ(a.b, b.b);
+}
+
+// Bad references fail at load with the JSON path; missing files name the file.
+TEST(Textures, BadReferencesAndFilesAreErrors) {
+  barcast::testing::TempDir dir;
+  const std::string png = edge_image(dir, 16, 5);
+  auto error_of = [](const json& doc) -> std::string {
+    try {
+      barcast::RenderOptions o;
+      barcast::render(barcast::parse_scene(doc, "scene.json"), o);
+    } catch (const barcast::Error& e) {
+      return e.what();
+    }
+    return "";
+  };
+  auto scene = [&](const json& textures, const json& binding) { return plane_scene(1, 4, textures, binding); };
+  const json img = {{"type", "image"}, {"file", png}};
+  EXPECT_NE(error_of(scene({{"a", img}}, {{"color", "nope"}})).find("textures.color: unknown texture \"nope\""),
+            std::string::npos);
+  EXPECT_NE(error_of(scene({{"a", img}}, {{"colour", "a"}})).find("unknown property"), std::string::npos);
+  const std::string cycle =
+      error_of(scene({{"a", {{"type", "image"}, {"file", png}, {"tint", "b"}}},
+                      {"b", {{"type", "expression"}, {"formula", "x"}, {"inside", "a"}}}},
+                     {{"color", "a"}}));
+  EXPECT_NE(cycle.find("reference cycle: a -> b -> a"), std::string::npos) << cycle;
+  const std::string missing = error_of(scene({{"a", {{"type", "image"}, {"file", "/no/such.png"}}}}, {{"color", "a"}}));
+  EXPECT_NE(missing.find("/no/such.png"), std::string::npos) << missing;
+  EXPECT_NE(missing.find("textures.a.file"), std::string::npos) << missing;
+  // A plain image is not a contour texture: named at render time, before anything is drawn.
+  const std::string not_contour = error_of(scene({{"a", {{"type", "contour"}, {"file", png}}}}, {{"color", "a"}}));
+  EXPECT_NE(not_contour.find("not a contour texture"), std::string::npos) << not_contour;
+  const std::string bad_vdb = error_of(scene({{"a", {{"type", "grid"}, {"file", png}}}}, {{"color", "a"}}));
+  EXPECT_NE(bad_vdb.find(png), std::string::npos) << bad_vdb;
+  const std::string bad_mapping =
+      error_of(scene({{"a", {{"type", "image"}, {"file", png}, {"mapping", {{"type", "cubic"}}}}}}, {{"color", "a"}}));
+  EXPECT_NE(bad_mapping.find("textures.a.mapping.type"), std::string::npos) << bad_mapping;
+}
