@@ -14,6 +14,7 @@ add_library(barcast
   barcast/grid_bounds.cpp
   barcast/grid_object.cpp
   barcast/grid_ray.cpp
+  barcast/height_grid.cpp
   barcast/freeform.cpp
   barcast/image_output.cpp
   barcast/json_file.cpp

@@ -79,6 +79,11 @@ target_link_libraries(test_levelset_reference PRIVATE barcast_levelset_reference
 barcast_test(test_grid test_grid.cpp)
 target_link_libraries(test_grid PRIVATE barcast_levelset_reference)
 
+# Height grids (terrain object-arrays from images): pyramid bounds, renders against a brute-force
+# march of the bilinear heights, culling, image reading and scene errors.
+barcast_test(test_height_grid test_height_grid.cpp)
+target_link_libraries(test_height_grid PRIVATE OpenImageIO::OpenImageIO)
+
 # Dense volumes (raw, NRRD, INR, .npy, image stacks) to fog and level-set grids.
 barcast_test(test_dense_volume test_dense_volume.cpp)
 target_link_libraries(test_dense_volume PRIVATE barcast::convert OpenImageIO::OpenImageIO ZLIB::ZLIB)

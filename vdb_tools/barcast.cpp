@@ -267,6 +267,9 @@ int run_render(RenderArgs a) {
                         {"grid_bar_tests", st.grid_bar_tests},
                         {"grid_bar_tests_decided_above_leaf_level",
                          st.grid_bar_tests ? double(st.grid_bar_tests_above_leaf) / double(st.grid_bar_tests) : 0.0},
+                        {"height_bar_tests", st.height_bar_tests},
+                        {"height_bar_tests_decided_above_cell_level",
+                         st.height_bar_tests ? double(st.height_bar_tests_above_cells) / double(st.height_bar_tests) : 0.0},
                         {"threads", st.threads},
                         {"peak_rss_mb", peak_rss_mb()}};
     if (!scene.volumes.empty()) {

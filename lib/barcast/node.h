@@ -9,6 +9,7 @@
 
 #include "freeform.h"
 #include "grid_object.h"
+#include "height_grid.h"
 #include "polynomial.h"
 #include "quadric.h"
 
@@ -23,6 +24,7 @@ enum class NodeKind {
   Polynomial,     ///< algebraic surface of any degree
   Freeform,       ///< base quadric + perturbations
   Grid,           ///< object-array: an OpenVDB float grid (level set or fog volume)
+  HeightGrid,     ///< object-array: a terrain of heights from an image, a closed solid
   Expression,     ///< any closed-form formula of x, y, z (expr::Tape), positive inside
   Union,          ///< max of children
   Intersection,   ///< min of children
@@ -40,6 +42,7 @@ struct Node {
   Polynomial polynomial;
   Freeform freeform;
   std::shared_ptr<const GridObject> grid;
+  std::shared_ptr<const HeightGrid> height_grid;
   std::shared_ptr<const expr::Tape> expression;
   std::vector<Node> children;
   double alpha = 0, a0 = 0, a1 = 1, a2 = 1;  ///< R-function parameter; blend a0, a1, a2

@@ -26,11 +26,13 @@ struct Counters {
   uint64_t hit_pixels = 0, bar_tests = 0, depth_steps = 0, point_evals = 0, bars_culled = 0;
   uint64_t unreachable = 0;
   uint64_t grid_tests = 0, grid_tests_above_leaf = 0;
+  uint64_t height_tests = 0, height_tests_above_cells = 0;
   uint64_t level_instructions[kLevels] = {}, level_tests[kLevels] = {};  ///< by log2 of the bar size
   void tested(const Tape& t, int level, const TapeRanges& r) {
     ++bar_tests;
     ++level_tests[level], level_instructions[level] += t.length();
     if (r.grid_depth >= 0) ++grid_tests, grid_tests_above_leaf += r.grid_depth < 3;
+    if (r.height_finest >= 0) ++height_tests, height_tests_above_cells += r.height_finest > 0;
   }
 };
 
@@ -627,6 +629,7 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
       s.point_evals += c.point_evals, s.bars_culled += c.bars_culled;
       s.unreachable_tolerance += c.unreachable;
       s.grid_bar_tests += c.grid_tests, s.grid_bar_tests_above_leaf += c.grid_tests_above_leaf;
+      s.height_bar_tests += c.height_tests, s.height_bar_tests_above_cells += c.height_tests_above_cells;
     }
     for (int l = 0; l < kLevels; ++l) {
       uint64_t tests = 0, instr = 0;

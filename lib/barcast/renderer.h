@@ -41,6 +41,8 @@ struct RenderStats {
   uint64_t unreachable_tolerance = 0;     ///< pixels whose depth resolution in M is coarser than the tolerance
   uint64_t grid_bar_tests = 0;             ///< bar tests that read a grid's tree
   uint64_t grid_bar_tests_above_leaf = 0;  ///< ... and were decided without reading leaf voxels
+  uint64_t height_bar_tests = 0;             ///< bar tests that bounded a height grid
+  uint64_t height_bar_tests_above_cells = 0; ///< ... and were decided above its pyramid's cell level
   VolumeStats volumes;                     ///< the fog pass (empty without fog volumes)
   int threads = 0;
   double tolerance = 0;

@@ -19,6 +19,7 @@
 #include "expr_parse.h"
 #include "expr_tape.h"
 #include "expr_vm.h"
+#include "height_grid.h"
 #include "json_file.h"
 #include "vdb_scene.h"
 
@@ -508,6 +509,21 @@ struct Parser {
         }
       }
       n.grid = slot;
+    } else if (type == "height_grid") {
+      common(v, n, {"file", "size", "height", "base", "floor"});
+      n.kind = NodeKind::HeightGrid;
+      HeightGrid::Placement place;
+      const Value size = v["size"];
+      if (!size.raw().is_array() || size.size() != 2) size.fail("expected [size_x, size_z]: the footprint along x and z");
+      place.size_x = size.at(0).positive(), place.size_z = size.at(1).positive();
+      if (v.has("height")) place.scale = v["height"].number();
+      if (v.has("base")) place.base = v["base"].number();
+      if (v.has("floor")) place.floor = v["floor"].number();
+      try {
+        n.height_grid = HeightGrid::read(resolve(v["file"].string()), place);
+      } catch (const Error& e) {
+        v["file"].fail(e.what());
+      }
     } else if (type == "expression") {
       common(v, n, {"formula", "define", "file", "inside"});
       n.kind = NodeKind::Expression;

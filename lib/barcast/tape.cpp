@@ -82,6 +82,7 @@ struct Simplifier {
       case Op::Quadric:
       case Op::Polynomial:
       case Op::Grid:
+      case Op::Height:
         return emit(ins);
       case Op::Expr: {
         // The min/max decided over the region leave the expression's tape for every sub-bar.

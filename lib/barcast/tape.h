@@ -1,6 +1,6 @@
 #pragma once
 /// A scene flattened for evaluation: a postfix list of instructions over leaves (quadrics,
-/// polynomials, freeforms) and combinators (min/max, negation, R-functions, blend).
+/// polynomials, freeforms, grids, height grids, expressions) and combinators (min/max, negation, R-functions, blend).
 ///
 /// Like fidget's tapes, a tape is simplified per bar: a child decided over the bar's whole remaining
 /// column is dropped (or its node replaced by a constant), and the simplified tape is what every
@@ -18,7 +18,7 @@ namespace expr {
 struct Tape;
 }
 
-enum class Op : uint8_t { Const, Quadric, Polynomial, Freeform, Grid, Expr, Max, Min, Neg, RUnion, RInter, Blend };
+enum class Op : uint8_t { Const, Quadric, Polynomial, Freeform, Grid, Height, Expr, Max, Min, Neg, RUnion, RInter, Blend };
 
 struct Instr {
   Op op = Op::Const;
@@ -47,6 +47,7 @@ struct TapeRanges {
   std::vector<Interval> slot;
   std::vector<uint8_t> perturbation_active;
   int grid_depth = -1;  ///< deepest VDB tree level a grid leaf's bound read (3: leaf nodes); -1 no grid
+  int height_finest = -1;  ///< finest pyramid level a height grid's bound read (0: cells); -1 no height grid
   /// Per expression (by Tape::exprs index): which operand each min/max took over the whole region
   /// (expr::eval_interval's choices), so simplify can prune the expression's own tape.
   std::vector<std::vector<uint8_t>> expr_choices;

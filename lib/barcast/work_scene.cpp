@@ -18,16 +18,30 @@ Interval power(Interval x, int k) {  // x > 0
   return r;
 }
 
-/// The voxels whose values the trilinear interpolant reads anywhere in the M box: those of the
-/// index-space hull of the box's corners (a projective image of a box in front of the camera is the
-/// hull of the corners' images).
-openvdb::CoordBBox index_box(const glm::dmat4& m_to_index, const Box3& b) {
-  glm::dvec3 lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
+/// The hull of the images of an M box's corners under the projective map `m` (a projective image of
+/// a box in front of the camera is the hull of the corners' images). With `rounding`, widened by a
+/// bound of the rounding of each image: its products and sums err by an ulp of the magnitudes summed
+/// (numerator and W alike), which can far exceed the result's when the camera's offset cancels.
+void corner_hull(const glm::dmat4& m, const Box3& b, glm::dvec3& lo, glm::dvec3& hi, bool rounding = false) {
+  lo = glm::dvec3(std::numeric_limits<double>::infinity()), hi = glm::dvec3(-std::numeric_limits<double>::infinity());
   for (int k = 0; k < 8; ++k) {
-    glm::dvec4 u = m_to_index * glm::dvec4(k & 1 ? b.hi[0] : b.lo[0], k & 2 ? b.hi[1] : b.lo[1], k & 4 ? b.hi[2] : b.lo[2], 1);
-    glm::dvec3 p = glm::dvec3(u) / u.w;
-    lo = glm::min(lo, p), hi = glm::max(hi, p);
+    const glm::dvec4 c(k & 1 ? b.hi[0] : b.lo[0], k & 2 ? b.hi[1] : b.lo[1], k & 4 ? b.hi[2] : b.lo[2], 1);
+    const glm::dvec4 u = m * c;
+    const glm::dvec3 p = glm::dvec3(u) / u.w;
+    glm::dvec3 e(0);
+    if (rounding) {
+      const glm::dvec4 mag = glm::abs(m[0] * c.x) + glm::abs(m[1] * c.y) + glm::abs(m[2] * c.z) + glm::abs(m[3]);
+      e = (glm::dvec3(mag) + glm::abs(p) * mag.w) * (0x1p-48 / u.w) + 0x1p-1022;
+    }
+    lo = glm::min(lo, p - e), hi = glm::max(hi, p + e);
   }
+}
+
+/// The voxels whose values the trilinear interpolant reads anywhere in the M box: those of the
+/// index-space hull of the box's corners.
+openvdb::CoordBBox index_box(const glm::dmat4& m_to_index, const Box3& b) {
+  glm::dvec3 lo, hi;
+  corner_hull(m_to_index, b, lo, hi);
   return voxels_read(lo, hi);
 }
 
@@ -129,6 +143,13 @@ uint32_t WorkScene::add_leaf(const Node& n, const glm::dmat4& to_world, int mate
       grid_.push_back(gl);
       break;
     }
+    case NodeKind::HeightGrid:
+      // Like grids, height grids give true values of F in their local frame (no W factor).
+      l.kind = ins.op = Op::Height;
+      l.index = int(height_.size());
+      l.w_power = 0;
+      height_.push_back(HeightLeaf{n.height_grid.get(), g});
+      break;
     case NodeKind::Expression: {
       // Expressions are evaluated in their local frame, with true values (no W factor).
       l.kind = ins.op = Op::Expr;
@@ -199,6 +220,7 @@ uint32_t WorkScene::compile(const Node& n, const glm::dmat4& parent_to_world, in
     case NodeKind::Polynomial:
     case NodeKind::Freeform:
     case NodeKind::Grid:
+    case NodeKind::HeightGrid:
     case NodeKind::Expression:
       return add_leaf(n, to_world, material, id, value);
     case NodeKind::Union:
@@ -226,6 +248,7 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
   out.perturbation_active.resize(t.args.size());
   out.expr_choices.resize(t.exprs.size());
   out.grid_depth = -1;
+  out.height_finest = -1;
   Interval inv_w(1.0);
   if (projective_) {
     Interval w = Interval(w_[3]) + w_[0] * box.axis(0) + w_[1] * box.axis(1) + w_[2] * box.axis(2);
@@ -249,6 +272,15 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
         GridBounds::Query q;
         r = g.object->bounds().range(index_box(g.m_to_index, box), !ins.value, &q);
         out.grid_depth = std::max(out.grid_depth, q.deepest);
+        break;
+      }
+      case Op::Height: {
+        const HeightLeaf& h = height_[size_t(leaves_[ins.leaf].index)];
+        glm::dvec3 lo, hi;
+        corner_hull(h.m_to_local, box, lo, hi, true);
+        HeightGrid::Query q;
+        r = h.object->range(lo, hi, !ins.value, &q);
+        out.height_finest = out.height_finest < 0 ? q.finest : std::min(out.height_finest, q.finest);
         break;
       }
       case Op::Quadric:
@@ -297,6 +329,7 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
   if (out.accessors_.size() < grid_.size()) out.accessors_.resize(grid_.size()), out.blocks_.resize(grid_.size());
   out.terms_at_.resize(t.code.size());
   out.expr_ray_.resize(t.code.size());
+  out.height_ray_.resize(t.code.size());
   out.terms_.clear();
   out.iv_.resize(t.code.size());
   out.v_.resize(t.code.size());
@@ -312,6 +345,9 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
         out.accessors_[size_t(gi)] = std::make_unique<GridAccessor>(g.object->accessor());
       if (!out.blocks_[size_t(gi)] || &out.blocks_[size_t(gi)]->bounds() != &g.object->bounds())
         out.blocks_[size_t(gi)] = std::make_unique<BlockCache>(g.object->bounds());
+    } else if (ins.op == Op::Height) {
+      const HeightLeaf& h = height_[size_t(leaves_[ins.leaf].index)];
+      out.height_ray_[s] = {h.object, h.m_to_local * glm::dvec4(x, y, 0, 1), h.m_to_local[2]};
     } else if (ins.op == Op::Expr) {
       const glm::dmat4& g = expr_[size_t(leaves_[ins.leaf].index)].m_to_local;
       PixelProgram::ExprRay& e = out.expr_ray_[s];
@@ -346,8 +382,8 @@ Interval perturbation_value(Interval q) { return perturbation_range(q); }
 double power(double x, int k) { return std::pow(x, k); }
 }  // namespace
 
-template <class V, class Poly, class Grid, class Expr>
-V PixelProgram::run(Poly poly, Grid grid, Expr expression, V inv_w, std::vector<V>& slots) const {
+template <class V, class Poly, class Grid, class Height, class Expr>
+V PixelProgram::run(Poly poly, Grid grid, Height height, Expr expression, V inv_w, std::vector<V>& slots) const {
   const Tape& t = *tape_;
   for (size_t s = 0; s < t.code.size(); ++s) {
     const Instr& ins = t.code[s];
@@ -355,6 +391,9 @@ V PixelProgram::run(Poly poly, Grid grid, Expr expression, V inv_w, std::vector<
     switch (ins.op) {
       case Op::Grid:
         r = grid(s, ins);
+        break;
+      case Op::Height:
+        r = height(s, ins);
         break;
       case Op::Expr:
         r = expression(s, ins);
@@ -392,6 +431,14 @@ Interval PixelProgram::bound(double za, double zb) const {
   return run<Interval>([&](const Poly1& p) { return p.bound(za, zb); },
                        [&](size_t s, const Instr& ins) { return grid_[s].bound(za, zb, !ins.value, accessor(s)); },
                        [&](size_t s, const Instr& ins) {
+                         // The local box of the ray's segment: each coordinate is monotone in z.
+                         const HeightRay& h = height_ray_[s];
+                         const Interval lx = ray_axis(h.base.x, h.dir.x, h.base.w, h.dir.w, za, zb),
+                                        ly = ray_axis(h.base.y, h.dir.y, h.base.w, h.dir.w, za, zb),
+                                        lz = ray_axis(h.base.z, h.dir.z, h.base.w, h.dir.w, za, zb);
+                         return h.object->range({lx.lo, ly.lo, lz.lo}, {lx.hi, ly.hi, lz.hi}, !ins.value);
+                       },
+                       [&](size_t s, const Instr& ins) {
                          const ExprRay& e = expr_ray_[s];
                          const expr::Tape& et = *tape_->exprs[ins.a];
                          const Interval lx = ray_axis(e.base.x, e.dir.x, e.base.w, e.dir.w, za, zb),
@@ -409,6 +456,11 @@ double PixelProgram::value(double z) const {
   double inv_w = projective_ ? 1.0 / (w0_ + w1_ * z) : 1.0;
   return run<double>([&](const Poly1& p) { return p.eval(z); },
                      [&](size_t s, const Instr&) { return grid_[s].value(z, accessor(s)); },
+                     [&](size_t s, const Instr&) {
+                       const HeightRay& h = height_ray_[s];
+                       const glm::dvec4 u = h.base + z * h.dir;
+                       return h.object->value(glm::dvec3(u) / u.w);
+                     },
                      [&](size_t s, const Instr& ins) {
                        const ExprRay& e = expr_ray_[s];
                        const expr::Tape& et = *tape_->exprs[ins.a];
@@ -441,7 +493,9 @@ WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, c
   }
   glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
   glm::dvec3 g;
-  if (ins.op == Op::Expr) {
+  if (ins.op == Op::Height) {
+    r.value = height_[size_t(l.index)].object->value(x, &g);
+  } else if (ins.op == Op::Expr) {
     thread_local std::vector<expr::Gradient> scratch;
     const expr::Gradient e = expr::eval_gradient(*t.exprs[ins.a], x.x, x.y, x.z, scratch);
     r.value = leaf_value(e.value), g = glm::dvec3(e.dx, e.dy, e.dz);
@@ -459,7 +513,7 @@ WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, c
 glm::dvec3 WorkScene::gradient_world(const Tape& t, const Instr& ins, const glm::dvec3& p) const {
   const Leaf& l = leaves_[ins.leaf];
   if (ins.op == Op::Quadric) return quadric_world_[l.index].gradient(p);
-  if (ins.op == Op::Grid || ins.op == Op::Expr) return sample_leaf(t, ins, p).gradient;
+  if (ins.op == Op::Grid || ins.op == Op::Height || ins.op == Op::Expr) return sample_leaf(t, ins, p).gradient;
   glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
   glm::dvec3 g = ins.op == Op::Polynomial ? poly_local_[l.index].gradient(x) : freeform_local_[l.index].gradient(x);
   return l.gradient_to_world * g;
@@ -480,6 +534,7 @@ WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& 
       case Op::Polynomial:
       case Op::Freeform:
       case Op::Grid:
+      case Op::Height:
       case Op::Expr:
         r = sample_leaf(t, ins, p);
         break;

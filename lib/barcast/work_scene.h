@@ -18,6 +18,7 @@
 #include "camera.h"
 #include "freeform.h"
 #include "grid_ray.h"
+#include "height_grid.h"
 #include "node.h"
 #include "poly1.h"
 #include "polynomial.h"
@@ -27,7 +28,7 @@
 namespace barcast {
 
 struct Leaf {
-  Op kind;                    ///< Quadric, Polynomial, Freeform or Grid
+  Op kind;                    ///< Quadric, Polynomial, Freeform, Grid, Height or Expr
   int index;                  ///< into the WorkScene array of that kind
   int w_power;                ///< k: raw value in M = true value * W^k
   int material;
@@ -54,9 +55,9 @@ class PixelProgram {
     Poly1 support;
   };
   /// One pass over the tape, in intervals or in doubles: `poly` evaluates a leaf's restriction,
-  /// `grid` and `expression` a grid or expression leaf over the span or at the depth.
-  template <class V, class Poly, class Grid, class Expr>
-  V run(Poly poly, Grid grid, Expr expression, V inv_w, std::vector<V>& slots) const;
+  /// `grid`, `height` and `expression` a grid, height grid or expression leaf over the span or at the depth.
+  template <class V, class Poly, class Grid, class Height, class Expr>
+  V run(Poly poly, Grid grid, Height height, Expr expression, V inv_w, std::vector<V>& slots) const;
   GridAccessor& accessor(size_t s) const;
 
   const Tape* tape_ = nullptr;
@@ -79,6 +80,12 @@ class PixelProgram {
     mutable std::vector<double> v;
   };
   std::vector<ExprRay> expr_ray_;  ///< per instruction (expression leaves only)
+  /// Height grid leaves: the grid and its local coordinates along the ray, homogeneous, base + z * dir.
+  struct HeightRay {
+    const HeightGrid* object;
+    glm::dvec4 base, dir;
+  };
+  std::vector<HeightRay> height_ray_;  ///< per instruction (height grid leaves only)
   std::vector<uint32_t> terms_at_; ///< per instruction: first freeform term
   std::vector<Term> terms_;
   bool projective_ = false, negated_ = false;
@@ -135,6 +142,11 @@ class WorkScene {
     glm::dmat3 gradient_to_world;  ///< index-space gradients to world space
   };
   std::vector<GridLeaf> grid_;
+  struct HeightLeaf {
+    const HeightGrid* object;
+    glm::dmat4 m_to_local;  ///< projective: local = (m_to_local * m).xyz / w
+  };
+  std::vector<HeightLeaf> height_;
   struct ExprLeaf {
     glm::dmat4 m_to_local;  ///< projective: local = (m_to_local * m).xyz / w
   };
