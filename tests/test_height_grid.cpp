@@ -526,5 +526,18 @@ TEST_F(HeightGridFiles, BadInputNamesTheFileAndPath) {
             sj + ": (root).objects[0].file: " + path("nan.tif") + ": sample (1, 0) is not a finite number");
 }
 
+TEST(HeightGridScene, ShippedTerrainSceneRenders) {
+  Scene s = load_scene(std::string(BARCAST_SOURCE_DATA_DIR) + "/scenes/terrain.json");
+  ASSERT_EQ(s.root.children.at(0).kind, NodeKind::HeightGrid);
+  EXPECT_EQ(s.root.children[0].height_grid->width(), 256);
+  s.width = 128, s.height = 96;
+  RenderOptions opt;
+  opt.threads = 2;
+  RenderStats st;
+  render(s, opt, &st);
+  EXPECT_GT(st.hit_pixels, st.pixels / 4);
+  EXPECT_GT(st.height_bar_tests, 0u);
+}
+
 }  // namespace
 }  // namespace barcast
