@@ -35,6 +35,13 @@ barcast_test(test_fog test_fog.cpp)
 barcast_test(test_expression_density test_expression_density.cpp)
 barcast_test(test_batch test_batch.cpp)
 
+# Textures: mappings, footprints, the seam, and filtering accuracy at grazing angles against a
+# supersampled reference (texture_filter_check.h, shared with bench/bench_texture.cpp).
+barcast_test(test_texture_mapping test_texture_mapping.cpp)
+target_link_libraries(test_texture_mapping PRIVATE OpenImageIO::OpenImageIO)
+barcast_test(test_texture_filter test_texture_filter.cpp)
+target_link_libraries(test_texture_filter PRIVATE OpenImageIO::OpenImageIO)
+
 # Expression objects (issue 3): parser, .vm import, evaluators, pruning, noise; exact checks with CGAL.
 barcast_test(test_expr test_expr.cpp)
 target_link_libraries(test_expr PRIVATE barcast_exact_reference)
