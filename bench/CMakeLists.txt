@@ -79,3 +79,11 @@ add_executable(bench_expr bench_expr.cpp)
 target_link_libraries(bench_expr PRIVATE barcast::barcast ${BARCAST_BENCH_EXPRESSION_REFERENCE} CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_expr PRIVATE BARCAST_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 target_compile_options(bench_expr PRIVATE -Wall -Wextra)
+
+# Textures: the showcase scene with and without its texture bindings (time, OIIO cache statistics),
+# and the filter-mode error table of tests/test_texture_filter.cpp (tests/texture_filter_check.h,
+# header-only, shared with the test) (bench/README.md).
+add_executable(bench_texture bench_texture.cpp)
+target_include_directories(bench_texture PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+target_link_libraries(bench_texture PRIVATE barcast::barcast CLI11::CLI11 nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO)
+target_compile_options(bench_texture PRIVATE -Wall -Wextra)

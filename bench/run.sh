@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The one bench command, from anywhere (it works from the repo root): builds bench_render,
-# bench_bounds, bench_levelset, bench_fog, bench_convert and bench_expr if needed, runs them into bench/results/,
+# bench_bounds, bench_levelset, bench_fog, bench_convert, bench_expr and bench_texture if needed, runs them into bench/results/,
 # then plots. About 20 minutes on 2 cores (the first run; bench_expr caches its reference).
 #
 #   bench/run.sh                  # results into bench/results/
@@ -28,7 +28,7 @@ mkdir -p "$results"
 if [ ! -f "$build/build.ninja" ] || ! grep -q '^BARCAST_BUILD_BENCH:BOOL=ON' "$build/CMakeCache.txt" 2>/dev/null; then
   cmake -S . -B "$build" -G Ninja -DBARCAST_BUILD_BENCH=ON
 fi
-ninja -C "$build" bench_render bench_bounds bench_levelset bench_fog bench_convert bench_expr barcast_cli
+ninja -C "$build" bench_render bench_bounds bench_levelset bench_fog bench_convert bench_expr bench_texture barcast_cli
 
 uptime_before=$(uptime)
 echo "load before: $uptime_before"
@@ -76,6 +76,18 @@ convert_args=(--no-convert)
 # against the sphere objects (the formula's render takes minutes: it is timed once).
 mkdir -p "$build/bench-expr"
 "$build/bench/bench_expr" --work "$build/bench-expr" --json "$results/bench_expr.json" | tee "$results/bench_expr.txt"
+
+# Textures: the showcase scene with and without its texture bindings (time, OIIO cache statistics
+# per frame) and each filter mode's error on a grazing checkerboard plane (about a minute). The
+# showcase scene is data/scenes/textures.json; without it the run says so and skips.
+texture_scene=data/scenes/textures.json
+if [ -f "$texture_scene" ]; then
+  mkdir -p "$build/bench-texture"
+  "$build/bench/bench_texture" --scene "$texture_scene" --work "$build/bench-texture" \
+    --json "$results/bench_texture.json" | tee "$results/bench_texture.txt"
+else
+  echo "bench/run.sh: no $texture_scene; bench_texture skipped" >&2
+fi
 
 uptime_after=$(uptime)
 echo "load after: $uptime_after"
