@@ -44,6 +44,58 @@ OIIO::TextureOpt::Wrap oiio_wrap(Texture::Wrap w) {
 
 }  // namespace
 
+/// The process's texture system, made on first use and kept: its cache of tiles and of the MIP
+/// pyramids made for plain images serves every later frame, as a renderer's texture cache should.
+OIIO::TextureSystem& texture_system() {
+  static OIIO::TextureSystem* ts = [] {
+    OIIO::TextureSystem* t = OIIO::TextureSystem::create(false);
+    t->attribute("automip", 1);  // plain images get their MIP pyramid on first use
+    t->attribute("autotile", 64);
+    t->attribute("accept_untiled", 1);
+    t->attribute("max_memory_MB", 1024.0f);
+    return t;
+  }();
+  return *ts;
+}
+
+/// OpenImageIO's per-thread states, reused from frame to frame and never destroyed: OIIO 2.4 keeps
+/// pointers to every one it made for its statistics (reset_stats and getattribute read them).
+class PerthreadPool {
+ public:
+  OIIO::TextureSystem::Perthread* take() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (free_.empty()) return texture_system().create_thread_info();
+    OIIO::TextureSystem::Perthread* p = free_.back();
+    free_.pop_back();
+    return p;
+  }
+  void give_back(OIIO::TextureSystem::Perthread* p) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    free_.push_back(p);
+  }
+  static PerthreadPool& instance() {
+    static PerthreadPool* pool = new PerthreadPool;  // like the texture system, kept to the end
+    return *pool;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::vector<OIIO::TextureSystem::Perthread*> free_;
+};
+
+/// The cache counters that grow (bytes read, tiles made).
+struct CacheCounters {
+  uint64_t bytes_read = 0, tiles = 0;
+};
+CacheCounters cache_counters(OIIO::TextureSystem& ts) {
+  CacheCounters c;
+  long long v = 0;
+  int i = 0;
+  if (ts.imagecache()->getattribute("stat:bytes_read", OIIO::TypeInt64, &v)) c.bytes_read = uint64_t(v);
+  if (ts.imagecache()->getattribute("stat:tiles_created", OIIO::TypeInt, &i)) c.tiles = uint64_t(i);
+  return c;
+}
+
 /// A SurfacePoint in the textured object's frame.
 struct TextureShader::ObjectPoint {
   glm::dvec3 p, n, dpdx, dpdy;
@@ -62,10 +114,7 @@ struct TextureShader::Impl {
   /// Object textures as a scene of their own, in T space.
   std::vector<std::unique_ptr<WorkScene>> objects;
   mutable std::atomic<uint64_t> lookups{0};
-  /// Every thread's OIIO state, destroyed with the texture system: OIIO merges their statistics
-  /// when asked, so they must outlive the threads that used them.
-  mutable std::mutex perthread_mutex;
-  mutable std::vector<OIIO::TextureSystem::Perthread*> perthread;
+  uint64_t bytes_read_before = 0, tiles_before = 0;  ///< the cache's counters when the frame began
 };
 
 struct TextureShader::Thread {
@@ -91,12 +140,13 @@ TextureShader::TextureShader(const Scene& scene, const View& view) : scene_(scen
   bool images = false;
   for (const Texture& t : scene.textures) images |= t.kind == Texture::Kind::Image || t.kind == Texture::Kind::Contour;
   if (images) {
-    // A cache of this frame's own: its statistics are the frame's, and nothing leaks between scenes.
-    impl_->ts = OIIO::TextureSystem::create(false);
-    impl_->ts->attribute("automip", 1);        // plain images get their MIP pyramid on first use
-    impl_->ts->attribute("autotile", 64);
-    impl_->ts->attribute("accept_untiled", 1);
-    impl_->ts->attribute("max_memory_MB", 1024.0f);
+    impl_->ts = &texture_system();
+    // Files changed on disk since they were cached are read again (a sequence re-rendered after an
+    // artist's edit); unchanged ones keep their tiles and MIP levels from earlier frames.
+    for (const Texture& t : scene.textures)
+      if (t.kind == Texture::Kind::Image || t.kind == Texture::Kind::Contour) impl_->ts->invalidate(OIIO::ustring(t.file), false);
+    const CacheCounters c = cache_counters(*impl_->ts);
+    impl_->bytes_read_before = c.bytes_read, impl_->tiles_before = c.tiles;
   }
   for (size_t i = 0; i < scene.textures.size(); ++i) {
     const Texture& t = scene.textures[i];
@@ -138,25 +188,18 @@ TextureShader::TextureShader(const Scene& scene, const View& view) : scene_(scen
   }
 }
 
-TextureShader::~TextureShader() {
-  if (!impl_->ts) return;
-  for (OIIO::TextureSystem::Perthread* p : impl_->perthread) impl_->ts->destroy_thread_info(p);
-  OIIO::TextureSystem::destroy(impl_->ts);
-}
+TextureShader::~TextureShader() = default;
 
 std::unique_ptr<TextureShader::Thread, void (*)(TextureShader::Thread*)> TextureShader::thread() const {
   auto* t = new Thread;
   t->ts = impl_->ts;
-  if (impl_->ts) {
-    t->oiio = impl_->ts->create_thread_info();
-    std::lock_guard<std::mutex> lock(impl_->perthread_mutex);
-    impl_->perthread.push_back(t->oiio);
-  }
+  if (impl_->ts) t->oiio = PerthreadPool::instance().take();
   t->float_access.resize(scene_.textures.size());
   t->vec3_access.resize(scene_.textures.size());
   t->total_lookups = &impl_->lookups;
   return {t, [](Thread* p) {
             *p->total_lookups += p->lookups;
+            if (p->oiio) PerthreadPool::instance().give_back(p->oiio);
             delete p;
           }};
 }
@@ -164,10 +207,16 @@ std::unique_ptr<TextureShader::Thread, void (*)(TextureShader::Thread*)> Texture
 Material TextureShader::apply(const Material& m, const SurfacePoint& sp, Thread& t) const {
   const ObjectPoint op = object_point(sp);
   Material out = m;
+  // Each texture once, however many properties it sets.
+  std::array<std::pair<int, TextureSample>, kPropertyCount> seen;
+  size_t n_seen = 0;
   for (size_t k = 0; k < kPropertyCount; ++k) {
     const TextureBinding& b = m.textures[k];
     if (!b.bound()) continue;
-    const TextureSample s = sample(b.texture, op, t);
+    size_t at = 0;
+    while (at < n_seen && seen[at].first != b.texture) ++at;
+    if (at == n_seen) seen[n_seen++] = {b.texture, sample(b.texture, op, t)};
+    const TextureSample& s = seen[at].second;
     const glm::dvec3 c = b.offset + b.scale * s.color;
     const double v = b.offset + b.scale * s.scalar;
     switch (Property(k)) {
@@ -286,13 +335,13 @@ TextureSample TextureShader::sample(int index, const ObjectPoint& op, Thread& t)
 TextureStats TextureShader::stats() const {
   TextureStats s;
   if (!impl_->ts) return s;
-  OIIO::ImageCache* ic = impl_->ts->imagecache();
+  const CacheCounters c = cache_counters(*impl_->ts);
+  s.bytes_read = c.bytes_read - impl_->bytes_read_before;
+  s.tiles = c.tiles - impl_->tiles_before;
   long long v = 0;
   int i = 0;
-  if (ic->getattribute("stat:bytes_read", OIIO::TypeInt64, &v)) s.bytes_read = uint64_t(v);
-  if (ic->getattribute("stat:cache_memory_used", OIIO::TypeInt64, &v)) s.cache_memory = uint64_t(v);
-  if (ic->getattribute("stat:tiles_created", OIIO::TypeInt, &i)) s.tiles = uint64_t(i);
-  if (ic->getattribute("stat:unique_files", OIIO::TypeInt, &i)) s.files = uint64_t(i);
+  if (impl_->ts->imagecache()->getattribute("stat:cache_memory_used", OIIO::TypeInt64, &v)) s.cache_memory = uint64_t(v);
+  if (impl_->ts->imagecache()->getattribute("stat:unique_files", OIIO::TypeInt, &i)) s.files = uint64_t(i);
   s.lookups = impl_->lookups.load();
   return s;
 }

@@ -3,7 +3,8 @@
 ///
 /// Images go through OpenImageIO's TextureSystem: MIP pyramids made on the fly for plain images
 /// (or read from `barcast texture make` files), filtered over the pixel's footprint mapped to T
-/// space. VDB grids are sampled trilinearly, formulas and objects evaluated at the point. One
+/// space, and cached for the whole process (a file changed on disk is read again at the next
+/// frame). VDB grids are sampled trilinearly, formulas and objects evaluated at the point. One
 /// TextureShader serves one frame; each thread brings its own Thread state. Lookups do not depend
 /// on the thread that makes them, so images are the same for any thread count.
 #include <cstdint>
@@ -31,13 +32,15 @@ struct TextureSample {
   double scalar = 0;
 };
 
-/// What the image textures cost in a frame (OpenImageIO's cache statistics).
+/// What the image textures cost in a frame (OpenImageIO's cache statistics). The cache lives as
+/// long as the process, so a sequence's later frames read little or nothing; concurrent renders
+/// in one process count each other's reads.
 struct TextureStats {
   uint64_t lookups = 0;        ///< filtered image lookups
-  uint64_t bytes_read = 0;     ///< texel data read from files
-  uint64_t cache_memory = 0;   ///< texel data held in memory at the end of the frame
-  uint64_t tiles = 0;          ///< tiles made (read or MIP-mapped)
-  uint64_t files = 0;          ///< image files opened
+  uint64_t bytes_read = 0;     ///< texel data read from files during the frame
+  uint64_t cache_memory = 0;   ///< texel data held in the cache at the end of the frame
+  uint64_t tiles = 0;          ///< tiles made (read or MIP-mapped) during the frame
+  uint64_t files = 0;          ///< image files the cache knows
 };
 
 class TextureShader {
