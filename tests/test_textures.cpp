@@ -262,3 +262,22 @@ TEST(Textures, BadReferencesAndFilesAreErrors) {
       error_of(scene({{"a", {{"type", "image"}, {"file", png}, {"mapping", {{"type", "cubic"}}}}}}, {{"color", "a"}}));
   EXPECT_NE(bad_mapping.find("textures.a.mapping.type"), std::string::npos) << bad_mapping;
 }
+
+// The shipped texture scenes load and render, and their textures change what is seen: each
+// textured material's pixels differ from the same scene with its bindings cleared.
+TEST(Textures, ShippedScenesRenderTextured) {
+  for (const char* name : {"figure9", "textures"}) {
+    const std::string path = std::string(BARCAST_SOURCE_DATA_DIR) + "/scenes/" + name + ".json";
+    barcast::Scene s = barcast::load_scene(path);
+    s.width = 160, s.height = 90;
+    barcast::RenderOptions o;
+    barcast::RenderStats st;
+    const barcast::FrameBuffer textured = barcast::render(s, o, &st);
+    for (barcast::Material& m : s.materials) m.textures = {};
+    const barcast::FrameBuffer plain = barcast::render(s, o);
+    size_t differ = 0;
+    for (size_t k = 0; k < textured.r.size(); ++k) differ += textured.r[k] != plain.r[k] || textured.g[k] != plain.g[k];
+    EXPECT_GT(differ, textured.r.size() / 10) << path;
+    EXPECT_GT(st.textures.lookups, 0u) << path;
+  }
+}

@@ -12,8 +12,8 @@ namespace {
 constexpr double kTwoPi = 6.283185307179586;
 constexpr double kPi = 3.141592653589793;
 
-// u in [0, 1) around the y axis, increasing from -z through +x: atan2 is in [-pi, pi]; its +pi end
-// folds onto 0 so the seam (the -z half plane) is one line.
+// u in [0, 1) around the y axis: 0 at -z, 1/4 at -x, 1/2 at +z, 3/4 at +x. atan2 is in [-pi, pi];
+// its +pi end folds onto 0 so the seam (the -z half plane) is one line.
 double around_y(const glm::dvec3& q) {
   double u = std::atan2(q.x, q.z) / kTwoPi + 0.5;
   return u >= 1 ? u - 1 : u;

@@ -610,7 +610,7 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
   if (surfaces) ws.emplace(scene.root, view);
   // Textures open their files before the frame starts: a missing one fails the render up front.
   std::optional<TextureShader> textures;
-  if (surfaces && !scene.textures.empty() && opt.aovs.colour) textures.emplace(scene, view);
+  if (surfaces && !scene.textures.empty()) textures.emplace(scene, view);
   tbb::enumerable_thread_specific<Counters> counters;
   // Fog is composited over the surfaces up to their distances: it needs the Z channel.
   const bool fog = !scene.volumes.empty() && opt.aovs.colour;
@@ -624,7 +624,7 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
     if (fog) fog_frame.emplace(scene, opt.volume_quality);
     if (surfaces)
       BarCaster(scene, view, *ws, tol, fb, counters, opt.progress, fog_frame ? &*fog_frame : nullptr,
-                textures ? &*textures : nullptr)
+                textures && opt.aovs.colour ? &*textures : nullptr)
           .run();
     if (fog) fog_frame->composite(view, fb, volume_stats);
     if (!opt.aovs.depth) fb.z = {};

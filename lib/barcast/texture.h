@@ -74,8 +74,10 @@ struct Texture {
   // Image and contour textures.
   std::string file;
   Filter filter = Filter::Anisotropic;
-  Wrap wrap_s = Wrap::Periodic, wrap_t = Wrap::Periodic;  ///< contours: FromFile
-  ColorSpace color_space = ColorSpace::Auto;  ///< Auto: 8-bit images tagged sRGB (or untagged) are decoded
+  Wrap wrap_s = Wrap::FromFile, wrap_t = Wrap::FromFile;  ///< FromFile without wrapmodes in the file: periodic
+  /// Auto: images tagged sRGB, and untagged 8-bit images that are not texture files, are decoded
+  /// (after filtering: make textures ahead with `barcast texture make` to filter in linear).
+  ColorSpace color_space = ColorSpace::Auto;
   // Grid textures.
   openvdb::FloatGrid::ConstPtr float_grid;
   openvdb::Vec3SGrid::ConstPtr vec3_grid;

@@ -69,7 +69,7 @@ Texture parse_texture(const Value& v, const std::string& name, const TextureJson
                       const std::map<std::string, int>& names) {
   Texture t;
   t.name = name;
-  t.where = v.path();
+  t.where = v.source() + ": " + v.path();
   const std::string type = v["type"].string();
   auto file = [&] {
     const std::string f = ctx.resolve(v["file"].string());
@@ -105,7 +105,6 @@ Texture parse_texture(const Value& v, const std::string& name, const TextureJson
   } else if (type == "contour") {
     allow({"file", "filter", "wrap", "inside", "outside"});
     t.kind = Texture::Kind::Contour;
-    t.wrap_s = t.wrap_t = Texture::Wrap::FromFile;  // `barcast texture contour` writes clamp
   } else if (type == "grid") {
     allow({"file", "grid", "ramp", "inside", "outside"});
     t.kind = Texture::Kind::FloatGrid;  // or Vec3Grid: the grid's value type decides below
@@ -158,21 +157,27 @@ Texture parse_texture(const Value& v, const std::string& name, const TextureJson
     case Texture::Kind::FloatGrid:
     case Texture::Kind::Vec3Grid: {
       const std::string f = file(), g = v.has("grid") ? v["grid"].string() : "";
-      std::string value_type;
-      for (const VdbGridInfo& info : read_vdb_info(f))
-        if (g.empty() ? (info.value_type == "float" || info.value_type == "vec3s") : info.name == g) {
-          value_type = info.value_type;
-          break;
+      try {
+        std::string value_type;
+        for (const VdbGridInfo& info : read_vdb_info(f))
+          if (g.empty() ? (info.value_type == "float" || info.value_type == "vec3s") : info.name == g) {
+            value_type = info.value_type;
+            break;
+          }
+        if (value_type == "vec3s") {
+          t.kind = Texture::Kind::Vec3Grid;
+          t.vec3_grid = read_vec3_grid(f, g);
+        } else {
+          // read_float_grid names the file and grid and says what is wrong (missing, not floats, ...).
+          t.kind = Texture::Kind::FloatGrid;
+          t.float_grid = read_float_grid(f, g);
         }
-      if (value_type == "vec3s") {
-        if (v.has("ramp")) v["ramp"].fail("a vec3 grid is a colour already");
-        t.kind = Texture::Kind::Vec3Grid;
-        t.vec3_grid = read_vec3_grid(f, g);
-      } else {
-        // read_float_grid names the file and grid and says what is wrong (missing, not floats, ...).
-        t.kind = Texture::Kind::FloatGrid;
-        t.float_grid = read_float_grid(f, g);
+      } catch (const Error& e) {
+        v["file"].fail(e.what());  // the file's own message, placed in the scene
       }
+      if (t.kind == Texture::Kind::Vec3Grid)
+        for (const char* k : {"ramp", "inside", "outside"})
+          if (v.has(k)) v[k].fail("a vec3 grid is a colour already");
     }
   }
   return t;

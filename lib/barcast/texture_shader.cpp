@@ -161,21 +161,27 @@ TextureShader::TextureShader(const Scene& scene, const View& view) : scene_(scen
     OIIO::ImageSpec spec;
     if (!im.handle || !impl_->ts->get_imagespec(im.handle, nullptr, 0, spec)) {
       std::string why = impl_->ts->geterror();
-      throw Error(t.file + ": cannot read texture \"" + t.name + "\" (" + t.where + ")" + (why.empty() ? "" : ": " + why));
+      throw Error(t.file + ": " + t.where + ": cannot read the texture" + (why.empty() ? "" : ": " + why));
     }
     im.channels = spec.nchannels;
     im.width = spec.width, im.height = spec.height;
-    if (t.kind == Texture::Kind::Contour && im.channels < 2)
-      throw Error(t.file + ": texture \"" + t.name + "\" is not a contour texture (it has " +
-                  std::to_string(im.channels) + " channel(s); make one with `barcast texture contour`)");
+    if (t.kind == Texture::Kind::Contour && spec.get_int_attribute("barcast:contour", 0) != 1)
+      throw Error(t.file + ": " + t.where + ": not a contour texture (no barcast:contour metadata; make one with " +
+                  "`barcast texture contour`)");
+    // sRGB-encoded images are decoded to scene-linear: those tagged sRGB, and untagged 8-bit
+    // images that are not texture files (maketx and `barcast texture make` write linear ones).
     const std::string cs = spec.get_string_attribute("oiio:ColorSpace");
-    const bool eight_bit = spec.format.basetype == OIIO::TypeDesc::UINT8;
+    const bool texture_file = !spec.get_string_attribute("textureformat").empty();
+    const bool srgb_tagged = OIIO::Strutil::iequals(cs, "sRGB");
+    const bool untagged_8bit = cs.empty() && spec.format.basetype == OIIO::TypeDesc::UINT8 && !texture_file;
     im.decode_srgb = t.kind == Texture::Kind::Image &&
                      (t.color_space == Texture::ColorSpace::SRGB ||
-                      (t.color_space == Texture::ColorSpace::Auto && eight_bit &&
-                       (cs.empty() || OIIO::Strutil::iequals(cs, "sRGB"))));
+                      (t.color_space == Texture::ColorSpace::Auto && (srgb_tagged || untagged_8bit)));
+    // Wrap modes left to the file: its "wrapmodes" if it has them, else periodic (tiling).
+    const bool file_wraps = !spec.get_string_attribute("wrapmodes").empty();
+    auto wrap = [&](Texture::Wrap w) { return w == Texture::Wrap::FromFile && !file_wraps ? Texture::Wrap::Periodic : w; };
     OIIO::TextureOpt& o = im.opt;
-    o.swrap = oiio_wrap(t.wrap_s), o.twrap = oiio_wrap(t.wrap_t);
+    o.swrap = oiio_wrap(wrap(t.wrap_s)), o.twrap = oiio_wrap(wrap(t.wrap_t));
     o.interpmode = OIIO::TextureOpt::InterpBilinear;
     switch (t.filter) {
       case Texture::Filter::Nearest:
