@@ -281,3 +281,49 @@ TEST(Textures, ShippedScenesRenderTextured) {
     EXPECT_GT(st.textures.lookups, 0u) << path;
   }
 }
+
+// Displacement: a sphere displaced by a noise texture is the surface of F + a T. The same
+// function written as one formula (the sphere's quadric is r^2 - |p|^2) is the reference: the same
+// pixels hit, depths within the tolerance, normals alike.
+TEST(Textures, DisplacementMatchesTheFormulaItAdds) {
+  auto scene = [](const json& object) {
+    return json{{"image", {{"width", 96}, {"height", 96}}},
+                {"tolerance", 1e-4},
+                {"camera", {{"type", "orthographic"}, {"position", {0, 0, 3}}, {"look_at", {0, 0, 0}}, {"height", 2.4},
+                            {"near", 1}, {"far", 5}}},
+                {"textures", {{"bumps", {{"type", "expression"}, {"formula", "noise(5*x, 5*y, 5*z)"},
+                                         {"mapping", {{"type", "linear"}, {"transform", {{"scale", 0.8}}}}}}}}},
+                {"objects", {object}}};
+  };
+  const json displaced = {{"type", "sphere"}, {"radius", 0.9}, {"transform", {{"translate", {0.1, 0, 0}}}},
+                          {"displace", {{"texture", "bumps"}, {"amplitude", 0.3}}}};
+  const json formula = {{"type", "expression"}, {"transform", {{"translate", {0.1, 0, 0}}}},
+                        {"formula", "0.81 - x^2 - y^2 - z^2 + 0.3 * noise(5*x/0.8, 5*y/0.8, 5*z/0.8)"}};
+  const barcast::FrameBuffer a = render(scene(displaced)), b = render(scene(formula));
+  int both = 0, differ = 0;
+  for (size_t k = 0; k < a.z.size(); ++k) {
+    const bool ha = std::isfinite(a.z[k]), hb = std::isfinite(b.z[k]);
+    if (ha != hb) {
+      ++differ;
+      continue;
+    }
+    if (!ha) continue;
+    ++both;
+    EXPECT_NEAR(a.z[k], b.z[k], 3e-4) << k;
+    EXPECT_GT(a.nx[k] * b.nx[k] + a.ny[k] * b.ny[k] + a.nz[k] * b.nz[k], 0.999) << k;
+  }
+  EXPECT_GT(both, 3000);
+  EXPECT_LE(differ, 3);  // silhouette pixels the tolerance itself decides
+  // Only expression textures can displace (their intervals keep the bar tests conservative).
+  json bad = scene(displaced);
+  bad["textures"]["img"] = {{"type", "object"}, {"object", {{"type", "sphere"}, {"radius", 1}}}};
+  bad["objects"][0]["displace"]["texture"] = "img";
+  try {
+    barcast::parse_scene(bad, "scene.json");
+    ADD_FAILURE() << "accepted an object texture as a displacement";
+  } catch (const barcast::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("objects[0].displace.texture: a displacement needs an expression texture"),
+              std::string::npos)
+        << e.what();
+  }
+}

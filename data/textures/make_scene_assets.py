@@ -8,6 +8,11 @@ regenerate them identically):
                    turbulent marble veins in [0, 1]: the 3-D array texturing a freeform; grid
                    "paint": a 16^3 vec3 colour field (voxel 1/8), a rainbow swirl; grid "ls": a
                    level-set sphere of radius 0.7 (voxel 0.035) for the colour grid to paint.
+  ../terrain/terrain_color.png
+                   512x512 sRGB ground colours for data/scenes/terrain.json, painted from the
+                   height grid data/terrain/terrain.png (grass low and flat, rock on slopes, snow
+                   high, sand by the lake) with fixed-seed noise: "a height grid textured by
+                   another image".
 
 Needs OpenImageIO's, OpenVDB's and numpy's Python modules: /usr/bin/python3 data/textures/make_scene_assets.py
 """
@@ -54,6 +59,19 @@ def fbm(shape, octaves, periodic_x=False):
     return total / norm
 
 
+def write_srgb_png(rgb, path):
+    """Scene-linear RGB (h, w, 3) encoded to 8-bit sRGB."""
+    h, w, _ = rgb.shape
+    rgb = np.clip(rgb, 0, None)
+    srgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * rgb ** (1 / 2.4) - 0.055)
+    pixels = np.round(np.clip(srgb, 0, 1) * 255).astype(np.uint8)
+    image = oiio.ImageBuf(oiio.ImageSpec(w, h, 3, "uint8"))
+    image.set_pixels(oiio.ROI(0, w, 0, h, 0, 1, 0, 3), pixels)
+    image.specmod().attribute("png:compressionLevel", 9)
+    if not image.write(path):
+        sys.exit(f"{path}: {image.geterror()}")
+
+
 def planet(path):
     h, w = 256, 512
     n = fbm((h, w), 6, periodic_x=True)
@@ -67,13 +85,7 @@ def planet(path):
     land_rgb = (1 - height) * np.array([0.25, 0.5, 0.15]) + height * np.array([0.55, 0.45, 0.3])
     rgb = np.where(land[..., None], land_rgb, rgb)
     rgb = np.where(ice[..., None], np.array([0.92, 0.95, 0.98]), rgb)
-    srgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * rgb ** (1 / 2.4) - 0.055)
-    pixels = np.round(np.clip(srgb, 0, 1) * 255).astype(np.uint8)
-    image = oiio.ImageBuf(oiio.ImageSpec(w, h, 3, "uint8"))
-    image.set_pixels(oiio.ROI(0, w, 0, h, 0, 1, 0, 3), pixels)
-    image.specmod().attribute("png:compressionLevel", 9)
-    if not image.write(path):
-        sys.exit(f"{path}: {image.geterror()}")
+    write_srgb_png(rgb, path)
 
 
 def grids(path):
@@ -103,5 +115,33 @@ def grids(path):
     vdb.write(path, grids=[marble, colour, ls])
 
 
+def terrain_colours(heights_path, path):
+    h16 = oiio.ImageBuf(heights_path).get_pixels(oiio.FLOAT)[:, :, 0]
+    # Twice the height grid's resolution: bilinear heights plus noise for detail between samples.
+    n = 2 * h16.shape[0]
+    src = np.linspace(0, h16.shape[0] - 1, n)
+    i0 = np.floor(src).astype(int)
+    i1 = np.minimum(i0 + 1, h16.shape[0] - 1)
+    f = src - i0
+    rows = h16[i0] * (1 - f)[:, None] + h16[i1] * f[:, None]
+    h = rows[:, i0] * (1 - f)[None, :] + rows[:, i1] * f[None, :]
+    gz, gx = np.gradient(h * 1.6, 8 / n)
+    slope = np.hypot(gx, gz)
+    detail = fbm((n, n), 5) - 0.5
+    grass = np.array([0.16, 0.28, 0.07])
+    dry = np.array([0.38, 0.33, 0.16])
+    rock = np.array([0.33, 0.30, 0.27])
+    snow = np.array([0.9, 0.92, 0.95])
+    sand = np.array([0.62, 0.55, 0.38])
+    t = np.clip(h * 1.6 + 0.4 * detail, 0, 1)[..., None]
+    rgb = (1 - t) * grass + t * dry
+    rgb = np.where((slope > 0.9 + 0.6 * detail)[..., None], rock, rgb)
+    rgb = np.where((h > 0.62 + 0.1 * detail - 0.05 * slope)[..., None], snow, rgb)
+    rgb = np.where((h < 0.03 + 0.02 * detail)[..., None], sand, rgb)
+    rgb *= (1 + 0.25 * detail)[..., None]
+    write_srgb_png(rgb, path)
+
+
 planet(os.path.join(HERE, "planet.png"))
 grids(os.path.join(HERE, "marble.vdb"))
+terrain_colours(os.path.join(HERE, "..", "terrain", "terrain.png"), os.path.join(HERE, "..", "terrain", "terrain_color.png"))

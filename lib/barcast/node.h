@@ -34,6 +34,7 @@ enum class NodeKind {
   RIntersection,  ///< R-function intersection with parameter alpha (alpha = 1: min)
   RDifference,    ///< R-intersection with the complement of the second child
   BlendUnion,     ///< R0 union plus a0 / (1 + (f1/a1)^2 + (f2/a2)^2)
+  Displace,       ///< first child (true value) plus a0 times the second, an expression (a displacement texture)
 };
 
 struct Node {

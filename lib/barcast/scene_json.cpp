@@ -84,6 +84,7 @@ struct Parser {
   std::map<std::string, int> materials;
   std::vector<Material>* material_list = nullptr;  ///< the scene's: objects' "textures" add to them
   std::map<std::string, int> textures = {};
+  const std::vector<Texture>* texture_list = nullptr;  ///< the scene's, by the indices in `textures`
   /// Grids already loaded (file, grid, isovalue): a grid used twice is read once.
   std::map<std::tuple<std::string, std::string, double>, std::shared_ptr<const GridObject>> grids = {};
 
@@ -94,7 +95,7 @@ struct Parser {
     return (std::filesystem::path(source).parent_path() / p).lexically_normal().string();
   }
 
-  static constexpr const char* kCommon[] = {"type", "material", "textures", "id", "transform", "name"};
+  static constexpr const char* kCommon[] = {"type", "material", "textures", "displace", "id", "transform", "name"};
 
   void common(const Value& v, Node& n, std::initializer_list<const char*> own) {
     std::vector<const char*> allowed(std::begin(kCommon), std::end(kCommon));
@@ -378,7 +379,42 @@ struct Parser {
     return fog;
   }
 
-  Node object(const Value& v) {
+  /// An object, displaced when it says so.
+  Node object(const Value& v) { return displaced(v, shape(v)); }
+
+  /// "displace": {"texture": name, "amplitude": a}: F + a T(X), T an expression texture mapped
+  /// linearly in the object's frame. The sum is a tape instruction of its own (Op::Add), so bar
+  /// tests bound the displacement with the formula's intervals and stay conservative.
+  Node displaced(const Value& v, Node n) {
+    if (!v.has("displace")) return n;
+    const Value d = v["displace"];
+    d.expect_object({"texture", "amplitude"});
+    const Value tv = d["texture"];
+    auto it = textures.find(tv.string());
+    if (it == textures.end()) tv.fail("unknown texture \"" + tv.string() + "\"");
+    const Texture& t = (*texture_list)[size_t(it->second)];
+    if (t.kind != Texture::Kind::Expression)
+      tv.fail("a displacement needs an expression texture (its intervals bound the displaced surface)");
+    if (t.mapping.kind != Mapping::Kind::Linear && t.mapping.kind != Mapping::Kind::Planar)
+      tv.fail("a displacement maps its texture linearly (mapping \"linear\" or \"planar\")");
+    Node out;
+    out.kind = NodeKind::Displace;
+    out.a0 = d["amplitude"].number();
+    // The displaced node takes the object's place, material, id and texture frame.
+    out.to_parent = n.to_parent, out.material = n.material, out.id = n.id, out.where = n.where;
+    out.texture_frame = n.texture_frame;
+    n.to_parent = n.texture_frame = glm::dmat4(1.0);
+    n.material = -1, n.id = 0;
+    Node leaf;
+    leaf.kind = NodeKind::Expression;
+    leaf.expression = t.expression;
+    leaf.to_parent = out.texture_frame * glm::inverse(t.mapping.object_to_mapping);
+    leaf.where = d.path();
+    out.children = {std::move(n), std::move(leaf)};
+    return out;
+  }
+
+  Node shape(const Value& v) {
     if (!v.raw().is_object()) v.fail("expected an object");
     std::string type = v["type"].string();
     if (type == "fog") v["type"].fail("fog volumes are composited over the surfaces, not combined with them: list them in the scene's \"objects\" only");
@@ -535,6 +571,7 @@ Scene parse_scene(const json& doc, const std::string& source) {
   if (root.has("camera")) s.camera = parse_camera(root["camera"]);
   Parser p{source, {}};
   p.material_list = &s.materials;
+  p.texture_list = &s.textures;
   s.materials.push_back(Material{"default"});
   p.materials["default"] = 0;
   if (root.has("textures")) {

@@ -175,7 +175,8 @@ struct Simplifier {
         n.b = visit(ins.b);
         return emit(n);
       }
-      case Op::Blend: {
+      case Op::Blend:
+      case Op::Add: {
         Instr n = ins;
         n.a = visit(ins.a);
         n.b = visit(ins.b);

@@ -18,7 +18,7 @@ namespace expr {
 struct Tape;
 }
 
-enum class Op : uint8_t { Const, Quadric, Polynomial, Freeform, Grid, Height, Expr, Max, Min, Neg, RUnion, RInter, Blend };
+enum class Op : uint8_t { Const, Quadric, Polynomial, Freeform, Grid, Height, Expr, Max, Min, Neg, RUnion, RInter, Blend, Add };
 
 struct Instr {
   Op op = Op::Const;
@@ -26,7 +26,7 @@ struct Instr {
   uint32_t leaf = 0;   ///< leaves: index into the scene's leaf table
   uint32_t a = 0;      ///< Max/Min/Freeform: first entry in args; Neg/binary: first child slot; Expr: index in exprs
   uint32_t b = 0;      ///< Max/Min/Freeform: entry count; binary: second child slot
-  double p[3] = {0, 0, 0};  ///< Const: value; RUnion/RInter: alpha; Blend: a0, a1, a2
+  double p[3] = {0, 0, 0};  ///< Const: value; RUnion/RInter: alpha; Blend: a0, a1, a2; Add: amplitude
 };
 
 struct Tape {
@@ -91,6 +91,8 @@ V combine(const Instr& ins, const Tape& t, Slot slot) {
       return r_intersection(slot(ins.a), slot(ins.b), ins.p[0]);
     case Op::Blend:
       return r_union(slot(ins.a), slot(ins.b), 0.0) + blend_bump(slot(ins.a), slot(ins.b), ins.p);
+    case Op::Add:  // displacement: f + amplitude * d
+      return slot(ins.a) + ins.p[0] * slot(ins.b);
     default:
       return V(ins.p[0]);  // Const
   }

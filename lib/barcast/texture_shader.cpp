@@ -189,7 +189,14 @@ TextureShader::TextureShader(const Scene& scene, const View& view) : scene_(scen
         break;
       case Texture::Filter::Bilinear: o.mipmode = OIIO::TextureOpt::MipModeNoMIP; break;
       case Texture::Filter::Trilinear: o.mipmode = OIIO::TextureOpt::MipModeTrilinear; break;
-      case Texture::Filter::Anisotropic: o.mipmode = OIIO::TextureOpt::MipModeAniso; break;
+      case Texture::Filter::Anisotropic:
+        o.mipmode = OIIO::TextureOpt::MipModeAniso;
+        // OIIO's kernel is wider than the pixel: at 0.75 of its width, on a checkerboard at 75-85
+        // degrees against a supersampled box-filtered reference, the RMSE falls from 0.085 to
+        // 0.035, the contrast lost from 14% to 1% and the aliasing from 0.070 to 0.034 (at 60-75
+        // the aliasing rises from 0.026 to 0.031). bench/README.md, Textures.
+        o.swidth = o.twidth = 0.75f;
+        break;
     }
   }
 }

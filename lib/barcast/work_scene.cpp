@@ -247,6 +247,16 @@ uint32_t WorkScene::compile(const Node& n, const glm::dmat4& parent_to_world, in
       return binary(Op::RInter, value, true);
     case NodeKind::BlendUnion:
       return binary(Op::Blend, true, false);
+    case NodeKind::Displace: {
+      // True values of both: the displaced surface is where f + a d = 0.
+      Instr ins;
+      ins.op = Op::Add;
+      ins.value = value;
+      ins.a = child(0, true);
+      ins.b = child(1, true);
+      ins.p[0] = n.a0;
+      return emit(ins);
+    }
   }
   throw std::logic_error("compile: unknown node kind");
 }
@@ -558,6 +568,12 @@ WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& 
       case Op::Neg:
         r = v[ins.a];
         r.value = -r.value, r.gradient = -r.gradient;
+        break;
+      case Op::Add:
+        // The surface (material, id) is the displaced object's, never the displacement's.
+        r = v[ins.a];
+        r.value += ins.p[0] * v[ins.b].value;
+        r.gradient += ins.p[0] * v[ins.b].gradient;
         break;
       case Op::RUnion:
       case Op::RInter:
