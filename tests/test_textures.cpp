@@ -258,6 +258,11 @@ TEST(Textures, BadReferencesAndFilesAreErrors) {
   EXPECT_NE(not_contour.find("not a contour texture"), std::string::npos) << not_contour;
   const std::string bad_vdb = error_of(scene({{"a", {{"type", "grid"}, {"file", png}}}}, {{"color", "a"}}));
   EXPECT_NE(bad_vdb.find(png), std::string::npos) << bad_vdb;
+  const std::string shaded = error_of(scene(
+      {{"a", {{"type", "object"}, {"object", {{"type", "union"}, {"children", {{{"type", "sphere"}, {"radius", 1}, {"id", 3}}}}}}}}},
+      {{"color", "a"}}));
+  EXPECT_NE(shaded.find("textures.a.object.children[0].id: has no effect in a texture's object"), std::string::npos)
+      << shaded;
   const std::string bad_mapping =
       error_of(scene({{"a", {{"type", "image"}, {"file", png}, {"mapping", {{"type", "cubic"}}}}}}, {{"color", "a"}}));
   EXPECT_NE(bad_mapping.find("textures.a.mapping.type"), std::string::npos) << bad_mapping;

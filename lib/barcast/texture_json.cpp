@@ -151,9 +151,19 @@ Texture parse_texture(const Value& v, const std::string& name, const TextureJson
       t.expression = std::make_shared<const expr::Tape>(ctx.expression(Value(e, v.path(), v.source())));
       break;
     }
-    case Texture::Kind::Object:
+    case Texture::Kind::Object: {
+      // A texture's object is a function only: what would shade or label it has no effect.
+      std::function<void(const Value&)> unshaded = [&](const Value& o) {
+        for (const char* k : {"material", "textures", "id"})
+          if (o.has(k)) o[k].fail("has no effect in a texture's object (only its function is used)");
+        if (o.has("children") && o["children"].raw().is_array())
+          for (size_t i = 0; i < o["children"].size(); ++i) unshaded(o["children"].at(i));
+        if (o.has("child")) unshaded(o["child"]);
+      };
+      unshaded(v["object"]);
       t.object = std::make_shared<const Node>(ctx.object(v["object"]));
       break;
+    }
     case Texture::Kind::FloatGrid:
     case Texture::Kind::Vec3Grid: {
       const std::string f = file(), g = v.has("grid") ? v["grid"].string() : "";
