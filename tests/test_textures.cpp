@@ -73,6 +73,24 @@ std::vector<double> middle_row(const barcast::FrameBuffer& fb) {
   return row;
 }
 
+// Two renders of what should be one surface: depths within 3e-4 and normals within 2.6 degrees
+// wherever both hit (each failure reported), and how many pixels hit in both or in one only.
+struct SameSurface {
+  int both = 0, differ = 0;
+};
+SameSurface compare_surfaces(const barcast::FrameBuffer& a, const barcast::FrameBuffer& b) {
+  SameSurface r;
+  for (size_t k = 0; k < a.z.size(); ++k) {
+    const bool ha = std::isfinite(a.z[k]), hb = std::isfinite(b.z[k]);
+    if (ha != hb) ++r.differ;
+    if (!ha || !hb) continue;
+    ++r.both;
+    EXPECT_NEAR(a.z[k], b.z[k], 3e-4) << k;
+    EXPECT_GT(a.nx[k] * b.nx[k] + a.ny[k] * b.ny[k] + a.nz[k] * b.nz[k], 0.999) << k;
+  }
+  return r;
+}
+
 }  // namespace
 
 // The check: contour width in pixels at several magnifications stays within 1-2 pixels,
@@ -304,22 +322,10 @@ TEST(Textures, DisplacementMatchesTheFormulaItAdds) {
                           {"displace", {{"texture", "bumps"}, {"amplitude", 0.3}}}};
   const json formula = {{"type", "expression"}, {"transform", {{"translate", {0.1, 0, 0}}}},
                         {"formula", "0.81 - x^2 - y^2 - z^2 + 0.3 * noise(5*x/0.8, 5*y/0.8, 5*z/0.8)"}};
-  const barcast::FrameBuffer a = render(scene(displaced)), b = render(scene(formula));
-  int both = 0, differ = 0;
-  for (size_t k = 0; k < a.z.size(); ++k) {
-    const bool ha = std::isfinite(a.z[k]), hb = std::isfinite(b.z[k]);
-    if (ha != hb) {
-      ++differ;
-      continue;
-    }
-    if (!ha) continue;
-    ++both;
-    EXPECT_NEAR(a.z[k], b.z[k], 3e-4) << k;
-    EXPECT_GT(a.nx[k] * b.nx[k] + a.ny[k] * b.ny[k] + a.nz[k] * b.nz[k], 0.999) << k;
-  }
-  EXPECT_GT(both, 3000);
-  EXPECT_LE(differ, 3);  // silhouette pixels the tolerance itself decides
-  // Only expression textures can displace (their intervals keep the bar tests conservative).
+  const SameSurface same = compare_surfaces(render(scene(displaced)), render(scene(formula)));
+  EXPECT_GT(same.both, 3000);
+  EXPECT_LE(same.differ, 3);  // silhouette pixels the tolerance itself decides
+  // Only expression and float grid textures can displace (their bounds keep bar tests conservative).
   json bad = scene(displaced);
   bad["textures"]["img"] = {{"type", "object"}, {"object", {{"type", "sphere"}, {"radius", 1}}}};
   bad["objects"][0]["displace"]["texture"] = "img";
@@ -327,8 +333,37 @@ TEST(Textures, DisplacementMatchesTheFormulaItAdds) {
     barcast::parse_scene(bad, "scene.json");
     ADD_FAILURE() << "accepted an object texture as a displacement";
   } catch (const barcast::Error& e) {
-    EXPECT_NE(std::string(e.what()).find("objects[0].displace.texture: a displacement needs an expression texture"),
+    EXPECT_NE(std::string(e.what()).find("objects[0].displace.texture: a displacement needs an expression or float grid texture"),
               std::string::npos)
         << e.what();
   }
+}
+
+// A float grid displaces too, bounded by its tree: a grid holding the linear field x (trilinear
+// reproduces it exactly) displaces a sphere into the surface of r^2 - |p|^2 + a x.
+TEST(Textures, GridDisplacementMatchesTheFieldItAdds) {
+  openvdb::initialize();
+  barcast::testing::TempDir dir;
+  auto field = openvdb::FloatGrid::create(0.0f);
+  field->setName("x");
+  field->setTransform(openvdb::math::Transform::createLinearTransform(0.1));
+  auto acc = field->getAccessor();
+  for (int i = -16; i <= 16; ++i)
+    for (int j = -16; j <= 16; ++j)
+      for (int k = -16; k <= 16; ++k) acc.setValue({i, j, k}, float(0.1 * i));
+  const std::string vdb = (dir.path / "x.vdb").string();
+  openvdb::io::File(vdb).write({field});
+  auto scene = [&](const json& object) {
+    return json{{"image", {{"width", 80}, {"height", 80}}},
+                {"tolerance", 1e-4},
+                {"camera", {{"type", "orthographic"}, {"position", {0, 0, 3}}, {"look_at", {0, 0, 0}}, {"height", 2.4},
+                            {"near", 1}, {"far", 5}}},
+                {"textures", {{"x", {{"type", "grid"}, {"file", vdb}}}}},
+                {"objects", {object}}};
+  };
+  const barcast::FrameBuffer a = render(scene({{"type", "sphere"}, {"radius", 0.9}, {"displace", {{"texture", "x"}, {"amplitude", 0.6}}}}));
+  const barcast::FrameBuffer b = render(scene({{"type", "expression"}, {"formula", "0.81 - x^2 - y^2 - z^2 + 0.6 * x"}}));
+  const SameSurface same = compare_surfaces(a, b);
+  EXPECT_GT(same.both, 2500);
+  EXPECT_LE(same.differ, 3);
 }

@@ -382,9 +382,10 @@ struct Parser {
   /// An object, displaced when it says so.
   Node object(const Value& v) { return displaced(v, shape(v)); }
 
-  /// "displace": {"texture": name, "amplitude": a}: F + a T(X), T an expression texture mapped
-  /// linearly in the object's frame. The sum is a tape instruction of its own (Op::Add), so bar
-  /// tests bound the displacement with the formula's intervals and stay conservative.
+  /// "displace": {"texture": name, "amplitude": a}: F + a T(X), T an expression or float grid
+  /// texture mapped linearly in the object's frame. The sum is a tape instruction of its own
+  /// (Op::Add), so bar tests bound the displacement with the formula's intervals or the grid's tree
+  /// and stay conservative.
   Node displaced(const Value& v, Node n) {
     if (!v.has("displace")) return n;
     const Value d = v["displace"];
@@ -393,8 +394,9 @@ struct Parser {
     auto it = textures.find(tv.string());
     if (it == textures.end()) tv.fail("unknown texture \"" + tv.string() + "\"");
     const Texture& t = (*texture_list)[size_t(it->second)];
-    if (t.kind != Texture::Kind::Expression)
-      tv.fail("a displacement needs an expression texture (its intervals bound the displaced surface)");
+    if (t.kind != Texture::Kind::Expression && t.kind != Texture::Kind::FloatGrid)
+      tv.fail("a displacement needs an expression or float grid texture (their interval and tree bounds bound the "
+              "displaced surface)");
     if (t.mapping.kind != Mapping::Kind::Linear && t.mapping.kind != Mapping::Kind::Planar)
       tv.fail("a displacement maps its texture linearly (mapping \"linear\" or \"planar\")");
     Node out;
@@ -406,8 +408,14 @@ struct Parser {
     n.to_parent = n.texture_frame = glm::dmat4(1.0);
     n.material = -1, n.id = 0;
     Node leaf;
-    leaf.kind = NodeKind::Expression;
-    leaf.expression = t.expression;
+    if (t.kind == Texture::Kind::Expression) {
+      leaf.kind = NodeKind::Expression;
+      leaf.expression = t.expression;
+    } else {
+      // The grid's values themselves (a density object with iso 0: F = value), bounded by its tree.
+      leaf.kind = NodeKind::Grid;
+      leaf.grid = std::make_shared<const GridObject>(t.float_grid, GridObject::Kind::Density, 0.0, t.where);
+    }
     leaf.to_parent = out.texture_frame * glm::inverse(t.mapping.object_to_mapping);
     leaf.where = d.path();
     out.children = {std::move(n), std::move(leaf)};
