@@ -24,6 +24,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "barcast/atomic_file.h"
 #include "barcast/camera.h"
 #include "barcast/expr_parse.h"
 #include "barcast/expr_tape.h"
@@ -363,10 +364,7 @@ int main(int argc, char** argv) {
     out["machine"]["loadavg_after"] = loadavg();
     out["wall_seconds"] = now_seconds() - t_begin;
     std::printf("\nload average after: %s; bench wall time %.1f s\n", loadavg().c_str(), now_seconds() - t_begin);
-    if (!json_path.empty()) {
-      std::ofstream f(json_path);
-      f << out.dump(1) << "\n";
-    }
+    if (!json_path.empty()) barcast::write_text_atomically(json_path, out.dump(1) + "\n");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_expr: %s\n", e.what());
     return 1;

@@ -13,7 +13,6 @@
 //     against a stratified supersampled box-filter reference.
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -21,6 +20,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "barcast/atomic_file.h"
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
 #include "bench_common.h"
@@ -125,11 +125,7 @@ int main(int argc, char** argv) {
     }
 
     out["machine"]["loadavg_after"] = loadavg();
-    if (!json_path.empty()) {
-      std::ofstream f(json_path);
-      f << out.dump(2) << "\n";
-      if (!f) throw std::runtime_error(json_path + ": cannot write");
-    }
+    if (!json_path.empty()) barcast::write_text_atomically(json_path, out.dump(2) + "\n");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_texture: %s\n", e.what());
     return 1;

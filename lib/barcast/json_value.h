@@ -7,6 +7,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <glm/geometric.hpp>
@@ -86,6 +87,22 @@ class Value {
   std::string string() const {
     if (!j_.is_string()) fail("expected a string");
     return j_.get<std::string>();
+  }
+  /// One of a few named values: a string naming one of `options`, else an error listing them
+  /// ("expected \"a\", \"b\" or \"c\"").
+  template <class T>
+  T choice(std::initializer_list<std::pair<const char*, T>> options) const {
+    const std::string s = string();
+    for (const auto& [name, value] : options)
+      if (s == name) return value;
+    std::string list;
+    size_t k = 0;
+    for (const auto& option : options) {
+      if (k > 0) list += k + 1 == options.size() ? " or " : ", ";
+      list.append(1, '"').append(option.first).append(1, '"');
+      ++k;
+    }
+    fail("expected " + list);
   }
   glm::dvec3 vec3() const {
     if (!j_.is_array() || j_.size() != 3) fail("expected an array of 3 numbers");

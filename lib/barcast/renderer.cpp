@@ -539,13 +539,14 @@ class BarCaster {
     out.normal = gl > 0 ? gradient * (-1 / gl) : to_eye;
     glm::dvec3 facing = glm::dot(out.normal, to_eye) < 0 ? -out.normal : out.normal;
     const Material& own = scene_.materials[size_t(l.material)];
+    const bool textured_here = textures_ && own.textured();
     Material textured;
-    if (textures_ && own.textured()) {
+    if (textured_here) {
       if (!s.textures) s.textures = textures_->thread();
       const PixelFootprint fp = pixel_footprint(view_, x, y, out.position, facing);
       textured = textures_->apply(own, {out.position, facing, fp.dpdx, fp.dpdy, l.world_to_object}, *s.textures);
     }
-    const Material& m = textures_ && own.textured() ? textured : own;
+    const Material& m = textured_here ? textured : own;
     if (fb_.r.empty()) {
       out.colour = glm::dvec3(0);
     } else if (fog_) {

@@ -95,6 +95,8 @@ struct Texture {
   /// The colour is `inside` or `outside` by the sign of the scalar (contours and objects always,
   /// grids and formulas when given those colours); otherwise grey levels of the scalar.
   bool two_colour() const { return kind == Kind::Contour || kind == Kind::Object || colours_given; }
+  /// Looked up in an image file through OpenImageIO (image and contour textures).
+  bool reads_image() const { return kind == Kind::Image || kind == Kind::Contour; }
 };
 
 }  // namespace barcast

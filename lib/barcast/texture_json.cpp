@@ -24,17 +24,14 @@ ColorInput color_input(const Value& v, const std::map<std::string, int>& names) 
 
 Mapping parse_mapping(const Value& v, const TextureJsonContext& ctx) {
   Mapping m;
-  if (v.raw().is_string()) {
-    v.fail("expected an object {\"type\": ..., \"transform\": ...}");
-  }
+  if (v.raw().is_string()) v.fail("expected an object {\"type\": ..., \"transform\": ...}");
   v.expect_object({"type", "transform", "sharpness"});
-  const std::string type = v["type"].string();
-  if (type == "linear") m.kind = Mapping::Kind::Linear;
-  else if (type == "planar") m.kind = Mapping::Kind::Planar;
-  else if (type == "cylindrical") m.kind = Mapping::Kind::Cylindrical;
-  else if (type == "spherical") m.kind = Mapping::Kind::Spherical;
-  else if (type == "triplanar") m.kind = Mapping::Kind::Triplanar;
-  else v["type"].fail("expected \"linear\", \"planar\", \"cylindrical\", \"spherical\" or \"triplanar\"");
+  using K = Mapping::Kind;
+  m.kind = v["type"].choice<K>({{"linear", K::Linear},
+                                {"planar", K::Planar},
+                                {"cylindrical", K::Cylindrical},
+                                {"spherical", K::Spherical},
+                                {"triplanar", K::Triplanar}});
   if (v.has("transform")) m.object_to_mapping = glm::inverse(ctx.transform(v["transform"]));
   if (v.has("sharpness")) {
     if (m.kind != Mapping::Kind::Triplanar) v["sharpness"].fail("only for \"triplanar\"");
@@ -44,12 +41,8 @@ Mapping parse_mapping(const Value& v, const TextureJsonContext& ctx) {
 }
 
 Texture::Wrap parse_wrap(const Value& v) {
-  const std::string w = v.string();
-  if (w == "black") return Texture::Wrap::Black;
-  if (w == "clamp") return Texture::Wrap::Clamp;
-  if (w == "periodic") return Texture::Wrap::Periodic;
-  if (w == "mirror") return Texture::Wrap::Mirror;
-  v.fail("expected \"black\", \"clamp\", \"periodic\" or \"mirror\"");
+  using W = Texture::Wrap;
+  return v.choice<W>({{"black", W::Black}, {"clamp", W::Clamp}, {"periodic", W::Periodic}, {"mirror", W::Mirror}});
 }
 
 ColorRamp parse_ramp(const Value& v) {
@@ -78,14 +71,10 @@ Texture parse_texture(const Value& v, const std::string& name, const TextureJson
   };
   auto image_options = [&] {
     t.file = file();
-    if (v.has("filter")) {
-      const std::string f = v["filter"].string();
-      if (f == "nearest") t.filter = Texture::Filter::Nearest;
-      else if (f == "bilinear") t.filter = Texture::Filter::Bilinear;
-      else if (f == "trilinear") t.filter = Texture::Filter::Trilinear;
-      else if (f == "anisotropic") t.filter = Texture::Filter::Anisotropic;
-      else v["filter"].fail("expected \"nearest\", \"bilinear\", \"trilinear\" or \"anisotropic\"");
-    }
+    using F = Texture::Filter;
+    if (v.has("filter"))
+      t.filter = v["filter"].choice<F>(
+          {{"nearest", F::Nearest}, {"bilinear", F::Bilinear}, {"trilinear", F::Trilinear}, {"anisotropic", F::Anisotropic}});
     if (v.has("wrap")) {
       const Value w = v["wrap"];
       if (w.raw().is_array()) {
@@ -130,13 +119,9 @@ Texture parse_texture(const Value& v, const std::string& name, const TextureJson
   switch (t.kind) {
     case Texture::Kind::Image:
       image_options();
-      if (v.has("colorspace")) {
-        const std::string c = v["colorspace"].string();
-        if (c == "auto") t.color_space = Texture::ColorSpace::Auto;
-        else if (c == "linear") t.color_space = Texture::ColorSpace::Linear;
-        else if (c == "srgb") t.color_space = Texture::ColorSpace::SRGB;
-        else v["colorspace"].fail("expected \"auto\", \"linear\" or \"srgb\"");
-      }
+      using C = Texture::ColorSpace;
+      if (v.has("colorspace"))
+        t.color_space = v["colorspace"].choice<C>({{"auto", C::Auto}, {"linear", C::Linear}, {"srgb", C::SRGB}});
       break;
     case Texture::Kind::Contour:
       image_options();
@@ -200,7 +185,8 @@ void parse_textures(const Value& v, const TextureJsonContext& ctx, std::vector<T
   if (!v.raw().is_object()) v.fail("expected an object of named textures");
   // Names first: textures may refer to ones defined after them.
   const int first = int(out.size());
-  for (auto it = v.raw().begin(); it != v.raw().end(); ++it) names[it.key()] = first + int(names.size());
+  int index = first;
+  for (auto it = v.raw().begin(); it != v.raw().end(); ++it) names[it.key()] = index++;
   for (auto it = v.raw().begin(); it != v.raw().end(); ++it)
     out.push_back(parse_texture(v[it.key().c_str()], it.key(), ctx, names));
   // Reference cycles: depth-first, a texture on the current path met again is one.

@@ -42,8 +42,6 @@ OIIO::TextureOpt::Wrap oiio_wrap(Texture::Wrap w) {
   }
 }
 
-}  // namespace
-
 /// The process's texture system, made on first use and kept: its cache of tiles and of the MIP
 /// pyramids made for plain images serves every later frame, as a renderer's texture cache should.
 OIIO::TextureSystem& texture_system() {
@@ -96,6 +94,8 @@ CacheCounters cache_counters(OIIO::TextureSystem& ts) {
   return c;
 }
 
+}  // namespace
+
 /// A SurfacePoint in the textured object's frame.
 struct TextureShader::ObjectPoint {
   glm::dvec3 p, n, dpdx, dpdy;
@@ -118,7 +118,6 @@ struct TextureShader::Impl {
 };
 
 struct TextureShader::Thread {
-  OIIO::TextureSystem* ts = nullptr;
   OIIO::TextureSystem::Perthread* oiio = nullptr;
   std::vector<std::unique_ptr<openvdb::FloatGrid::ConstAccessor>> float_access;
   std::vector<std::unique_ptr<openvdb::Vec3SGrid::ConstAccessor>> vec3_access;
@@ -137,14 +136,8 @@ TextureShader::ObjectPoint TextureShader::object_point(const SurfacePoint& sp) {
 TextureShader::TextureShader(const Scene& scene, const View& view) : scene_(scene), impl_(std::make_unique<Impl>()) {
   impl_->images.resize(scene.textures.size());
   impl_->objects.resize(scene.textures.size());
-  bool images = false;
-  for (const Texture& t : scene.textures) images |= t.kind == Texture::Kind::Image || t.kind == Texture::Kind::Contour;
-  if (images) {
+  if (std::any_of(scene.textures.begin(), scene.textures.end(), [](const Texture& t) { return t.reads_image(); })) {
     impl_->ts = &texture_system();
-    // Files changed on disk since they were cached are read again (a sequence re-rendered after an
-    // artist's edit); unchanged ones keep their tiles and MIP levels from earlier frames.
-    for (const Texture& t : scene.textures)
-      if (t.kind == Texture::Kind::Image || t.kind == Texture::Kind::Contour) impl_->ts->invalidate(OIIO::ustring(t.file), false);
     const CacheCounters c = cache_counters(*impl_->ts);
     impl_->bytes_read_before = c.bytes_read, impl_->tiles_before = c.tiles;
   }
@@ -154,9 +147,12 @@ TextureShader::TextureShader(const Scene& scene, const View& view) : scene_(scen
       impl_->objects[i] = std::make_unique<WorkScene>(*t.object, view);
       continue;
     }
-    if (t.kind != Texture::Kind::Image && t.kind != Texture::Kind::Contour) continue;
+    if (!t.reads_image()) continue;
     Impl::Image& im = impl_->images[i];
     const OIIO::ustring name(t.file);
+    // A file changed on disk since it was cached is read again (a sequence re-rendered after an
+    // artist's edit); an unchanged one keeps its tiles and MIP levels from earlier frames.
+    impl_->ts->invalidate(name, false);
     im.handle = impl_->ts->get_texture_handle(name);
     OIIO::ImageSpec spec;
     if (!im.handle || !impl_->ts->get_imagespec(im.handle, nullptr, 0, spec)) {
@@ -205,7 +201,6 @@ TextureShader::~TextureShader() = default;
 
 std::unique_ptr<TextureShader::Thread, void (*)(TextureShader::Thread*)> TextureShader::thread() const {
   auto* t = new Thread;
-  t->ts = impl_->ts;
   if (impl_->ts) t->oiio = PerthreadPool::instance().take();
   t->float_access.resize(scene_.textures.size());
   t->vec3_access.resize(scene_.textures.size());
@@ -243,10 +238,6 @@ Material TextureShader::apply(const Material& m, const SurfacePoint& sp, Thread&
     }
   }
   return out;
-}
-
-TextureSample TextureShader::sample(int index, const SurfacePoint& sp, Thread& t) const {
-  return sample(index, object_point(sp), t);
 }
 
 glm::dvec3 TextureShader::input(const ColorInput& c, const ObjectPoint& op, Thread& t) const {
@@ -291,7 +282,7 @@ TextureSample TextureShader::sample(int index, const ObjectPoint& op, Thread& t)
         const int nc = std::min(im.channels, 4);
         ++t.lookups;
         if (tex.kind == Texture::Kind::Contour) {
-          t.ts->texture(im.handle, t.oiio, opt, s0, t0, dsdx, dtdx, dsdy, dtdy, 2, r, rs, rt);
+          impl_->ts->texture(im.handle, t.oiio, opt, s0, t0, dsdx, dtdx, dsdy, dtdy, 2, r, rs, rt);
           // Distance change across the pixel, in texels: the edge is ramped over that width.
           const double gx = rs[1] * dsdx + rt[1] * dtdx, gy = rs[1] * dsdy + rt[1] * dtdy;
           double width = std::sqrt(gx * gx + gy * gy);
@@ -304,7 +295,7 @@ TextureSample TextureShader::sample(int index, const ObjectPoint& op, Thread& t)
           s.color = glm::mix(input(tex.outside, op, t), input(tex.inside, op, t), a);
           break;
         }
-        t.ts->texture(im.handle, t.oiio, opt, s0, t0, dsdx, dtdx, dsdy, dtdy, nc, r);
+        impl_->ts->texture(im.handle, t.oiio, opt, s0, t0, dsdx, dtdx, dsdy, dtdy, nc, r);
         glm::dvec3 c = nc >= 3 ? glm::dvec3(r[0], r[1], r[2]) : glm::dvec3(r[0]);
         if (im.decode_srgb) c = {srgb_to_linear(c.r), srgb_to_linear(c.g), srgb_to_linear(c.b)};
         s.color = c;

@@ -57,15 +57,12 @@ class TextureShader {
 
   /// `m` with each textured property set from its texture at `sp`.
   Material apply(const Material& m, const SurfacePoint& sp, Thread& t) const;
-  /// Texture `index` at `sp` (a point in world space, mapped through the object frame).
-  TextureSample sample(int index, const SurfacePoint& sp, Thread& t) const;
-
-  bool any() const { return !scene_.textures.empty(); }
   TextureStats stats() const;
 
  private:
   struct ObjectPoint;  // a SurfacePoint in the object frame
   static ObjectPoint object_point(const SurfacePoint& sp);
+  /// Texture `index` at a point of the object frame.
   TextureSample sample(int index, const ObjectPoint& op, Thread& t) const;
   glm::dvec3 input(const ColorInput& c, const ObjectPoint& op, Thread& t) const;
 
