@@ -17,6 +17,7 @@
 #include "barcast/error.h"
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
+#include "barcast/texture_make.h"
 #include "temp_dir.h"
 
 using nlohmann::json;
@@ -366,4 +367,36 @@ TEST(Textures, GridDisplacementMatchesTheFieldItAdds) {
   const SameSurface same = compare_surfaces(a, b);
   EXPECT_GT(same.both, 2500);
   EXPECT_LE(same.differ, 3);
+}
+
+// Colour space and wrap defaults follow the file: a plain 8-bit PNG is sRGB-decoded unless told
+// "linear"; a texture file made by make_texture (linearised, tagged as a texture) is read as
+// stored; its stored wrap modes apply unless the scene gives "wrap".
+TEST(Textures, ColourSpaceAndWrapFollowTheFile) {
+  barcast::testing::TempDir dir;
+  // Left half 128/255, right half 0: a step to tell wrap modes apart.
+  OIIO::ImageBuf b(OIIO::ImageSpec(16, 16, 3, OIIO::TypeDesc::UINT8));
+  OIIO::ImageBufAlgo::fill(b, {128 / 255.0f, 128 / 255.0f, 128 / 255.0f}, OIIO::ROI(0, 8, 0, 16, 0, 1, 0, 3));
+  const std::string png = (dir.path / "grey.png").string(), tx = (dir.path / "grey.tx").string();
+  ASSERT_TRUE(b.write(png));
+  barcast::TextureMakeOptions make;
+  make.wrap = "clamp";
+  barcast::make_texture(png, tx, make);
+  auto pixel = [&](const json& texture, double u) {
+    // One pixel at (u, 0.5) of a plane facing the camera; nearest filtering reads one texel.
+    json t = texture;
+    t["filter"] = "nearest";
+    t["mapping"] = {{"type", "planar"}};
+    const barcast::FrameBuffer fb = render(plane_scene(0.01, 1, {{"t", t}}, {{"color", "t"}}, u, 0.5));
+    return double(fb.r[0]);
+  };
+  const double decoded = std::pow((128 / 255.0 + 0.055) / 1.055, 2.4);
+  EXPECT_NEAR(pixel({{"type", "image"}, {"file", png}}, 0.25), decoded, 1e-3);
+  EXPECT_NEAR(pixel({{"type", "image"}, {"file", png}, {"colorspace", "linear"}}, 0.25), 128 / 255.0, 1e-3);
+  EXPECT_NEAR(pixel({{"type", "image"}, {"file", tx}}, 0.25), decoded, 1e-3);  // linearised ahead, not twice
+  // u = -0.25: the clamped file repeats its left edge (grey); the plain PNG repeats periodically
+  // (u = 0.75: black); a scene's "wrap" overrides the file's.
+  EXPECT_NEAR(pixel({{"type", "image"}, {"file", tx}}, -0.25), decoded, 1e-3);
+  EXPECT_NEAR(pixel({{"type", "image"}, {"file", png}}, -0.25), 0, 1e-6);
+  EXPECT_NEAR(pixel({{"type", "image"}, {"file", tx}, {"wrap", "periodic"}}, -0.25), 0, 1e-6);
 }
