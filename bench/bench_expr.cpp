@@ -72,7 +72,7 @@ Timing time_render(const barcast::Scene& scene, int threads, int runs, barcast::
     barcast::render(scene, opt, fb, &t.stats);
     t.ms.push_back(t.stats.render_seconds * 1e3);
   }
-  if (double_depth) t.depth = fb.depth;
+  if (double_depth) t.depth.assign(fb.depth.begin(), fb.depth.end());
   t.median = median(t.ms);
   t.min = *std::min_element(t.ms.begin(), t.ms.end());
   t.max = *std::max_element(t.ms.begin(), t.ms.end());
@@ -97,7 +97,8 @@ std::vector<double> render_depth(const barcast::Scene& scene, int threads) {
   opt.threads = threads;
   opt.double_depth = true;
   opt.aovs.colour = opt.aovs.position = opt.aovs.id = false;
-  return barcast::render(scene, opt).depth;
+  const barcast::FrameBuffer fb = barcast::render(scene, opt);
+  return std::vector<double>(fb.depth.begin(), fb.depth.end());
 }
 
 // ------------------------------------------------------------------------- dense reference ---

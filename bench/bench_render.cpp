@@ -98,7 +98,8 @@ std::vector<double> render_depth(const barcast::Scene& scene, double tol, int th
   opt.threads = threads;
   opt.tolerance = tol;
   opt.double_depth = true;
-  return barcast::render(scene, opt).depth;
+  const barcast::FrameBuffer fb = barcast::render(scene, opt);
+  return std::vector<double>(fb.depth.begin(), fb.depth.end());
 }
 
 // --------------------------------------------------------------------------- exact answers ---

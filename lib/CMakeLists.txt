@@ -12,6 +12,7 @@ add_library(barcast
   barcast/expression_density.cpp
   barcast/expression_scene.cpp
   barcast/frame_buffer.cpp
+  barcast/frame_tile.cpp
   barcast/grid_bounds.cpp
   barcast/grid_object.cpp
   barcast/grid_ray.cpp

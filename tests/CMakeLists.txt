@@ -20,6 +20,7 @@ barcast_test(test_exact_reference exact/test_exact_reference.cpp)
 target_link_libraries(test_exact_reference PRIVATE barcast_exact_reference)
 
 barcast_test(test_image_output test_image_output.cpp)
+barcast_test(test_frame_tile test_frame_tile.cpp)
 target_link_libraries(test_image_output PRIVATE OpenImageIO::OpenImageIO OpenColorIO::OpenColorIO)
 
 barcast_test(test_bounds_exact test_bounds_exact.cpp)

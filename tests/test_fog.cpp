@@ -161,7 +161,7 @@ TEST(Fog, HomogeneousSlabLitFromTheEyeMatchesItsClosedForm) {
     for (int c = 0; c < 3; ++c) {
       const double t = absorb[c] + scatter[c];
       const double L = light[c] * scatter[c] / (2 * t) * (1 - std::exp(-2 * t * path));
-      const std::vector<float>& ch = c == 0 ? fb.r : c == 1 ? fb.g : fb.b;
+      const auto& ch = c == 0 ? fb.r : c == 1 ? fb.g : fb.b;
       for (float v : ch) worst = std::max(worst, std::fabs(v - L) / L);
     }
     const glm::dvec3 t = absorb + scatter;

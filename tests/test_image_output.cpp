@@ -133,15 +133,15 @@ TEST(FrameBuffer, ResizeFillsNoHitValues) {
   EXPECT_EQ(fb.height, 2);
   EXPECT_EQ(fb.index(2, 1), 5u);
   for (const auto* c : {&fb.r, &fb.g, &fb.b, &fb.a, &fb.nx, &fb.ny, &fb.nz, &fb.px, &fb.py, &fb.pz, &fb.id})
-    EXPECT_EQ(*c, std::vector<float>(6, 0.0f));
-  EXPECT_EQ(fb.z, std::vector<float>(6, kInf));
+    EXPECT_EQ(*c, barcast::AovChannel<float>(6, 0.0f));
+  EXPECT_EQ(fb.z, barcast::AovChannel<float>(6, kInf));
   EXPECT_THROW(fb.resize(-1, 2), std::invalid_argument);
 }
 
 TEST_F(ImageOutput, ExrRoundTripsEveryChannelAsFloat) {
   FrameBuffer fb;
   fb.resize(3, 2);
-  std::vector<float>* channels[] = {&fb.r,  &fb.g,  &fb.b,  &fb.a,  &fb.z,  &fb.nx,
+  barcast::AovChannel<float>* channels[] = {&fb.r,  &fb.g,  &fb.b,  &fb.a,  &fb.z,  &fb.nx,
                                     &fb.ny, &fb.nz, &fb.px, &fb.py, &fb.pz, &fb.id};
   // Distinct, non-representable-in-half values per channel and pixel; pixel (2,1) is a miss.
   for (size_t c = 0; c < std::size(channels); ++c)

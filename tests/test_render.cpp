@@ -28,7 +28,7 @@ barcast::FrameBuffer render(const json& doc, int threads = 2, barcast::RenderSta
   return barcast::render(barcast::parse_scene(doc, "test"), o, st);
 }
 
-bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+bool same_bits(const barcast::AovChannel<float>& a, const barcast::AovChannel<float>& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
 }
 
@@ -234,6 +234,34 @@ TEST(Render, ReusedFrameBufferMatchesAFreshOne) {
   barcast::FrameBuffer fresh = barcast::render(barcast::parse_scene(b, "b"), o);
   for (auto ch : {&barcast::FrameBuffer::r, &barcast::FrameBuffer::a, &barcast::FrameBuffer::z, &barcast::FrameBuffer::nx,
                   &barcast::FrameBuffer::px, &barcast::FrameBuffer::id})
+    EXPECT_TRUE(same_bits(reused.*ch, fresh.*ch));
+  EXPECT_EQ(reused.depth, fresh.depth);
+}
+
+TEST(Render, ReusedFrameBufferIsOverwrittenEverywhere) {
+  // A reused buffer is not cleared (the caster writes every pixel, culled bars larger than a tile as
+  // blocks of no-hit values): poisoned with NaN, it must still come out equal to a fresh render. An
+  // odd size and a small object, so tiles are cut at the edges and large bars are dropped.
+  json a = {{"image", {{"width", 301}, {"height", 171}}}, {"camera", ortho()},
+            {"objects", json::array({{{"type", "sphere"}, {"radius", 0.2}, {"center", {0.3, -0.2, 0}}}})}};
+  barcast::RenderOptions o;
+  o.double_depth = true;
+  const barcast::Scene scene = barcast::parse_scene(a, "a");
+  barcast::FrameBuffer reused;
+  barcast::render(scene, o, reused);
+  for (auto ch : {&barcast::FrameBuffer::r, &barcast::FrameBuffer::g, &barcast::FrameBuffer::b, &barcast::FrameBuffer::a,
+                  &barcast::FrameBuffer::z, &barcast::FrameBuffer::nx, &barcast::FrameBuffer::ny, &barcast::FrameBuffer::nz,
+                  &barcast::FrameBuffer::px, &barcast::FrameBuffer::py, &barcast::FrameBuffer::pz, &barcast::FrameBuffer::id})
+    std::fill((reused.*ch).begin(), (reused.*ch).end(), std::nanf(""));
+  std::fill(reused.depth.begin(), reused.depth.end(), std::nan(""));
+  barcast::RenderStats st;
+  barcast::render(scene, o, reused, &st);
+  EXPECT_GT(st.hit_pixels, 500u);
+  EXPECT_LT(st.hit_pixels, 301u * 171u / 2);
+  const barcast::FrameBuffer fresh = barcast::render(scene, o);
+  for (auto ch : {&barcast::FrameBuffer::r, &barcast::FrameBuffer::g, &barcast::FrameBuffer::b, &barcast::FrameBuffer::a,
+                  &barcast::FrameBuffer::z, &barcast::FrameBuffer::nx, &barcast::FrameBuffer::ny, &barcast::FrameBuffer::nz,
+                  &barcast::FrameBuffer::px, &barcast::FrameBuffer::py, &barcast::FrameBuffer::pz, &barcast::FrameBuffer::id})
     EXPECT_TRUE(same_bits(reused.*ch, fresh.*ch));
   EXPECT_EQ(reused.depth, fresh.depth);
 }

@@ -72,7 +72,7 @@ Rendered render(const json& doc, int threads = 2) {
   return r;
 }
 
-bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
+bool same_bits(const barcast::AovChannel<float>& a, const barcast::AovChannel<float>& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
 }
 

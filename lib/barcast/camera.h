@@ -45,7 +45,7 @@ class View {
 
   glm::dvec3 to_world(double x, double y, double z) const {
     glm::dvec4 p = h_ * glm::dvec4(x, y, z, 1);
-    return glm::dvec3(p) / p.w;
+    return perspective() ? glm::dvec3(p) / p.w : glm::dvec3(p);  // orthographic: w is exactly 1
   }
 
   /// The world ray of a pixel centre: origin on the near plane, unit direction.

@@ -8,7 +8,7 @@
 
 namespace barcast {
 
-void FrameBuffer::resize(int w, int h, const Aovs& aovs, bool double_depth) {
+void FrameBuffer::resize(int w, int h, const Aovs& aovs, bool double_depth, bool fill) {
   if (w < 0 || h < 0)
     throw std::invalid_argument("FrameBuffer::resize: negative size " + std::to_string(w) + "x" +
                                 std::to_string(h));
@@ -17,7 +17,7 @@ void FrameBuffer::resize(int w, int h, const Aovs& aovs, bool double_depth) {
   const size_t n = size_t(w) * size_t(h);
   const float inf = std::numeric_limits<float>::infinity();
   struct Channel {
-    std::vector<float>* data;
+    AovChannel<float>* data;
     bool wanted;
     float empty;
   } channels[] = {{&r, aovs.colour, 0},    {&g, aovs.colour, 0},    {&b, aovs.colour, 0},    {&a, aovs.colour, 0},
@@ -26,16 +26,18 @@ void FrameBuffer::resize(int w, int h, const Aovs& aovs, bool double_depth) {
   constexpr int kChannels = int(std::size(channels));
   tbb::parallel_for(0, kChannels + 1, [&](int c) {
     if (c == kChannels) {
-      if (double_depth) depth.assign(n, double(inf));
-      else depth.clear();
+      if (!double_depth) depth.clear();
+      else if (fill || depth.size() != n) depth.assign(n, double(inf));
       return;
     }
-    std::vector<float>& v = *channels[c].data;
+    AovChannel<float>& v = *channels[c].data;
     if (!channels[c].wanted) {
       v.clear();
       v.shrink_to_fit();
     } else if (v.size() != n) {
       v.assign(n, channels[c].empty);  // a fresh buffer: one pass
+    } else if (!fill) {
+      return;
     } else if (channels[c].empty == 0) {
       std::memset(v.data(), 0, n * sizeof(float));  // fill() is a scalar loop
     } else {

@@ -2,9 +2,29 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <new>
 #include <vector>
 
 namespace barcast {
+
+/// std::allocator on 64-byte boundaries: frame channels start on a cache line, so the rows of a
+/// tile stream out as whole lines (see FrameTile).
+template <class T>
+struct CacheLineAllocator {
+  using value_type = T;
+  static constexpr std::align_val_t kAlign{64};
+  CacheLineAllocator() = default;
+  template <class U>
+  CacheLineAllocator(const CacheLineAllocator<U>&) {}
+  T* allocate(size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), kAlign)); }
+  void deallocate(T* p, size_t n) { ::operator delete(p, n * sizeof(T), kAlign); }
+  template <class U>
+  bool operator==(const CacheLineAllocator<U>&) const { return true; }
+};
+
+/// One planar AOV channel.
+template <class T>
+using AovChannel = std::vector<T, CacheLineAllocator<T>>;
 
 /// Which AOVs a render produces; the renderer skips the work of those not asked for (no shading
 /// without colour).
@@ -25,16 +45,17 @@ struct Aovs {
 /// not rendered (see Aovs) is empty; the others hold width x height values.
 struct FrameBuffer {
   int width = 0, height = 0;
-  std::vector<float> r, g, b, a, z, nx, ny, nz, px, py, pz, id;
+  AovChannel<float> r, g, b, a, z, nx, ny, nz, px, py, pz, id;
   /// Z in double precision (float Z cannot resolve a millimetre at 100 km); empty unless
   /// RenderOptions::double_depth asked for it. +inf where nothing is hit.
-  std::vector<double> depth;
+  AovChannel<double> depth;
   /// Sizes the channels `aovs` asks for (and `depth` with `double_depth`) for a w x h frame and
   /// fills them with the no-hit values above, so a renderer only has to write the pixels it hits;
   /// empties the others. Memory of the right size is reused, and the channels are filled in
-  /// parallel, so a fresh buffer's pages fault in on every thread. Throws std::invalid_argument if
-  /// w or h is negative (a programming error, not user input).
-  void resize(int w, int h, const Aovs& aovs = {}, bool double_depth = false);
+  /// parallel, so a fresh buffer's pages fault in on every thread. With `fill` false, channels that
+  /// already have the right size keep their old values (for a caller that writes every pixel).
+  /// Throws std::invalid_argument if w or h is negative (a programming error, not user input).
+  void resize(int w, int h, const Aovs& aovs = {}, bool double_depth = false, bool fill = true);
   /// Offset of pixel (x, y) within every channel vector.
   size_t index(int x, int y) const { return size_t(y) * size_t(width) + size_t(x); }
 };

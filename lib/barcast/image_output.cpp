@@ -43,7 +43,7 @@ Format format_for(const std::string& path) {
 
 /// One AOV: its FrameBuffer member and the EXR channel it is written to, in file order.
 struct Aov {
-  std::vector<float> FrameBuffer::*data;
+  AovChannel<float> FrameBuffer::*data;
   const char* field;     // member name, for error messages about malformed frames
   const char* exr_name;  // EXR convention: unlayered R,G,B,A,Z; vectors as layer.x/y/z
 };
@@ -108,7 +108,7 @@ std::vector<float> interleave_aovs(const FrameBuffer& fb) {
   const size_t n = size_t(fb.width) * size_t(fb.height);
   std::vector<float> pixels(n * nc);
   for (size_t c = 0; c < nc; ++c) {
-    const std::vector<float>& channel = fb.*aovs[c]->data;
+    const AovChannel<float>& channel = fb.*aovs[c]->data;
     for (size_t i = 0; i < n; ++i) pixels[i * nc + c] = channel[i];
   }
   return pixels;

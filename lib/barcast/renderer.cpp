@@ -13,6 +13,7 @@
 #include <oneapi/tbb/info.h>
 #include <oneapi/tbb/task_group.h>
 
+#include "frame_tile.h"
 #include "pixel_footprint.h"
 #include "shading.h"
 #include "work_scene.h"
@@ -64,7 +65,9 @@ class BarCaster {
             const FogFrame* fog, const TextureShader* textures)
       : scene_(s), view_(v), ws_(ws), shader_(s), tol_(tol), fb_(fb), counters_(counters), progress_(progress), fog_(fog),
         textures_(textures),
-        ortho_to_eye_(glm::normalize(v.camera().position - v.camera().look_at)) {}
+        ortho_to_eye_(glm::normalize(v.camera().position - v.camera().look_at)) {
+    for (const Material& m : s.materials) textured_.push_back(m.textured());
+  }
 
   void run() {
     int size = 1;
@@ -82,6 +85,7 @@ class BarCaster {
     std::unique_ptr<FogFrame::Scratch> fog;  ///< made on the first surface shaded under fog
     /// Made on the first textured surface.
     std::unique_ptr<TextureShader::Thread, void (*)(TextureShader::Thread*)> textures{nullptr, nullptr};
+    std::unique_ptr<FrameTile> tile;  ///< where this thread's pixels are written (see bar())
   };
   struct Worker {
     Counters& c;
@@ -98,9 +102,11 @@ class BarCaster {
     progress_(double(done) / (double(view_.width()) * view_.height()));
   }
 
-  /// A bar dropped with all its pixels (they keep the frame's no-hit values).
+  /// A bar dropped with all its pixels: they get the no-hit values (inside a tile they have them).
   void culled(int x0, int y0, int size, Counters& c) {
     ++c.bars_culled;
+    if (size > FrameTile::kSize)
+      FrameTile::fill_empty(fb_, x0, y0, std::min(x0 + size, view_.width()) - x0, std::min(y0 + size, view_.height()) - y0);
     decided(x0, y0, size);
   }
 
@@ -109,6 +115,14 @@ class BarCaster {
     if (x0 >= x1 || y0 >= y1) return;
     Counters& c = w.c;
     ThreadScratch& scratch = w.s;
+    if (size <= FrameTile::kSize && !(scratch.tile && scratch.tile->is_open())) {
+      // The first bar no larger than a tile renders into one (in cache), then streams it out.
+      if (!scratch.tile) scratch.tile = std::make_unique<FrameTile>(fb_);
+      scratch.tile->open(x0, y0, x1 - x0, y1 - y0);
+      bar(x0, y0, size, z0, tape, depth, w);
+      scratch.tile->flush(fb_);
+      return;
+    }
     if (size == 1) {
       pixel(x0, y0, z0, tape, c, scratch);
       return;
@@ -237,7 +251,7 @@ class BarCaster {
       colour += (1 - alpha) * next.alpha * next.colour;
       alpha += (1 - alpha) * next.alpha;
     }
-    write(i, j, first, colour, alpha);
+    write(i, j, first, colour, alpha, s);
   }
 
   /// A depth just past z along the ray (one tolerance further), where a search for the next change of
@@ -425,7 +439,7 @@ class BarCaster {
       ++c.hit_pixels;
       RayHit h{true, root[k], &tape.code[0]};
       Surface sf = shade(view_.pixel_x(i), y, h, tape, s);
-      write(i, j, sf, sf.alpha * sf.colour, sf.alpha);
+      write(i, j, sf, sf.alpha * sf.colour, sf.alpha, s);
     }
     return true;
   }
@@ -512,9 +526,9 @@ class BarCaster {
 
   /// A shaded surface point and the AOVs of its pixel.
   struct Surface {
-    glm::dvec3 colour, normal, position;
-    double alpha, distance;
-    int id;
+    glm::dvec3 colour{0}, normal{0}, position{0};
+    double alpha = 1, distance = 0;
+    int id = 0;
   };
 
   /// Shades the surface at the hit `h` (depth in M) on the ray (x, y). The leaf whose surface it is
@@ -522,6 +536,8 @@ class BarCaster {
   /// evaluating the whole tape.
   Surface shade(double x, double y, const RayHit& h, const Tape& tape, ThreadScratch& s) const {
     Surface out;
+    out.distance = view_.distance(x, y, h.z);
+    if (depth_only_) return out;  // nothing else is asked for
     out.position = view_.to_world(x, y, h.z);
     const Instr* surface = h.surface;
     if (!surface && tape.code.size() == 1 && tape.code[0].op != Op::Const) surface = &tape.code[0];
@@ -539,14 +555,20 @@ class BarCaster {
     out.normal = gl > 0 ? gradient * (-1 / gl) : to_eye;
     glm::dvec3 facing = glm::dot(out.normal, to_eye) < 0 ? -out.normal : out.normal;
     const Material& own = scene_.materials[size_t(l.material)];
-    const bool textured_here = textures_ && own.textured();
-    Material textured;
-    if (textured_here) {
+    out.id = l.id;
+    if (textures_ && textured_[size_t(l.material)]) {
       if (!s.textures) s.textures = textures_->thread();
       const PixelFootprint fp = pixel_footprint(view_, x, y, out.position, facing);
-      textured = textures_->apply(own, {out.position, facing, fp.dpdx, fp.dpdy, l.world_to_object}, *s.textures);
+      const Material textured = textures_->apply(own, {out.position, facing, fp.dpdx, fp.dpdy, l.world_to_object}, *s.textures);
+      light(textured, facing, to_eye, s, out);
+    } else {
+      light(own, facing, to_eye, s, out);
     }
-    const Material& m = textured_here ? textured : own;
+    return out;
+  }
+
+  /// The colour and alpha of `out` (position set) lit with material m.
+  void light(const Material& m, const glm::dvec3& facing, const glm::dvec3& to_eye, ThreadScratch& s, Surface& out) const {
     if (fb_.r.empty()) {
       out.colour = glm::dvec3(0);
     } else if (fog_) {
@@ -558,23 +580,23 @@ class BarCaster {
     }
     out.colour += m.emission;
     out.alpha = m.opacity;
-    out.distance = view_.distance(x, y, h.z);
-    out.id = l.id;
-    return out;
   }
 
   /// Writes a pixel: composited (premultiplied) colour and alpha, the AOVs of the first surface;
   /// each only where it was asked for.
-  void write(int i, int j, const Surface& first, const glm::dvec3& colour, double alpha) {
-    size_t k = fb_.index(i, j);
-    if (!fb_.r.empty())
-      fb_.r[k] = float(colour.r), fb_.g[k] = float(colour.g), fb_.b[k] = float(colour.b), fb_.a[k] = float(alpha);
-    if (!fb_.z.empty()) fb_.z[k] = float(first.distance);
-    if (!fb_.depth.empty()) fb_.depth[k] = first.distance;
-    if (!fb_.nx.empty()) fb_.nx[k] = float(first.normal.x), fb_.ny[k] = float(first.normal.y), fb_.nz[k] = float(first.normal.z);
-    if (!fb_.px.empty())
-      fb_.px[k] = float(first.position.x), fb_.py[k] = float(first.position.y), fb_.pz[k] = float(first.position.z);
-    if (!fb_.id.empty()) fb_.id[k] = float(first.id);
+  void write(int i, int j, const Surface& first, const glm::dvec3& colour, double alpha, ThreadScratch& s) {
+    FrameTile& t = *s.tile;
+    using C = FrameTile::Channel;
+    const int k = t.written(i, j);
+    auto set = [&](C ch, double v) {
+      if (t.has(ch)) t.channel(ch)[k] = float(v);
+    };
+    set(C::R, colour.r), set(C::G, colour.g), set(C::B, colour.b), set(C::A, alpha);
+    set(C::Z, first.distance);
+    set(C::NX, first.normal.x), set(C::NY, first.normal.y), set(C::NZ, first.normal.z);
+    set(C::PX, first.position.x), set(C::PY, first.position.y), set(C::PZ, first.position.z);
+    set(C::ID, first.id);
+    if (t.has_depth()) t.depth()[k] = first.distance;
   }
 
   const Scene& scene_;
@@ -588,8 +610,11 @@ class BarCaster {
   const std::function<void(double)>& progress_;
   const FogFrame* fog_;
   const TextureShader* textures_;
+  std::vector<char> textured_;  ///< per material: whether any property is textured
   std::atomic<uint64_t> done_{0};
   const glm::dvec3 ortho_to_eye_;
+  /// Only Z is asked for (and double depth): a hit needs no shading.
+  const bool depth_only_ = fb_.r.empty() && fb_.nx.empty() && fb_.px.empty() && fb_.id.empty();
 };
 
 }  // namespace
@@ -619,7 +644,8 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
   aovs.depth |= fog;
   VolumeStats volume_stats;
   auto cast = [&] {
-    fb.resize(scene.width, scene.height, aovs, opt.double_depth);
+    // The caster writes every pixel (see FrameTile): a reused buffer needs no clearing first.
+    fb.resize(scene.width, scene.height, aovs, opt.double_depth, /*fill=*/!surfaces);
     // Fog first prepared, so surfaces under it get the light that passes through it.
     std::optional<FogFrame> fog_frame;
     if (fog) fog_frame.emplace(scene, opt.volume_quality);
