@@ -8,7 +8,8 @@
 
 namespace barcast {
 
-View::View(const Camera& cam, int width, int height) : cam_(cam), width_(width), height_(height) {
+View::View(const Camera& cam, int width, int height)
+    : cam_(cam), width_(width), height_(height), inv_width_(1.0 / width), inv_height_(1.0 / height) {
   glm::dvec3 fwd = glm::normalize(cam.look_at - cam.position);
   glm::dvec3 right = glm::normalize(glm::cross(fwd, cam.up));
   glm::dvec3 up = glm::cross(right, fwd);

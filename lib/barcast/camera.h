@@ -40,8 +40,10 @@ class View {
   /// World -> camera space (camera at the origin looking down -z, y up), affine.
   glm::dmat4 world_to_camera() const;
   /// M coordinates of the centre of pixel (i, j); row 0 is the top of the image.
-  double pixel_x(double i) const { return -1 + (2 * i + 1) / width_; }
-  double pixel_y(double j) const { return 1 - (2 * j + 1) / height_; }
+  /// (By the reciprocal: identical to dividing for power-of-two sizes, within an ulp otherwise, and
+  /// the same everywhere a pixel's ray is formed.)
+  double pixel_x(double i) const { return -1 + (2 * i + 1) * inv_width_; }
+  double pixel_y(double j) const { return 1 - (2 * j + 1) * inv_height_; }
 
   glm::dvec3 to_world(double x, double y, double z) const {
     glm::dvec4 p = h_ * glm::dvec4(x, y, z, 1);
@@ -70,6 +72,7 @@ class View {
  private:
   Camera cam_;
   int width_, height_;
+  double inv_width_, inv_height_;
   double tan_x_, tan_y_, half_w_, half_h_;
   glm::dmat4 cam_to_world_{1.0}, h_{1.0};
 };

@@ -381,6 +381,7 @@ class BarCaster {
     const Quadric& q = ws_.quadric_in_m(tape.code[0]);
     const double a = q.a22;
     if (!(a < 0) || x1 - x0 > kQuadricBlock) return false;
+    const double inv_2a = 0.5 / a;
     const Material& m = scene_.materials[size_t(ws_.leaf(int(tape.code[0].leaf)).material)];
     if (m.may_be_translucent()) return false;  // layers behind: the general path composites them
     const double y = view_.pixel_y(j), ay = std::fabs(y);
@@ -403,8 +404,9 @@ class BarCaster {
         ++c.point_evals;
         return (a * z + b) * z + kk;
       };
-      // Maximum of the concave quadratic over [lo, hi]: at the vertex if inside, else at an end.
-      const double vertex = -b / (2 * a);
+      // Maximum of the concave quadratic over [lo, hi]: at the vertex if inside, else at an end
+      // (a vertex an ulp off changes that maximum by far less than err).
+      const double vertex = -b * inv_2a;
       auto max_over = [&](double lo, double hi) {
         ++c.depth_steps;
         double v = vertex <= lo ? value(lo) : vertex >= hi ? value(hi) : value(vertex);
@@ -417,8 +419,9 @@ class BarCaster {
         if (max_over(z0, 1) < 0) state[k] = 0;
         continue;
       }
-      double r, r2;
-      quadratic_roots(a, b, kk, disc, r, r2);
+      // The smaller root, without cancellation: (-b + sqrt(disc)) / 2a when b <= 0, else 2k / (-b - sqrt(disc)).
+      const double sq = std::sqrt(disc);
+      const double r = b <= 0 ? (sq - b) * inv_2a : 2 * kk / (-b - sq);
       if (r < z0 || r > 1) {
         if (max_over(z0, 1) < 0) state[k] = 0;
         continue;
