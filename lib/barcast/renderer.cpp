@@ -268,7 +268,14 @@ class BarCaster {
     bool column_untested = true;  // as in front(): tested only once the first slab is empty
     bool unreachable = false;     // the tolerance is finer than M's depth resolution here
     double z = z0;
-    double step = tol_ / view_.distance_per_z(x, y, z);
+    // The depth span from z that covers the tolerance in distance along the ray: in perspective by
+    // inverting the depth map (the derivative at z would overshoot, since distance is convex in z,
+    // and every final slab would then be halved once more).
+    auto tolerance_step = [&](double z) {
+      if (!view_.perspective()) return tol_ / view_.distance_per_z(x, y, z);
+      return view_.z_at_distance(x, y, view_.distance(x, y, z) + tol_) - z;
+    };
+    double step = tolerance_step(z);
     bool shrinking = false;
     RayHit h;
     for (int budget = kPixelStepBudget; z < 1; --budget) {
@@ -292,7 +299,8 @@ class BarCaster {
         if (!shrinking) step *= 2;
         continue;
       }
-      if (view_.distance(x, y, zb) - view_.distance(x, y, z) > tol_) {
+      // (A relative slack of 2^-40 for the rounding of the two distances and of the step.)
+      if (view_.distance(x, y, zb) - view_.distance(x, y, z) > tol_ * (1 + 0x1p-40)) {
         if (zb - z > 2 * min_span(z)) {
           step = 0.5 * (zb - z);
           shrinking = true;
@@ -316,7 +324,7 @@ class BarCaster {
       if (h.found) break;
       z = zb;
       shrinking = false;
-      step = tol_ / view_.distance_per_z(x, y, z);
+      step = tolerance_step(z);
     }
     c.unreachable += unreachable;
     return h;
