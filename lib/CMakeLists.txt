@@ -48,7 +48,9 @@ target_include_directories(barcast PUBLIC
 target_link_libraries(barcast
   PUBLIC glm::glm TBB::tbb nlohmann_json::nlohmann_json OpenVDB::openvdb
   PRIVATE OpenImageIO::OpenImageIO OpenColorIO::OpenColorIO)
-target_compile_options(barcast PRIVATE -Wall -Wextra)
+# -fno-math-errno: square roots compile to one instruction and vectorize (nothing here reads the
+# errno of a math function).
+target_compile_options(barcast PRIVATE -Wall -Wextra -fno-math-errno)
 # Where image_output finds barcast's OCIO config when $OCIO is unset: installed, else the source tree.
 target_compile_definitions(barcast PRIVATE
   BARCAST_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/barcast"

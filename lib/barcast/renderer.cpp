@@ -398,16 +398,28 @@ class BarCaster {
     const double ky_abs = ay * (std::fabs(q.a11) * ay + 2 * std::fabs(q.b1)) + std::fabs(q.k);
     const bool ortho = !view_.perspective();
     const double d_ortho = tol_ / view_.distance_per_z(0, 0, 0);
-    int n = x1 - x0;
-    double root[kQuadricBlock];
-    int state[kQuadricBlock];  // 1 hit, 0 certified miss, -1 uncertain
+    const int n = x1 - x0;
+    // First the arithmetic of every pixel, branch free so it runs two pixels at a time (the square
+    // roots and divisions are most of it); then each pixel's certificate, which branches.
+    double B[kQuadricBlock], K[kQuadricBlock], E[kQuadricBlock], R[kQuadricBlock], D[kQuadricBlock], DISC[kQuadricBlock];
     for (int k = 0; k < n; ++k) {
       const double x = view_.pixel_x(x0 + k), ax = std::fabs(x);
       const double b = 2 * q.a02 * x + by, kk = x * (q.a00 * x + 2 * (q.a01 * y + q.b0)) + ky;
       // Rounding of the coefficients and of evaluating them at |z| <= 1 (see Quadric::along_z, Poly1::bound).
-      const double err = (ax * (std::fabs(q.a00) * ax + 2 * (std::fabs(q.a01) * ay + std::fabs(q.b0))) + ky_abs +
-                          2 * (std::fabs(q.a02) * ax + std::fabs(q.a12) * ay + std::fabs(q.b2)) + std::fabs(a)) *
-                         0x1p-46;
+      E[k] = (ax * (std::fabs(q.a00) * ax + 2 * (std::fabs(q.a01) * ay + std::fabs(q.b0))) + ky_abs +
+              2 * (std::fabs(q.a02) * ax + std::fabs(q.a12) * ay + std::fabs(q.b2)) + std::fabs(a)) *
+             0x1p-46;
+      const double disc = b * b - 4 * a * kk, sq = std::sqrt(std::max(disc, 0.0));
+      // The smaller root, without cancellation: (-b + sqrt(disc)) / 2a when b <= 0, else 2k / (-b - sqrt(disc)).
+      const double r_neg = (sq - b) * inv_2a, r_pos = 2 * kk / (-b - sq);
+      B[k] = b, K[k] = kk, DISC[k] = disc, R[k] = b <= 0 ? r_neg : r_pos;
+    }
+    if (!ortho)
+      for (int k = 0; k < n; ++k) D[k] = tol_ / view_.distance_per_z(view_.pixel_x(x0 + k), y, R[k]);
+    double root[kQuadricBlock];
+    int state[kQuadricBlock];  // 1 hit, 0 certified miss, -1 uncertain
+    for (int k = 0; k < n; ++k) {
+      const double b = B[k], kk = K[k], err = E[k];
       auto value = [&](double z) {
         ++c.point_evals;
         return (a * z + b) * z + kk;
@@ -422,19 +434,12 @@ class BarCaster {
       };
       state[k] = -1;
       if (!(value(z0) + err < 0)) continue;  // inside at z0 or too close to tell
-      const double disc = b * b - 4 * a * kk;
-      if (disc < 0) {
+      const double r = R[k];
+      if (DISC[k] < 0 || r < z0 || r > 1) {
         if (max_over(z0, 1) < 0) state[k] = 0;
         continue;
       }
-      // The smaller root, without cancellation: (-b + sqrt(disc)) / 2a when b <= 0, else 2k / (-b - sqrt(disc)).
-      const double sq = std::sqrt(disc);
-      const double r = b <= 0 ? (sq - b) * inv_2a : 2 * kk / (-b - sq);
-      if (r < z0 || r > 1) {
-        if (max_over(z0, 1) < 0) state[k] = 0;
-        continue;
-      }
-      const double d = std::max(ortho ? d_ortho : tol_ / view_.distance_per_z(x, y, r), min_span(r));
+      const double d = std::max(ortho ? d_ortho : D[k], min_span(r));
       if (value(std::min(1.0, r + d)) < 0) continue;
       if (r - d > z0 && !(max_over(z0, r - d) < 0)) continue;
       root[k] = r;
@@ -554,7 +559,9 @@ class BarCaster {
     if (!surface && tape.code.size() == 1 && tape.code[0].op != Op::Const) surface = &tape.code[0];
     glm::dvec3 gradient;
     int leaf;
-    if (surface) {
+    if (surface && surface->op == Op::Quadric) {
+      gradient = ws_.quadric_in_world(*surface).gradient(out.position), leaf = int(surface->leaf);  // inline: the hot case
+    } else if (surface) {
       gradient = ws_.gradient_world(tape, *surface, out.position), leaf = int(surface->leaf);
     } else {
       WorkScene::PointSample sample = ws_.sample_world(tape, out.position, s.samples);
@@ -567,15 +574,18 @@ class BarCaster {
     glm::dvec3 facing = glm::dot(out.normal, to_eye) < 0 ? -out.normal : out.normal;
     const Material& own = scene_.materials[size_t(l.material)];
     out.id = l.id;
-    if (textures_ && textured_[size_t(l.material)]) {
-      if (!s.textures) s.textures = textures_->thread();
-      const PixelFootprint fp = pixel_footprint(view_, x, y, out.position, facing);
-      const Material textured = textures_->apply(own, {out.position, facing, fp.dpdx, fp.dpdy, l.world_to_object}, *s.textures);
-      light(textured, facing, to_eye, s, out);
-    } else {
-      light(own, facing, to_eye, s, out);
-    }
+    if (textures_ && textured_[size_t(l.material)]) light_textured(x, y, l, own, facing, to_eye, s, out);
+    else light(own, facing, to_eye, s, out);
     return out;
+  }
+
+  /// light() with the material's textures applied at the surface point first.
+  [[gnu::noinline]] void light_textured(double x, double y, const Leaf& l, const Material& own, const glm::dvec3& facing,
+                                        const glm::dvec3& to_eye, ThreadScratch& s, Surface& out) const {
+    if (!s.textures) s.textures = textures_->thread();
+    const PixelFootprint fp = pixel_footprint(view_, x, y, out.position, facing);
+    const Material textured = textures_->apply(own, {out.position, facing, fp.dpdx, fp.dpdy, l.world_to_object}, *s.textures);
+    light(textured, facing, to_eye, s, out);
   }
 
   /// The colour and alpha of `out` (position set) lit with material m.

@@ -105,6 +105,8 @@ class WorkScene {
   const Leaf& leaf(int i) const { return leaves_[i]; }
   /// A quadric leaf as mapped into M (raw: the local quadric times W^2).
   const Quadric& quadric_in_m(const Instr& leaf) const { return quadric_m_[leaves_[leaf.leaf].index]; }
+  /// The same quadric in world space (its gradient is precise anywhere; see gradient_world).
+  const Quadric& quadric_in_world(const Instr& leaf) const { return quadric_world_[leaves_[leaf.leaf].index]; }
   size_t leaf_count() const { return leaves_.size(); }
   size_t grid_count() const { return grid_.size(); }
 
