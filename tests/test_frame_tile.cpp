@@ -90,3 +90,15 @@ TEST(FrameTile, OnlyTheFramesChannelsAreWritten) {
   EXPECT_EQ(fb.nx[fb.index(39, 8)], -1.0f);
   EXPECT_THROW(tile.open(0, 0, FrameTile::kSize + 1, 1), std::logic_error);
 }
+
+TEST(FrameTile, ResizeSaysWhetherTheFrameIsClear) {
+  // The renderer skips filling dropped bars in a frame that resize() just cleared.
+  FrameBuffer fb;
+  EXPECT_TRUE(fb.resize(8, 4));                                   // new
+  EXPECT_FALSE(fb.resize(8, 4, {}, false, /*fill=*/false));       // reused, left as it was
+  EXPECT_TRUE(fb.resize(8, 4, {}, false, /*fill=*/true));         // reused, filled
+  EXPECT_TRUE(fb.resize(9, 4, {}, false, /*fill=*/false));        // another size: new again
+  EXPECT_FALSE(fb.resize(9, 4, {}, true, /*fill=*/false));        // depth is new, the others kept
+  EXPECT_FALSE(fb.resize(9, 4, {}, true, /*fill=*/false));        // depth kept too
+  EXPECT_TRUE(fb.resize(9, 4, barcast::Aovs{false, false, false, false, false}, false, false));  // nothing kept
+}

@@ -8,7 +8,7 @@
 
 namespace barcast {
 
-void FrameBuffer::resize(int w, int h, const Aovs& aovs, bool double_depth, bool fill) {
+bool FrameBuffer::resize(int w, int h, const Aovs& aovs, bool double_depth, bool fill) {
   if (w < 0 || h < 0)
     throw std::invalid_argument("FrameBuffer::resize: negative size " + std::to_string(w) + "x" +
                                 std::to_string(h));
@@ -24,6 +24,8 @@ void FrameBuffer::resize(int w, int h, const Aovs& aovs, bool double_depth, bool
                   {&z, aovs.depth, inf},   {&nx, aovs.normal, 0},   {&ny, aovs.normal, 0},   {&nz, aovs.normal, 0},
                   {&px, aovs.position, 0}, {&py, aovs.position, 0}, {&pz, aovs.position, 0}, {&id, aovs.id, 0}};
   constexpr int kChannels = int(std::size(channels));
+  bool kept = !fill && double_depth && depth.size() == n;  // some channel keeps its old values
+  for (const Channel& c : channels) kept |= !fill && c.wanted && c.data->size() == n;
   tbb::parallel_for(0, kChannels + 1, [&](int c) {
     if (c == kChannels) {
       if (!double_depth) depth.clear();
@@ -44,6 +46,7 @@ void FrameBuffer::resize(int w, int h, const Aovs& aovs, bool double_depth, bool
       std::fill(v.begin(), v.end(), channels[c].empty);
     }
   });
+  return !kept;
 }
 
 }  // namespace barcast

@@ -54,8 +54,9 @@ struct FrameBuffer {
   /// empties the others. Memory of the right size is reused, and the channels are filled in
   /// parallel, so a fresh buffer's pages fault in on every thread. With `fill` false, channels that
   /// already have the right size keep their old values (for a caller that writes every pixel).
+  /// Returns whether every channel now holds the no-hit values (filled, or newly made).
   /// Throws std::invalid_argument if w or h is negative (a programming error, not user input).
-  void resize(int w, int h, const Aovs& aovs = {}, bool double_depth = false, bool fill = true);
+  bool resize(int w, int h, const Aovs& aovs = {}, bool double_depth = false, bool fill = true);
   /// Offset of pixel (x, y) within every channel vector.
   size_t index(int x, int y) const { return size_t(y) * size_t(width) + size_t(x); }
 };

@@ -71,8 +71,17 @@ void stream_row(double* dst, const double* src, uint32_t bits, int n, double emp
 }
 
 /// n (any number) copies of `empty` from dst on.
-template <class T>
-void fill_row(T* dst, int n, T empty) {
+void fill_row(float* dst, int n, float empty) {
+  int e = 0;
+#ifdef BARCAST_STREAM_STORES
+  for (const int head = std::min(n, to_line(dst)); e < head; ++e) dst[e] = empty;
+  const __m128 ev = _mm_set1_ps(empty);
+  for (; e + 16 <= n; e += 16)
+    for (int q = e; q < e + 16; q += 4) _mm_stream_ps(dst + q, ev);
+#endif
+  for (; e < n; ++e) dst[e] = empty;
+}
+void fill_row(double* dst, int n, double empty) {
   for (; n > 0; dst += FrameTile::kSize, n -= FrameTile::kSize) stream_row(dst, nullptr, 0, std::min(n, int(FrameTile::kSize)), empty);
 }
 

@@ -11,6 +11,7 @@
 #include <oneapi/tbb/enumerable_thread_specific.h>
 #include <oneapi/tbb/task_arena.h>
 #include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/task_group.h>
 
 #include "frame_tile.h"
@@ -62,9 +63,9 @@ class BarCaster {
  public:
   BarCaster(const Scene& s, const View& v, const WorkScene& ws, double tol, FrameBuffer& fb,
             tbb::enumerable_thread_specific<Counters>& counters, const std::function<void(double)>& progress,
-            const FogFrame* fog, const TextureShader* textures)
+            const FogFrame* fog, const TextureShader* textures, bool frame_clear)
       : scene_(s), view_(v), ws_(ws), shader_(s), tol_(tol), fb_(fb), counters_(counters), progress_(progress), fog_(fog),
-        textures_(textures),
+        textures_(textures), frame_clear_(frame_clear),
         ortho_to_eye_(glm::normalize(v.camera().position - v.camera().look_at)) {
     for (const Material& m : s.materials) textured_.push_back(m.textured());
   }
@@ -102,11 +103,21 @@ class BarCaster {
     progress_(double(done) / (double(view_.width()) * view_.height()));
   }
 
-  /// A bar dropped with all its pixels: they get the no-hit values (inside a tile they have them).
+  /// A bar dropped with all its pixels: they get the no-hit values (inside a tile, or in a frame
+  /// just cleared, they have them).
   void culled(int x0, int y0, int size, Counters& c) {
     ++c.bars_culled;
-    if (size > FrameTile::kSize)
-      FrameTile::fill_empty(fb_, x0, y0, std::min(x0 + size, view_.width()) - x0, std::min(y0 + size, view_.height()) - y0);
+    if (size > FrameTile::kSize && !frame_clear_) {
+      const int w = std::min(x0 + size, view_.width()) - x0, h = std::min(y0 + size, view_.height()) - y0;
+      if (size < kParallelSize) {
+        FrameTile::fill_empty(fb_, x0, y0, w, h);
+      } else {
+        // A large block (an empty frame is one): rows in parallel, as clearing a frame would be.
+        tbb::parallel_for(tbb::blocked_range<int>(0, h, FrameTile::kSize), [&](const tbb::blocked_range<int>& r) {
+          FrameTile::fill_empty(fb_, x0, y0 + r.begin(), w, r.end() - r.begin());
+        });
+      }
+    }
     decided(x0, y0, size);
   }
 
@@ -631,6 +642,7 @@ class BarCaster {
   const std::function<void(double)>& progress_;
   const FogFrame* fog_;
   const TextureShader* textures_;
+  const bool frame_clear_;  ///< the frame holds the no-hit values already (newly made)
   std::vector<char> textured_;  ///< per material: whether any property is textured
   std::atomic<uint64_t> done_{0};
   const glm::dvec3 ortho_to_eye_;
@@ -666,13 +678,13 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
   VolumeStats volume_stats;
   auto cast = [&] {
     // The caster writes every pixel (see FrameTile): a reused buffer needs no clearing first.
-    fb.resize(scene.width, scene.height, aovs, opt.double_depth, /*fill=*/!surfaces);
+    const bool clear = fb.resize(scene.width, scene.height, aovs, opt.double_depth, /*fill=*/!surfaces);
     // Fog first prepared, so surfaces under it get the light that passes through it.
     std::optional<FogFrame> fog_frame;
     if (fog) fog_frame.emplace(scene, opt.volume_quality);
     if (surfaces)
       BarCaster(scene, view, *ws, tol, fb, counters, opt.progress, fog_frame ? &*fog_frame : nullptr,
-                textures && opt.aovs.colour ? &*textures : nullptr)
+                textures && opt.aovs.colour ? &*textures : nullptr, clear)
           .run();
     if (fog) fog_frame->composite(view, fb, volume_stats);
     if (!opt.aovs.depth) fb.z = {};
