@@ -97,11 +97,10 @@ TEST(FrameTile, ResizeSaysWhetherTheFrameIsClear) {
   EXPECT_TRUE(fb.resize(8, 4));                                   // new
   EXPECT_FALSE(fb.resize(8, 4, {}, false, /*fill=*/false));       // reused, left as it was
   EXPECT_TRUE(fb.resize(8, 4, {}, false, /*fill=*/true));         // reused, filled
-  EXPECT_FALSE(fb.resize(9, 4, {}, false, /*fill=*/false));       // another size, not cleared
-  EXPECT_EQ(fb.r.size(), 36u);
-  EXPECT_FALSE(fb.resize(9, 4, {}, true, /*fill=*/false));        // depth is new, not cleared either
-  EXPECT_EQ(fb.depth.size(), 36u);
-  EXPECT_TRUE(fb.resize(9, 4, {}, true, /*fill=*/true));          // all cleared
+  EXPECT_TRUE(fb.resize(9, 4, {}, false, /*fill=*/false));        // another size: new again
+  EXPECT_EQ(fb.z[35], kInf);
+  EXPECT_FALSE(fb.resize(9, 4, {}, true, /*fill=*/false));        // depth is new, the others kept
   EXPECT_EQ(fb.depth[35], std::numeric_limits<double>::infinity());
+  EXPECT_FALSE(fb.resize(9, 4, {}, true, /*fill=*/false));        // depth kept too
   EXPECT_TRUE(fb.resize(9, 4, barcast::Aovs{false, false, false, false, false}, false, false));  // nothing kept
 }

@@ -24,23 +24,22 @@ bool FrameBuffer::resize(int w, int h, const Aovs& aovs, bool double_depth, bool
                   {&z, aovs.depth, inf},   {&nx, aovs.normal, 0},   {&ny, aovs.normal, 0},   {&nz, aovs.normal, 0},
                   {&px, aovs.position, 0}, {&py, aovs.position, 0}, {&pz, aovs.position, 0}, {&id, aovs.id, 0}};
   constexpr int kChannels = int(std::size(channels));
-  // Without `fill`, no channel is cleared: reused ones keep their values, new ones are not even
-  // touched (their pages fault in where the caller first writes them).
-  bool kept = !fill && double_depth;
-  for (const Channel& c : channels) kept |= !fill && c.wanted;
+  // Without `fill`, channels of the right size keep their values; new ones are filled anyway (their
+  // pages fault in here, in parallel, and the caller then need not fill what it does not write).
+  bool kept = !fill && double_depth && depth.size() == n;
+  for (const Channel& c : channels) kept |= !fill && c.wanted && c.data->size() == n;
   tbb::parallel_for(0, kChannels + 1, [&](int c) {
     if (c == kChannels) {
       if (!double_depth) depth.clear();
-      else if (fill) depth.assign(n, double(inf));
-      else depth.resize(n);
+      else if (fill || depth.size() != n) depth.assign(n, double(inf));
       return;
     }
     AovChannel<float>& v = *channels[c].data;
     if (!channels[c].wanted) {
       v.clear();
       v.shrink_to_fit();
-    } else if (!fill) {
-      v.resize(n);  // left as it is (new elements uninitialised: see CacheLineAllocator::construct)
+    } else if (!fill && v.size() == n) {
+      return;
     } else if (v.size() != n) {
       v.assign(n, channels[c].empty);  // a fresh buffer: one pass
     } else if (channels[c].empty == 0) {

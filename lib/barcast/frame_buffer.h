@@ -3,7 +3,6 @@
 #include <cstdint>
 #include <limits>
 #include <new>
-#include <utility>
 #include <vector>
 
 namespace barcast {
@@ -21,16 +20,6 @@ struct CacheLineAllocator {
   void deallocate(T* p, size_t n) { ::operator delete(p, n * sizeof(T), kAlign); }
   template <class U>
   bool operator==(const CacheLineAllocator<U>&) const { return true; }
-  /// Value-less construction leaves the element uninitialised (resize() without a value does not
-  /// touch new memory: a renderer that writes every pixel faults each page in once, where it writes).
-  template <class U>
-  void construct(U* p) noexcept {
-    ::new (static_cast<void*>(p)) U;
-  }
-  template <class U, class... Args>
-  void construct(U* p, Args&&... args) {
-    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
-  }
 };
 
 /// One planar AOV channel.
@@ -63,9 +52,9 @@ struct FrameBuffer {
   /// Sizes the channels `aovs` asks for (and `depth` with `double_depth`) for a w x h frame and
   /// fills them with the no-hit values above, so a renderer only has to write the pixels it hits;
   /// empties the others. Memory of the right size is reused, and the channels are filled in
-  /// parallel, so a fresh buffer's pages fault in on every thread. With `fill` false, channels
-  /// keep their old values and new ones are left uninitialised (for a caller that writes every
-  /// pixel). Returns whether every channel now holds the no-hit values (only when filled).
+  /// parallel, so a fresh buffer's pages fault in on every thread. With `fill` false, channels that
+  /// already have the right size keep their old values (for a caller that writes every pixel).
+  /// Returns whether every channel now holds the no-hit values (filled, or newly made).
   /// Throws std::invalid_argument if w or h is negative (a programming error, not user input).
   bool resize(int w, int h, const Aovs& aovs = {}, bool double_depth = false, bool fill = true);
   /// Offset of pixel (x, y) within every channel vector.
