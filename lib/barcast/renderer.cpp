@@ -570,9 +570,7 @@ class BarCaster {
     if (!surface && tape.code.size() == 1 && tape.code[0].op != Op::Const) surface = &tape.code[0];
     glm::dvec3 gradient;
     int leaf;
-    if (surface && surface->op == Op::Quadric) {
-      gradient = ws_.quadric_in_world(*surface).gradient(out.position), leaf = int(surface->leaf);  // inline: the hot case
-    } else if (surface) {
+    if (surface) {
       gradient = ws_.gradient_world(tape, *surface, out.position), leaf = int(surface->leaf);
     } else {
       WorkScene::PointSample sample = ws_.sample_world(tape, out.position, s.samples);

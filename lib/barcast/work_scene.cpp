@@ -528,9 +528,8 @@ WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, c
   return r;
 }
 
-glm::dvec3 WorkScene::gradient_world(const Tape& t, const Instr& ins, const glm::dvec3& p) const {
+glm::dvec3 WorkScene::gradient_world_other(const Tape& t, const Instr& ins, const glm::dvec3& p) const {
   const Leaf& l = leaves_[ins.leaf];
-  if (ins.op == Op::Quadric) return quadric_world_[l.index].gradient(p);
   if (ins.op == Op::Grid || ins.op == Op::Height || ins.op == Op::Expr) return sample_leaf(t, ins, p).gradient;
   glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
   glm::dvec3 g = ins.op == Op::Polynomial ? poly_local_[l.index].gradient(x) : freeform_local_[l.index].gradient(x);

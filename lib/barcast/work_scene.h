@@ -105,8 +105,6 @@ class WorkScene {
   const Leaf& leaf(int i) const { return leaves_[i]; }
   /// A quadric leaf as mapped into M (raw: the local quadric times W^2).
   const Quadric& quadric_in_m(const Instr& leaf) const { return quadric_m_[leaves_[leaf.leaf].index]; }
-  /// The same quadric in world space (its gradient is precise anywhere; see gradient_world).
-  const Quadric& quadric_in_world(const Instr& leaf) const { return quadric_world_[leaves_[leaf.leaf].index]; }
   size_t leaf_count() const { return leaves_.size(); }
   size_t grid_count() const { return grid_.size(); }
 
@@ -127,9 +125,14 @@ class WorkScene {
   PointSample sample_leaf(const Tape& t, const Instr& leaf, const glm::dvec3& p) const;
   /// Only the world gradient of one leaf of `t`: for quadrics straight from the world-space quadric
   /// (its value would be imprecise far from the origin, its gradient is not).
-  glm::dvec3 gradient_world(const Tape& t, const Instr& leaf, const glm::dvec3& p) const;
+  glm::dvec3 gradient_world(const Tape& t, const Instr& leaf, const glm::dvec3& p) const {
+    // Inline for quadrics: every hit on one shades through here.
+    if (leaf.op == Op::Quadric) return quadric_world_[leaves_[leaf.leaf].index].gradient(p);
+    return gradient_world_other(t, leaf, p);
+  }
 
  private:
+  glm::dvec3 gradient_world_other(const Tape& t, const Instr& leaf, const glm::dvec3& p) const;
   uint32_t compile(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
   uint32_t emit(Instr i);
   uint32_t add_leaf(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
