@@ -57,12 +57,9 @@ void View::pixel_ray(int i, int j, glm::dvec3& origin, glm::dvec3& dir) const {
 }
 
 
-double View::z_at_distance(double x, double y, double dist) const {
+double View::z_at_distance_on(double len, double dist) const {
   double n = cam_.near, f = cam_.far;
-  if (perspective()) {
-    double len = ray_length(x, y);
-    return ((f + n) - len * 2 * f * n / dist) / (f - n);
-  }
+  if (perspective()) return ((f + n) - len * 2 * f * n / dist) / (f - n);
   return 2 * (dist - n) / (f - n) - 1;
 }
 

@@ -55,9 +55,12 @@ class View {
   /// Distance along the pixel ray, as written to the Z channel: from the eye for perspective, from the
   /// camera plane for orthographic. `len` is the length of the ray's camera-space direction per unit of
   /// view depth (1 on the axis), see depth_scale.
-  double distance(double x, double y, double z) const {
+  double distance(double x, double y, double z) const { return distance_on(perspective() ? ray_length(x, y) : 1, z); }
+  /// distance() on the ray whose ray_length() is `len` (ignored in orthographic views): for code
+  /// that asks one ray many times.
+  double distance_on(double len, double z) const {
     const double n = cam_.near, f = cam_.far;
-    if (perspective()) return ray_length(x, y) * 2 * f * n / ((f + n) - z * (f - n));
+    if (perspective()) return len * 2 * f * n / ((f + n) - z * (f - n));
     return n + (z + 1) / 2 * (f - n);
   }
   /// Length of the camera-space ray direction per unit of view depth (1 on the axis).
@@ -65,7 +68,11 @@ class View {
     return std::sqrt(1 + (x * tan_x_) * (x * tan_x_) + (y * tan_y_) * (y * tan_y_));
   }
   /// Inverse of distance(): the M depth at which the pixel ray (x, y) is `dist` away.
-  double z_at_distance(double x, double y, double dist) const;
+  double z_at_distance(double x, double y, double dist) const {
+    return z_at_distance_on(perspective() ? ray_length(x, y) : 1, dist);
+  }
+  /// z_at_distance() on the ray whose ray_length() is `len`, as distance_on().
+  double z_at_distance_on(double len, double dist) const;
   /// Derivative of distance() with respect to z in M at (x, y, z): converts world tolerances to M depth.
   double distance_per_z(double x, double y, double z) const;
 

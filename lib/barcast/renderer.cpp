@@ -282,9 +282,10 @@ class BarCaster {
     // The depth span from z that covers the tolerance in distance along the ray: in perspective by
     // inverting the depth map (the derivative at z would overshoot, since distance is convex in z,
     // and every final slab would then be halved once more).
+    const double len = view_.perspective() ? view_.ray_length(x, y) : 1;  // once per ray, not per step
     auto tolerance_step = [&](double z) {
       if (!view_.perspective()) return tol_ / view_.distance_per_z(x, y, z);
-      return view_.z_at_distance(x, y, view_.distance(x, y, z) + tol_) - z;
+      return view_.z_at_distance_on(len, view_.distance_on(len, z) + tol_) - z;
     };
     double step = tolerance_step(z);
     bool shrinking = false;
@@ -311,7 +312,7 @@ class BarCaster {
         continue;
       }
       // (A relative slack of 2^-40 for the rounding of the two distances and of the step.)
-      if (view_.distance(x, y, zb) - view_.distance(x, y, z) > tol_ * (1 + 0x1p-40)) {
+      if (view_.distance_on(len, zb) - view_.distance_on(len, z) > tol_ * (1 + 0x1p-40)) {
         if (zb - z > 2 * min_span(z)) {
           step = 0.5 * (zb - z);
           shrinking = true;
