@@ -135,6 +135,13 @@ struct Parser {
     Node n;
     auto at = [&](const char* key) { return v.has(key) ? v[key].vec3() : glm::dvec3(0); };
     auto axis = [&]() { return v.has("axis") ? v["axis"].direction() : glm::dvec3(0, 1, 0); };
+    // A primitive placed at `origin` along its axis; its textures keep the scene's axes (see
+    // Node::texture_frame).
+    auto placed_along_axis = [&](const char* origin) {
+      const glm::dmat4 frame = frame_along(axis());
+      n.texture_frame = glm::transpose(frame);
+      return glm::translate(glm::dmat4(1.0), at(origin)) * frame;
+    };
     if (type == "sphere") {
       common(v, n, {"center", "radius"});
       double r = v["radius"].positive();
@@ -155,8 +162,7 @@ struct Parser {
     } else if (type == "cylinder") {
       common(v, n, {"center", "axis", "radius", "height"});
       double r = v["radius"].positive();
-      glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("center")) * frame_along(axis());
-      n.texture_frame = glm::transpose(frame_along(axis()));
+      const glm::dmat4 place = placed_along_axis("center");
       Node cyl = quadric_node(q_from({-1, -1, 0, 0, 0, 0, 0, 0, 0, r * r}), place);
       if (v.has("height")) {
         double h = v["height"].positive() / 2;
@@ -168,8 +174,7 @@ struct Parser {
       common(v, n, {"apex", "axis", "angle", "height"});
       double a = v["angle"].in_range(1e-6, 89.999);
       double t = std::tan(glm::radians(a));
-      glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("apex")) * frame_along(axis());
-      n.texture_frame = glm::transpose(frame_along(axis()));
+      const glm::dmat4 place = placed_along_axis("apex");
       // Double cone around +z: z^2 tan^2 - x^2 - y^2 >= 0.
       Node cone = quadric_node(q_from({-1, -1, t * t, 0, 0, 0, 0, 0, 0, 0}), place);
       if (v.has("height")) {
@@ -181,15 +186,13 @@ struct Parser {
     } else if (type == "paraboloid") {
       common(v, n, {"vertex", "axis", "curvature"});
       double k = v["curvature"].positive();
-      glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("vertex")) * frame_along(axis());
-      n.texture_frame = glm::transpose(frame_along(axis()));
+      const glm::dmat4 place = placed_along_axis("vertex");
       n = with(n, quadric_node(q_from({-k, -k, 0, 0, 0, 0, 0, 0, 1, 0}), place));
     } else if (type == "hyperboloid") {
       common(v, n, {"center", "axis", "radius", "slope", "sheets"});
       double r = v["radius"].positive(), s = v.has("slope") ? v["slope"].positive() : 1.0;
       int sheets = v.has("sheets") ? v["sheets"].integer(1, 2) : 1;
-      glm::dmat4 place = glm::translate(glm::dmat4(1.0), at("center")) * frame_along(axis());
-      n.texture_frame = glm::transpose(frame_along(axis()));
+      const glm::dmat4 place = placed_along_axis("center");
       // One sheet: x^2 + y^2 <= r^2 + s^2 z^2. Two sheets: s^2 z^2 >= x^2 + y^2 + r^2.
       Quadric q = sheets == 1 ? q_from({-1, -1, s * s, 0, 0, 0, 0, 0, 0, r * r}) : q_from({-1, -1, s * s, 0, 0, 0, 0, 0, 0, -r * r});
       n = with(n, quadric_node(q, place));
