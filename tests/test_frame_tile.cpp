@@ -54,7 +54,7 @@ TEST(FrameTile, TilesAndEmptyBlocksCoverAnOddFrameExactly) {
             if (rng() % 3 == 0) continue;
             const int k = tile.written(x, y);
             for (int c = 0; c < FrameTile::kChannels; ++c) tile.channel(FrameTile::Channel(c))[k] = value(c, x, y);
-            if (tile.has_depth()) tile.depth()[k] = value(FrameTile::Z, x, y);
+            if (tile.has_depth()) tile.depth()[k] = value(FrameBuffer::Z, x, y);
             hit[fb.index(x, y)] = 1;
           }
         tile.flush(fb);
@@ -64,10 +64,10 @@ TEST(FrameTile, TilesAndEmptyBlocksCoverAnOddFrameExactly) {
       for (int x = 0; x < fb.width; ++x) {
         const size_t k = fb.index(x, y);
         for (int c = 0; c < FrameTile::kChannels; ++c) {
-          const float want = hit[k] ? value(c, x, y) : c == FrameTile::Z ? kInf : 0.0f;
+          const float want = hit[k] ? value(c, x, y) : c == FrameBuffer::Z ? kInf : 0.0f;
           wrong += !((fb.*kChannels[c])[k] == want);
         }
-        if (double_depth) wrong += !(fb.depth[k] == (hit[k] ? double(value(FrameTile::Z, x, y)) : double(kInf)));
+        if (double_depth) wrong += !(fb.depth[k] == (hit[k] ? double(value(FrameBuffer::Z, x, y)) : double(kInf)));
       }
     EXPECT_EQ(wrong, 0) << "double depth " << double_depth;
   }
@@ -77,12 +77,12 @@ TEST(FrameTile, OnlyTheFramesChannelsAreWritten) {
   FrameBuffer fb;
   fb.resize(40, 9, barcast::Aovs{false, true, true, false, false});
   FrameTile tile(fb);
-  EXPECT_TRUE(tile.has(FrameTile::Z) && tile.has(FrameTile::NX) && tile.has(FrameTile::NZ));
-  EXPECT_FALSE(tile.has(FrameTile::R) || tile.has(FrameTile::PX) || tile.has(FrameTile::ID) || tile.has_depth());
+  EXPECT_TRUE(tile.has(FrameBuffer::Z) && tile.has(FrameBuffer::NX) && tile.has(FrameBuffer::NZ));
+  EXPECT_FALSE(tile.has(FrameBuffer::R) || tile.has(FrameBuffer::PX) || tile.has(FrameBuffer::ID) || tile.has_depth());
   tile.open(32, 0, 8, 9);
   const int k = tile.written(39, 8);
-  tile.channel(FrameTile::Z)[k] = 2.5f;
-  tile.channel(FrameTile::NX)[k] = tile.channel(FrameTile::NY)[k] = tile.channel(FrameTile::NZ)[k] = -1;
+  tile.channel(FrameBuffer::Z)[k] = 2.5f;
+  tile.channel(FrameBuffer::NX)[k] = tile.channel(FrameBuffer::NY)[k] = tile.channel(FrameBuffer::NZ)[k] = -1;
   tile.flush(fb);
   EXPECT_TRUE(fb.r.empty() && fb.px.empty() && fb.id.empty());
   EXPECT_EQ(fb.z[fb.index(39, 8)], 2.5f);

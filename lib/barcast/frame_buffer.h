@@ -44,6 +44,8 @@ struct Aovs {
 /// stay cache friendly; writers interleave only when a file format needs it. A channel that was
 /// not rendered (see Aovs) is empty; the others hold width x height values.
 struct FrameBuffer {
+  /// The float channels, in the order code that loops over them uses.
+  enum Channel { R, G, B, A, Z, NX, NY, NZ, PX, PY, PZ, ID, kChannels };
   int width = 0, height = 0;
   AovChannel<float> r, g, b, a, z, nx, ny, nz, px, py, pz, id;
   /// Z in double precision (float Z cannot resolve a millimetre at 100 km); empty unless
@@ -59,6 +61,11 @@ struct FrameBuffer {
   bool resize(int w, int h, const Aovs& aovs = {}, bool double_depth = false, bool fill = true);
   /// Offset of pixel (x, y) within every channel vector.
   size_t index(int x, int y) const { return size_t(y) * size_t(width) + size_t(x); }
+  /// Channel c's vector (r for R, ...).
+  AovChannel<float>& channel(Channel c);
+  const AovChannel<float>& channel(Channel c) const { return const_cast<FrameBuffer*>(this)->channel(c); }
+  /// What channel c holds where nothing is hit.
+  static float no_hit(Channel c) { return c == Z ? std::numeric_limits<float>::infinity() : 0.0f; }
 };
 
 }  // namespace barcast

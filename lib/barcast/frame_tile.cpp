@@ -15,15 +15,6 @@ namespace barcast {
 
 namespace {
 
-using ChannelVector = AovChannel<float> FrameBuffer::*;
-constexpr ChannelVector kChannelOf[FrameTile::kChannels] = {
-    &FrameBuffer::r,  &FrameBuffer::g,  &FrameBuffer::b,  &FrameBuffer::a,  &FrameBuffer::z,  &FrameBuffer::nx,
-    &FrameBuffer::ny, &FrameBuffer::nz, &FrameBuffer::px, &FrameBuffer::py, &FrameBuffer::pz, &FrameBuffer::id};
-
-constexpr float kInf = std::numeric_limits<float>::infinity();
-/// The no-hit value of each channel (FrameBuffer's).
-constexpr float kEmpty[FrameTile::kChannels] = {0, 0, 0, 0, kInf, 0, 0, 0, 0, 0, 0, 0};
-
 /// Elements before the first cache line boundary at or after `p`.
 template <class T>
 int to_line(const T* p) {
@@ -95,7 +86,7 @@ void fence() {
 
 FrameTile::FrameTile(const FrameBuffer& fb) {
   const size_t n = size_t(fb.width) * size_t(fb.height);
-  for (int c = 0; c < kChannels; ++c) has_[c] = (fb.*kChannelOf[c]).size() == n && n > 0;
+  for (int c = 0; c < kChannels; ++c) has_[c] = fb.channel(Channel(c)).size() == n && n > 0;
   has_depth_ = fb.depth.size() == n && n > 0;
 }
 
@@ -109,9 +100,9 @@ void FrameTile::open(int x0, int y0, int w, int h) {
 void FrameTile::flush(FrameBuffer& fb) {
   for (int c = 0; c < kChannels; ++c) {
     if (!has_[c]) continue;
-    float* frame = (fb.*kChannelOf[c]).data();
+    float* frame = fb.channel(Channel(c)).data();
     for (int j = 0; j < h_; ++j)
-      stream_row(frame + fb.index(x0_, y0_ + j), data_[c] + j * kSize, written_[j], w_, kEmpty[c]);
+      stream_row(frame + fb.index(x0_, y0_ + j), data_[c] + j * kSize, written_[j], w_, FrameBuffer::no_hit(Channel(c)));
   }
   if (has_depth_)
     for (int j = 0; j < h_; ++j)
@@ -124,9 +115,9 @@ void FrameTile::flush(FrameBuffer& fb) {
 void FrameTile::fill_empty(FrameBuffer& fb, int x0, int y0, int w, int h) {
   const size_t n = size_t(fb.width) * size_t(fb.height);
   for (int c = 0; c < kChannels; ++c) {
-    AovChannel<float>& v = fb.*kChannelOf[c];
+    AovChannel<float>& v = fb.channel(Channel(c));
     if (v.size() != n || n == 0) continue;
-    for (int j = 0; j < h; ++j) fill_row(v.data() + fb.index(x0, y0 + j), w, kEmpty[c]);
+    for (int j = 0; j < h; ++j) fill_row(v.data() + fb.index(x0, y0 + j), w, FrameBuffer::no_hit(Channel(c)));
   }
   if (fb.depth.size() == n && n > 0)
     for (int j = 0; j < h; ++j)

@@ -17,7 +17,8 @@ namespace barcast {
 class FrameTile {
  public:
   static constexpr int kSize = 32;  ///< pixels on a side; one bit per pixel of a row in `written_`
-  enum Channel { R, G, B, A, Z, NX, NY, NZ, PX, PY, PZ, ID, kChannels };
+  using Channel = FrameBuffer::Channel;
+  static constexpr int kChannels = FrameBuffer::kChannels;
 
   /// Takes the channels `fb` has (sized for its frame: FrameBuffer::resize).
   explicit FrameTile(const FrameBuffer& fb);
