@@ -30,6 +30,20 @@ barcast::FrameBuffer render(const json& doc, int threads = 2, barcast::RenderSta
   return barcast::render(barcast::parse_scene(doc, "test.json"), o, st);
 }
 
+/// A grid of 0.1 voxels named `name` holding value(i, j, k) at every voxel of [-half, half]^3 (a
+/// linear field, which trilinear interpolation reproduces exactly).
+template <class GridT, class Value>
+typename GridT::Ptr voxel_field(const std::string& name, int half, Value value) {
+  auto grid = GridT::create(typename GridT::ValueType(0));
+  grid->setName(name);
+  grid->setTransform(openvdb::math::Transform::createLinearTransform(0.1));
+  auto acc = grid->getAccessor();
+  for (int i = -half; i <= half; ++i)
+    for (int j = -half; j <= half; ++j)
+      for (int k = -half; k <= half; ++k) acc.setValue({i, j, k}, value(i, j, k));
+  return grid;
+}
+
 // A material whose shaded colour is exactly its colour (ambient only, under white ambient light),
 // so pixels read back the texture.
 json flat(const json& textures) {
@@ -130,14 +144,8 @@ TEST(Textures, Vec3GridColoursALevelSet) {
   barcast::testing::TempDir dir;
   auto ls = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(0.8f, openvdb::Vec3f(0), 0.05f);
   ls->setName("ls");
-  auto colour = openvdb::Vec3SGrid::create(openvdb::Vec3s(0));
-  colour->setName("rgb");
-  colour->setTransform(openvdb::math::Transform::createLinearTransform(0.1));
-  auto acc = colour->getAccessor();
-  for (int i = -12; i <= 12; ++i)
-    for (int j = -12; j <= 12; ++j)
-      for (int k = -12; k <= 12; ++k)
-        acc.setValue({i, j, k}, openvdb::Vec3s(0.1f * i + 2, 0.1f * j + 2, 0.1f * k + 2));
+  auto colour = voxel_field<openvdb::Vec3SGrid>(
+      "rgb", 12, [](int i, int j, int k) { return openvdb::Vec3s(0.1f * i + 2, 0.1f * j + 2, 0.1f * k + 2); });
   const std::string vdb = (dir.path / "ls.vdb").string();
   openvdb::io::File(vdb).write({ls, colour});
   json doc = {{"image", {{"width", 48}, {"height", 48}}},
@@ -164,14 +172,8 @@ TEST(Textures, Vec3GridColoursALevelSet) {
 TEST(Textures, DensityGridModulatesOpacity) {
   openvdb::initialize();
   barcast::testing::TempDir dir;
-  auto density = openvdb::FloatGrid::create(0.0f);
-  density->setName("density");
-  density->setTransform(openvdb::math::Transform::createLinearTransform(0.1));
-  auto acc = density->getAccessor();
   // Opacity varies with x from 0.2 to 0.8 across the sphere: linear, so trilinear reproduces it.
-  for (int i = -12; i <= 12; ++i)
-    for (int j = -12; j <= 12; ++j)
-      for (int k = -12; k <= 12; ++k) acc.setValue({i, j, k}, float(0.5 + 0.025 * i));
+  auto density = voxel_field<openvdb::FloatGrid>("density", 12, [](int i, int, int) { return float(0.5 + 0.025 * i); });
   const std::string vdb = (dir.path / "d.vdb").string();
   openvdb::io::File(vdb).write({density});
   json doc = {{"image", {{"width", 32}, {"height", 32}}},
@@ -345,13 +347,7 @@ TEST(Textures, DisplacementMatchesTheFormulaItAdds) {
 TEST(Textures, GridDisplacementMatchesTheFieldItAdds) {
   openvdb::initialize();
   barcast::testing::TempDir dir;
-  auto field = openvdb::FloatGrid::create(0.0f);
-  field->setName("x");
-  field->setTransform(openvdb::math::Transform::createLinearTransform(0.1));
-  auto acc = field->getAccessor();
-  for (int i = -16; i <= 16; ++i)
-    for (int j = -16; j <= 16; ++j)
-      for (int k = -16; k <= 16; ++k) acc.setValue({i, j, k}, float(0.1 * i));
+  auto field = voxel_field<openvdb::FloatGrid>("x", 16, [](int i, int, int) { return float(0.1 * i); });
   const std::string vdb = (dir.path / "x.vdb").string();
   openvdb::io::File(vdb).write({field});
   auto scene = [&](const json& object) {
