@@ -43,7 +43,7 @@ const Interval kNone{kNaN, kNaN};
 // raises `nan` when some operand values make the result NaN. All-NaN operands are handled by the
 // caller.
 
-Interval iv_add(Interval a, Interval b, bool& nan) {
+[[gnu::always_inline]] inline Interval iv_add(Interval a, Interval b, bool& nan) {
   if ((a.hi == kInf && b.lo == -kInf) || (a.lo == -kInf && b.hi == kInf)) return nan = true, kAll;
   Interval r{down(a.lo + b.lo), up(a.hi + b.hi)};
   // Sums of same-signed operands keep their sign (a rounded-down 0 would be -4.9e-324, and sqrt
@@ -53,9 +53,9 @@ Interval iv_add(Interval a, Interval b, bool& nan) {
   return r;
 }
 
-Interval iv_neg(Interval a) { return {-a.hi, -a.lo}; }
+[[gnu::always_inline]] inline Interval iv_neg(Interval a) { return {-a.hi, -a.lo}; }
 
-Interval iv_mul(Interval a, Interval b, bool& nan) {
+[[gnu::always_inline]] inline Interval iv_mul(Interval a, Interval b, bool& nan) {
   if ((has_zero(a) && unbounded(b)) || (has_zero(b) && unbounded(a))) return nan = true, kAll;  // 0 * inf
   double p0 = a.lo * b.lo, p1 = a.lo * b.hi, p2 = a.hi * b.lo, p3 = a.hi * b.hi;
   Interval r{down(std::min({p0, p1, p2, p3})), up(std::max({p0, p1, p2, p3}))};
@@ -78,20 +78,20 @@ Interval iv_div(Interval a, Interval b, bool& nan) {
   return r;
 }
 
-Interval iv_abs(Interval a) {
+[[gnu::always_inline]] inline Interval iv_abs(Interval a) {
   if (a.lo >= 0) return a;
   if (a.hi <= 0) return {-a.hi, -a.lo};
   return {0.0, std::max(-a.lo, a.hi)};
 }
 
-Interval iv_square(Interval a) {
+[[gnu::always_inline]] inline Interval iv_square(Interval a) {
   double l = std::fabs(a.lo), h = std::fabs(a.hi);
   if (has_zero(a)) return {0.0, up(std::max(l, h) * std::max(l, h))};
   double mn = std::min(l, h), mx = std::max(l, h);
   return {std::max(0.0, down(mn * mn)), up(mx * mx)};
 }
 
-Interval iv_sqrt(Interval a, bool& nan) {
+[[gnu::always_inline]] inline Interval iv_sqrt(Interval a, bool& nan) {
   if (a.hi < 0) return kNone;
   if (a.lo < 0) nan = true;  // sqrt over the non-negative part; the rest is NaN
   return {std::max(0.0, down(std::sqrt(std::max(a.lo, 0.0)))), up(std::sqrt(a.hi))};
@@ -116,20 +116,91 @@ bool crosses(double lo, double hi, double phase, double period) {
   return std::floor(kh + slop) >= std::ceil(kl - slop);
 }
 
-/// sin (phase 0) or cos (phase pi/2 shift of the peaks): the exact extrema where the interval
-/// contains a peak, else the (monotone) end values widened.
-Interval iv_sincos(Interval a, bool cosine, bool& nan) {
-  if (!finite(a)) {
-    if (a.lo == a.hi) return kNone;  // sin(+-inf) is NaN everywhere
-    return nan = true, Interval{-1.0, 1.0};
-  }
-  if (a.hi - a.lo >= kTwoPi || std::fabs(a.lo) > 1e15 || std::fabs(a.hi) > 1e15) return {-1.0, 1.0};
+/// sin (phase 0) or cos (phase pi/2 shift of the peaks) through libm, for arguments beyond the reach
+/// of the kernel below: the exact extrema where the interval contains a peak, else the (monotone)
+/// end values widened.
+Interval iv_sincos_libm(Interval a, bool cosine) {
   // Maxima of sin at pi/2 + 2k pi, minima at -pi/2 + 2k pi; of cos at 2k pi and pi + 2k pi.
   double max_phase = cosine ? 0.0 : kHalfPi, min_phase = cosine ? kPi : -kHalfPi;
   double fl = cosine ? std::cos(a.lo) : std::sin(a.lo), fh = cosine ? std::cos(a.hi) : std::sin(a.hi);
   double hi = crosses(a.lo, a.hi, max_phase, kTwoPi) ? 1.0 : std::min(1.0, up_libm(std::max(fl, fh)));
   double lo = crosses(a.lo, a.hi, min_phase, kTwoPi) ? -1.0 : std::max(-1.0, down_libm(std::min(fl, fh)));
   return {lo, hi};
+}
+
+// Interval sin and cos need both ends and where the peaks between them are. Through libm that is
+// two calls and two crossing tests of two divisions each; one reduction by pi/2 and one short
+// polynomial per end is cheaper (with interval_pass below, the gyroid's bound fell from 314 to 243
+// ns a box), and the same quotient says which peaks lie between the ends.
+//
+// Reduction (Cody and Waite): k = nearest integer to x 2/pi, r = x - k pi/2 with pi/2 split in three
+// parts, the first two of 32 significant bits, so for |k| < 2^21 the products k P1 and k P2 are
+// exact, and x - k P1 is exact (Sterbenz: the two are within a factor of two for k != 0). r is then
+// off by two roundings, at most one ulp of |r| <= pi/4 (1.1e-16), plus |k| P3 ulps and the 1e-37
+// left of pi/2: below 1e-28. Kernels: Taylor polynomials of sin to degree 15 and cos to degree 16
+// on |r| <= pi/4 + 1e-15, truncation below 5e-17, Horner rounding below 3e-16. Each value is within
+// 5e-16 of the exact one (measured: 1.9e-16 against sinl/cosl over 2e7 points up to 1e6), and
+// libm's within 1 ulp (1.1e-16) of it, so within 6.1e-16 of ours; kSinCosWiden (8e-16, less half an
+// ulp of 1 for rounding the widened bound to nearest) covers both.
+constexpr double kTwoOverPi = 0.6366197723675814;
+constexpr double kPio2Hi = 0x1.921fb544p+0, kPio2Mid = 0x1.0b4611a6p-34, kPio2Lo = 0x1.3198a2e037073p-69;
+constexpr double kReducedMax = 1e6;  // |k| <= 636620 < 2^20
+constexpr double kSinCosWiden = 8e-16;
+
+/// sin x (or with `cosine`, cos x = sin(x + pi/2): one quadrant on) for |x| <= kReducedMax, within
+/// 5e-16 of the exact value.
+double sin_kernel(double x, bool cosine) {
+  const double u = x * kTwoOverPi;
+  const int64_t k = int64_t(u + (u < 0 ? -0.5 : 0.5));  // nearest (any neighbour would do)
+  const double kd = double(k);
+  const double r = ((x - kd * kPio2Hi) - kd * kPio2Mid) - kd * kPio2Lo, r2 = r * r;
+  const int64_t q = (k + cosine) & 3;  // two's complement: -1 & 3 == 3
+  double v;
+  if (q & 1) {
+    v = 1 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 + r2 * (-1.0 / 3628800 +
+            r2 * (1.0 / 479001600 + r2 * (-1.0 / 87178291200 + r2 * (1.0 / 20922789888000))))))));
+  } else {
+    v = r + r * r2 *
+                (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 + r2 * (-1.0 / 39916800 +
+                                  r2 * (1.0 / 6227020800 + r2 * (-1.0 / 1307674368000)))))));
+  }
+  return q & 2 ? -v : v;
+}
+
+/// Floor and ceiling of |v| < 2^52 without a libm call (baseline x86-64 has no rounding instruction).
+int64_t floor_small(double v) {
+  const int64_t i = int64_t(v);
+  return i - (double(i) > v);
+}
+int64_t ceil_small(double v) {
+  const int64_t i = int64_t(v);
+  return i + (double(i) < v);
+}
+
+/// sin or cos over a finite interval: the end values from sincos_kernel widened, and +-1 where a
+/// peak may lie inside. Peaks are where x 2/pi is an integer m: sin has its maxima at m = 1 mod 4 and
+/// minima at 3 mod 4, cos at 0 and 2. The slop exceeds the rounding of x 2/pi (an ulp of |x 2/pi|
+/// plus the 6e-17 relative error of fl(2/pi)), so a peak inside is never missed; one just outside
+/// may be counted (the bound is then looser, never wrong).
+Interval iv_sincos(Interval a, bool cosine, bool& nan) {
+  if (!finite(a)) {
+    if (a.lo == a.hi) return kNone;  // sin(+-inf) is NaN everywhere
+    return nan = true, Interval{-1.0, 1.0};
+  }
+  if (a.hi - a.lo >= kTwoPi || std::fabs(a.lo) > 1e15 || std::fabs(a.hi) > 1e15) return {-1.0, 1.0};
+  if (std::fabs(a.lo) > kReducedMax || std::fabs(a.hi) > kReducedMax) return iv_sincos_libm(a, cosine);
+  const double ul = a.lo * kTwoOverPi, uh = a.hi * kTwoOverPi;
+  const double slop = 1e-14 * (std::fabs(ul) + std::fabs(uh)) + 1e-12;
+  const int64_t first = ceil_small(ul - slop), last = floor_small(uh + slop);
+  const double fl = sin_kernel(a.lo, cosine), fh = sin_kernel(a.hi, cosine);
+  Interval r{std::max(-1.0, std::min(fl, fh) - kSinCosWiden), std::min(1.0, std::max(fl, fh) + kSinCosWiden)};
+  if (last - first >= 3) return {-1.0, 1.0};  // four consecutive m: every peak
+  const int64_t max_at = cosine ? 0 : 1;
+  for (int64_t m = first; m <= last; ++m) {
+    if ((m & 3) == max_at) r.hi = 1.0;
+    if ((m & 3) == ((max_at + 2) & 3)) r.lo = -1.0;
+  }
+  return r;
 }
 
 Interval iv_tan(Interval a, bool& nan) {
@@ -294,33 +365,33 @@ void sign_only_slots(const Tape& t, std::vector<uint8_t>& sign) {
   }
 }
 
-Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
-                             std::vector<uint8_t>* choices, bool sign_only = false) {
-  thread_local std::vector<uint8_t> sign;
-  if (choices && sign_only) sign_only_slots(t, sign);
-  if (choices) choices->assign(t.size(), kUndecided);
-  if (t.empty()) return kNone;
-  const size_t n = t.size();
-  // Intervals, then one "may be NaN" byte per slot packed into the tail.
-  const size_t flag_cells = (n + sizeof(Interval) - 1) / sizeof(Interval);
-  if (scratch.size() < n + flag_cells) scratch.resize(n + flag_cells);
-  Interval* s = scratch.data();
-  uint8_t* nan = reinterpret_cast<uint8_t*>(s + n);
-  uint8_t* choice = choices ? choices->data() : nullptr;
-
+/// One pass of eval_interval over the instructions `v` visits. With kFlags, each slot also carries
+/// its "may be NaN" flag (`nan`) by the rule in the header. Without, the flags are taken to be clear
+/// everywhere and the pass gives up (returns false) where an operation would raise one or a result
+/// is NaN throughout; as long as it has not, every flag of the flagged pass would have stayed clear,
+/// so its slots and choices are exactly the flagged pass's. Formulas whose domain is never left over
+/// a box (the gyroid, sums of spheres) pay for no flag then.
+template <bool kFlags>
+bool interval_pass(const Tape& t, Visit v, Interval x, Interval y, Interval z, Interval* s, uint8_t* nan,
+                   uint8_t* choice, const uint8_t* sign) {
   for (size_t j = 0; j < v.count; ++j) {
     const size_t i = v[j];
     const Instr& ins = t.code[i];
-    const int k = arity(ins.op);
-    const Interval a = k > 0 ? s[ins.a] : Interval{}, b = k > 1 ? s[ins.b] : Interval{},
-                   c = k > 2 ? s[ins.c] : Interval{};
-    bool f = (k > 0 && nan[ins.a]) || (k > 1 && nan[ins.b]) || (k > 2 && nan[ins.c]);
-    if ((k > 0 && all_nan(a)) || (k > 1 && all_nan(b)) || (k > 2 && all_nan(c))) {
-      // NaN at every point of an operand is NaN at every point here (and so at the root).
-      s[i] = kNone, nan[i] = 1;
-      if (choice && (ins.op == Opcode::Min || ins.op == Opcode::Max))
-        choice[i] = all_nan(a) ? kChooseA : kChooseB;  // the result is that NaN operand
-      continue;
+    Interval a, b, c;
+    bool f = false;
+    if constexpr (kFlags) {
+      const int k = arity(ins.op);
+      a = k > 0 ? s[ins.a] : Interval{}, b = k > 1 ? s[ins.b] : Interval{}, c = k > 2 ? s[ins.c] : Interval{};
+      f = (k > 0 && nan[ins.a]) || (k > 1 && nan[ins.b]) || (k > 2 && nan[ins.c]);
+      if ((k > 0 && all_nan(a)) || (k > 1 && all_nan(b)) || (k > 2 && all_nan(c))) {
+        // NaN at every point of an operand is NaN at every point here (and so at the root).
+        s[i] = kNone, nan[i] = 1;
+        if (choice && (ins.op == Opcode::Min || ins.op == Opcode::Max))
+          choice[i] = all_nan(a) ? kChooseA : kChooseB;  // the result is that NaN operand
+        continue;
+      }
+    } else {
+      a = s[ins.a], b = s[ins.b];  // unused operands name slot 0: a defined read, ignored
     }
     Interval r;
     switch (ins.op) {
@@ -343,13 +414,14 @@ Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Int
           // Decided only if the dropped operand cannot be NaN: its NaN would be the result.
           bool a_wins = is_min ? a.hi <= b.lo : a.lo >= b.hi;
           bool b_wins = is_min ? b.hi <= a.lo : b.lo >= a.hi;
-          if (sign_only && sign[i]) {
+          if (sign && sign[i]) {
             // Only the sign matters: an operand that cannot decide it is dropped (see the header).
             a_wins = a_wins || (is_min ? b.lo > 0 : b.hi < 0);
             b_wins = b_wins || (is_min ? a.lo > 0 : a.hi < 0);
           }
-          if (a_wins && !nan[ins.b]) choice[i] = kChooseA;
-          else if (b_wins && !nan[ins.a]) choice[i] = kChooseB;
+          const bool nan_a = kFlags && nan[ins.a], nan_b = kFlags && nan[ins.b];
+          if (a_wins && !nan_b) choice[i] = kChooseA;
+          else if (b_wins && !nan_a) choice[i] = kChooseB;
         }
         break;
       }
@@ -362,11 +434,47 @@ Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Int
       case Opcode::Tan: r = iv_tan(a, f); break;
       case Opcode::Atan2: r = iv_atan2(a, b); break;
       case Opcode::Floor: r = {std::floor(a.lo), std::floor(a.hi)}; break;
-      case Opcode::Noise: r = iv_noise(a, b, c, f); break;
+      case Opcode::Noise:
+        if constexpr (!kFlags) c = s[ins.c];
+        r = iv_noise(a, b, c, f);
+        break;
     }
     if (all_nan(r)) f = true;
-    s[i] = r, nan[i] = f;
+    if constexpr (!kFlags) {
+      if (f) return false;
+    } else {
+      nan[i] = f;
+    }
+    s[i] = r;
   }
+  return true;
+}
+
+Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
+                             std::vector<uint8_t>* choices, bool sign_only = false) {
+  thread_local std::vector<uint8_t> sign;
+  if (choices && sign_only) sign_only_slots(t, sign);
+  if (choices) choices->assign(t.size(), kUndecided);
+  if (t.empty()) return kNone;
+  const size_t n = t.size();
+  // Intervals, then one "may be NaN" byte per slot packed into the tail, then one byte saying
+  // whether every flag is clear (what a partial pass may assume of the slots it does not visit).
+  const size_t flag_cells = (n + 1 + sizeof(Interval) - 1) / sizeof(Interval);
+  if (scratch.size() < n + flag_cells) scratch.resize(n + flag_cells);
+  Interval* s = scratch.data();
+  uint8_t* nan = reinterpret_cast<uint8_t*>(s + n);
+  uint8_t& clean = nan[n];
+  uint8_t* choice = choices ? choices->data() : nullptr;
+  const uint8_t* sign_of = choices && sign_only ? sign.data() : nullptr;
+  const bool partial = v.only != nullptr;
+
+  if ((!partial || clean) && interval_pass<false>(t, v, x, y, z, s, nan, choice, sign_of)) {
+    if (!partial && !clean) std::memset(nan, 0, n), clean = 1;
+    return s[n - 1];
+  }
+  if (choices) choices->assign(n, kUndecided);  // the unflagged pass gave up part way
+  interval_pass<true>(t, v, x, y, z, s, nan, choice, sign_of);
+  clean = 0;
   Interval r = s[n - 1];
   if (all_nan(r)) return kNone;
   if (nan[n - 1]) r.lo = -kInf;
