@@ -193,7 +193,9 @@ class BarCaster {
     double width = glm::length(view_.to_world(box.hi[0], yc, z) - view_.to_world(box.lo[0], yc, z));
     double dz = std::max(kSlabPerWidth * width, tol_) / view_.distance_per_z(xc, yc, z);
     double step = dz;
-    bool shrinking = false;
+    // The end of the last slab that may hold the surface: steps that refine it are not doubled; past
+    // it (all of it proved empty) galloping resumes.
+    double maybe_end = z;
     // The parent's front slab held its surface, so the child's is usually within two of its own
     // slabs: step evenly twice before galloping or paying for the column test.
     for (int empty = 0; z < 1;) {
@@ -210,12 +212,12 @@ class BarCaster {
           c.tested(t, level, s.ranges);
           if (s.ranges.slot.back().negative()) return 1;
         }
-        if (!shrinking) step *= 2;
+        if (z >= maybe_end) step *= 2;
         continue;
       }
       if (step <= dz) return z;
+      maybe_end = box.hi[2];
       step *= 0.5;
-      shrinking = true;
     }
     return 1;
   }
@@ -288,7 +290,7 @@ class BarCaster {
       return view_.z_at_distance_on(len, view_.distance_on(len, z) + tol_) - z;
     };
     double step = tolerance_step(z);
-    bool shrinking = false;
+    double maybe_end = z;  // as in front(): no doubling until the last maybe slab is proved empty
     RayHit h;
     for (int budget = kPixelStepBudget; z < 1; --budget) {
       if (budget == 0) {
@@ -308,14 +310,14 @@ class BarCaster {
           ++c.depth_steps;
           if (p.bound(z, 1).negative()) break;
         }
-        if (!shrinking) step *= 2;
+        if (z >= maybe_end) step *= 2;
         continue;
       }
       // (A relative slack of 2^-40 for the rounding of the two distances and of the step.)
       if (view_.distance_on(len, zb) - view_.distance_on(len, z) > tol_ * (1 + 0x1p-40)) {
         if (zb - z > 2 * min_span(z)) {
           step = 0.5 * (zb - z);
-          shrinking = true;
+          maybe_end = zb;
           continue;
         }
         unreachable = true;
@@ -330,12 +332,11 @@ class BarCaster {
           h.z = refine(p, z, zb, fb, c);
           h.found = true;
         } else {
-          h.found = thin_feature(p, z, zb, 6, h.z, c);
+          h.found = just_beyond(p, z, zb, fb, len, tolerance_step(zb), h.z, c) || thin_feature(p, z, zb, 6, h.z, c);
         }
       }
       if (h.found) break;
       z = zb;
-      shrinking = false;
       step = tolerance_step(z);
     }
     c.unreachable += unreachable;
@@ -527,7 +528,40 @@ class BarCaster {
     double fa = p.value(za);
     ++c.point_evals;
     if (!(fa < 0)) return za;
-    double zr = za - fa * (zb - za) / (fb - fa);
+    return false_position(za, zb, fa, fb);
+  }
+
+  /// The slab [z, zb] may hold the surface but both its ends are outside (fb = value(zb) < 0). The
+  /// usual reason is a surface just beyond zb, within the slack of the slab's bound: so first look
+  /// one tolerance step (`step`) further, at zc. Inside there, the root zr of [zb, zc] is within the
+  /// tolerance of the first point inside once nothing before zr - tol is inside (the first point
+  /// inside is then in [zr - tol, zc], and zc - zr < zc - zb, which is within the tolerance): only
+  /// [z, zr - tol] is left to prove empty, the slab's end away from the surface, where one bound
+  /// usually does. Otherwise (outside at zc, or that span not proved empty) false: the caller
+  /// searches the slab for a thin feature as before.
+  bool just_beyond(const PixelProgram& p, double z, double zb, double fb, double len, double step, double& zi,
+                   Counters& c) const {
+    const double zc = std::min(1.0, zb + std::max(step, min_span(zb)));
+    if (!(zc > zb) || view_.distance_on(len, zc) - view_.distance_on(len, zb) > tol_ * (1 + 0x1p-40)) return false;
+    const double fc = p.value(zc);
+    ++c.point_evals;
+    if (!(fc >= 0)) return false;
+    const double zr = false_position(zb, zc, fb, fc);
+    // The depth one tolerance before zr, moved a few ulps later so that rounding only widens the span proved.
+    double zcut = view_.perspective() ? view_.z_at_distance_on(len, view_.distance_on(len, zr) - tol_)
+                                      : zr - tol_ / view_.distance_per_z(0, 0, zr);
+    zcut += 4 * min_span(zcut);
+    if (zcut > z) {
+      ++c.depth_steps;
+      if (!p.bound(z, zcut).negative()) return false;
+    }
+    zi = zr;
+    return true;
+  }
+
+  /// The false-position point of [za, zb] with value(za) = fa < 0 <= fb = value(zb), kept inside.
+  static double false_position(double za, double zb, double fa, double fb) {
+    const double zr = za - fa * (zb - za) / (fb - fa);
     return zr > za && zr < zb ? zr : 0.5 * (za + zb);
   }
 
