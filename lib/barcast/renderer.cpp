@@ -45,7 +45,10 @@ constexpr int kMaxDepth = 32;
 // A bar's depth slabs are this fraction of its world width thick (see front()); measured best
 // between 0.25 and 0.5 on the benchmark scenes and the showcase.
 constexpr double kSlabPerWidth = 0.5;
-// Empty slabs a bar steps over evenly before it starts to gallop (see front()).
+// Empty slabs a bar (front()) or a pixel (search()) steps over evenly before it tests the rest of
+// its column and starts to gallop: the parent's front is close to the surface, so the first slabs
+// usually find it (a pixel's search stepping evenly twice: gyroid depth steps 2.21 -> 1.80 a pixel,
+// tanglecube 0.48 -> 0.37, the showcase 2.91 -> 2.59; height grids and grids unchanged).
 constexpr int kEvenSteps = 2;
 // Bars at most this wide over quadrics go straight to their pixels (see bar()), and so do 2x2 bars
 // over one grid: their pixels' cell walks from the bar's front cost less than the bar tests that
@@ -278,7 +281,7 @@ class BarCaster {
   RayHit search(PixelProgram& p, const Tape& tape, double x, double y, double z0, bool exit, Counters& c,
                 ThreadScratch& s) {
     p.set_negated(exit);
-    bool column_untested = true;  // as in front(): tested only once the first slab is empty
+    bool column_untested = true;  // as in front(): tested only once the first slabs are empty
     bool unreachable = false;     // the tolerance is finer than M's depth resolution here
     double z = z0;
     // The depth span from z that covers the tolerance in distance along the ray: in perspective by
@@ -291,6 +294,7 @@ class BarCaster {
     };
     double step = tolerance_step(z);
     double maybe_end = z;  // as in front(): no doubling until the last maybe slab is proved empty
+    int empty = 0;  // empty slabs so far: the first kEvenSteps are stepped evenly, as in front()
     RayHit h;
     for (int budget = kPixelStepBudget; z < 1; --budget) {
       if (budget == 0) {
@@ -305,6 +309,7 @@ class BarCaster {
       ++c.depth_steps;
       if (r.negative()) {
         z = zb;
+        if (++empty < kEvenSteps) continue;
         if (column_untested && z < 1) {
           column_untested = false;
           ++c.depth_steps;
