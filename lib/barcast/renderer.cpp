@@ -55,6 +55,10 @@ constexpr int kEvenSteps = 2;
 // would find each pixel's own front (measured on the benchmark level set: 1x1 0.33 s, 2x2 0.22 s,
 // 4x4 0.25 s, 8x8 0.39 s).
 constexpr int kQuadricBlock = 8;
+// Expression leaves in bars at most this wide skip the column test that would prune their tape:
+// what it still removes there is small (the 1000-sphere formula: 48 instructions at 4-pixel bars,
+// 45 at 2) and the test itself is not (gyroid bar tests 1.09 -> 1.03 a pixel).
+constexpr int kExprUnprunedBlock = 2;
 constexpr int kGridBlock = 2;
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
@@ -147,9 +151,10 @@ class BarCaster {
     box.lo[1] = view_.pixel_y(y1 - 1), box.hi[1] = view_.pixel_y(y0);
     box.lo[2] = z0, box.hi[2] = 1;
     // A lone leaf has nothing to prune: its column test is left to front(), which needs it only
-    // when the first slab is empty (a bar over the object's interior never pays for it). An
-    // expression leaf has its own tape to prune, so it is tested here like a tree.
-    const bool lone_leaf = tape.code.size() == 1 && tape.code[0].op != Op::Expr;
+    // when the first slabs are empty (a bar over the object's interior never pays for it). An
+    // expression leaf has its own tape to prune, so it is tested here like a tree, down to bars of
+    // kExprUnprunedBlock.
+    const bool lone_leaf = tape.code.size() == 1 && (tape.code[0].op != Op::Expr || size <= kExprUnprunedBlock);
     Tape local;
     const Tape* t = &tape;
     if (!lone_leaf) {
