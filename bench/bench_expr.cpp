@@ -11,6 +11,8 @@
 // (b) the 1000 spheres of data/scenes/spheres1000.json as one formula (max of r - sqrt(...), positive
 //     inside) against the same scene of 1000 sphere objects: medians, ratio, mean tape length per
 //     bar size for the formula, and the largest Z difference between the two.
+// (c) the evaluators alone on the gyroid's tape: eval_batch per point and eval_interval (with the
+//     min/max choices the renderer records) per box, the fastest of several passes.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -26,6 +28,7 @@
 
 #include "barcast/atomic_file.h"
 #include "barcast/camera.h"
+#include "barcast/expr_eval.h"
 #include "barcast/expr_parse.h"
 #include "barcast/expr_tape.h"
 #include "barcast/renderer.h"
@@ -227,6 +230,45 @@ std::string spheres_formula(const std::vector<Sphere>& spheres) {
 
 }  // namespace
 
+// -------------------------------------------------------------------------------- evaluators ---
+
+struct EvaluatorTiming {
+  double batch_ns_per_point = 0, interval_ns_per_box = 0;
+};
+
+/// The fastest of `passes` passes of each evaluator over fixed inputs: 65,536 points spread over
+/// [-1,1]^3 for eval_batch, and 100,000 boxes of a pixel column's size (0.01 wide) along x for
+/// eval_interval with choices.
+EvaluatorTiming time_evaluators(const ex::Tape& t, int passes) {
+  const size_t n = 1 << 16;
+  std::vector<double> x(n), y(n), z(n), out(n), scratch;
+  for (size_t i = 0; i < n; ++i) {
+    // A fixed low-discrepancy spread (no RNG state to keep in step between builds).
+    x[i] = std::fmod(double(i) * 0.7548776662466927, 1.0) * 2 - 1;
+    y[i] = std::fmod(double(i) * 0.5698402909980532, 1.0) * 2 - 1;
+    z[i] = double(i) / double(n) * 2 - 1;
+  }
+  std::vector<barcast::Interval> is;
+  std::vector<uint8_t> choices;
+  const int boxes = 100000;
+  EvaluatorTiming best{1e300, 1e300};
+  double sink = 0;
+  for (int p = 0; p < passes; ++p) {
+    double t0 = now_seconds();
+    ex::eval_batch(t, x.data(), y.data(), z.data(), n, out.data(), scratch);
+    best.batch_ns_per_point = std::min(best.batch_ns_per_point, (now_seconds() - t0) * 1e9 / double(n));
+    sink += out[n / 2];
+    t0 = now_seconds();
+    for (int k = 0; k < boxes; ++k) {
+      const double c = -1 + 2.0 * k / boxes;
+      sink += ex::eval_interval(t, {c, c + 0.01}, {0.3, 0.31}, {-0.2, -0.19}, is, &choices).hi;
+    }
+    best.interval_ns_per_box = std::min(best.interval_ns_per_box, (now_seconds() - t0) * 1e9 / boxes);
+  }
+  if (!std::isfinite(sink)) std::fprintf(stderr, "bench_expr: the evaluators returned a non-finite sum\n");
+  return best;
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"bench_expr: expression objects (issue 3): the gyroid-in-sphere against a dense reference, and 1000 spheres "
                "as one formula against 1000 sphere objects"};
@@ -360,6 +402,20 @@ int main(int argc, char** argv) {
                             {"formula_tape_instructions", tape_len}, {"parse_seconds", parse_s},
                             {"objects", to_json(to)}, {"formula", to_json(te)}, {"ratio", ratio},
                             {"max_z_difference", max_dz}, {"pixels_hit_by_one_only", mask_diff}, {"target_ratio", 2}};
+    }
+
+    {
+      // ---- (c) the evaluators alone ----
+      const std::string path = data + "/scenes/gyroid_sphere.json";
+      const ex::Tape tape = ex::parse(read_json(path)["objects"][0]["formula"].get<std::string>(), {}, "gyroid");
+      const EvaluatorTiming e = time_evaluators(tape, 15);
+      std::printf("\n(c) evaluators on the gyroid's tape (%zu instructions), one thread, fastest of 15 passes: eval_batch "
+                  "%.1f ns a point (%.2f ns an instruction), eval_interval with choices %.0f ns a box (%.1f ns an "
+                  "instruction)\n",
+                  tape.size(), e.batch_ns_per_point, e.batch_ns_per_point / double(tape.size()), e.interval_ns_per_box,
+                  e.interval_ns_per_box / double(tape.size()));
+      out["evaluators"] = {{"tape_instructions", tape.size()}, {"batch_ns_per_point", e.batch_ns_per_point},
+                           {"interval_ns_per_box", e.interval_ns_per_box}};
     }
 
     out["machine"]["loadavg_after"] = loadavg();

@@ -923,42 +923,4 @@ TEST(Noise, BoundContainsSamples) {
   }
 }
 
-// -------------------------------------------------------------------- timing ---
-
-TEST(ExprTiming, GyroidBatchAndInterval) {
-  Tape t = parse(kGyroid, {}, "g");
-  const size_t n = 1 << 16;
-  std::vector<double> x(n), y(n), z(n), out(n), s;
-  Rng r(1);
-  for (size_t i = 0; i < n; ++i) x[i] = r.uniform(-1, 1), y[i] = r.uniform(-1, 1), z[i] = r.uniform(-1, 1);
-  using clock = std::chrono::steady_clock;
-  eval_batch(t, x.data(), y.data(), z.data(), n, out.data(), s);
-  auto t0 = clock::now();
-  const int reps = 10;
-  for (int k = 0; k < reps; ++k) eval_batch(t, x.data(), y.data(), z.data(), n, out.data(), s);
-  double batch = std::chrono::duration<double>(clock::now() - t0).count() / (double(reps) * double(n));
-
-  Tape sphere = parse("sqrt(x^2+y^2+z^2) - 0.9 + x*y - y*z + z*x", {}, "p");  // no libm calls
-  t0 = clock::now();
-  for (int k = 0; k < reps; ++k) eval_batch(sphere, x.data(), y.data(), z.data(), n, out.data(), s);
-  double arith = std::chrono::duration<double>(clock::now() - t0).count() / (double(reps) * double(n));
-
-  std::vector<Interval> is;
-  std::vector<uint8_t> ch;
-  const int boxes = 100000;
-  double sink = 0;
-  t0 = clock::now();
-  for (int k = 0; k < boxes; ++k) {
-    double c = -1 + 2.0 * k / boxes;
-    Interval res = eval_interval(t, {c, c + 0.01}, {0.3, 0.31}, {-0.2, -0.19}, is, &ch);
-    sink += res.hi;
-  }
-  double inter = std::chrono::duration<double>(clock::now() - t0).count() / boxes;
-  std::printf("gyroid (%zu ops): eval_batch %.2f ns/point = %.2f ns/op/point; arithmetic-only tape (%zu ops) "
-              "%.3f ns/op/point; eval_interval with choices %.0f ns/box (%.1f ns/op)\n",
-              t.size(), batch * 1e9, batch * 1e9 / double(t.size()), sphere.size(), arith * 1e9 / double(sphere.size()),
-              inter * 1e9, inter * 1e9 / double(t.size()));
-  EXPECT_TRUE(std::isfinite(sink));
-}
-
 }  // namespace
