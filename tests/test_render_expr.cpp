@@ -566,6 +566,23 @@ TEST(RenderExpr, GyroidIdenticalForAnyThreadCount) {
   EXPECT_EQ(0, std::memcmp(a.fb.depth.data(), b.fb.depth.data(), a.fb.depth.size() * sizeof(double)));
 }
 
+TEST(RenderExpr, GyroidSearchWorkStaysBounded) {
+  // Work counters, not time: deterministic for any thread count, and what the galloping searches
+  // decide. At 256x256 (tolerance 2/1024, finer than a pixel) the searches measured 1.65 bar tests
+  // and 4.21 depth steps a pixel; before they resumed galloping past a refined slab and stepped
+  // evenly over their first empty slabs, 2.06 and 5.94.
+  json doc = gyroid_doc();
+  doc["image"] = {{"width", 256}, {"height", 256}};
+  Rendered a = render(doc, 1), b = render(doc, 2);
+  EXPECT_EQ(a.stats.bar_tests, b.stats.bar_tests);
+  EXPECT_EQ(a.stats.depth_steps, b.stats.depth_steps);
+  EXPECT_EQ(a.stats.point_evals, b.stats.point_evals);
+  const double px = double(a.stats.pixels);
+  EXPECT_LT(double(a.stats.bar_tests) / px, 1.8);
+  EXPECT_LT(double(a.stats.depth_steps) / px, 4.6);
+  EXPECT_LT(double(a.stats.point_evals) / px, 1.3);
+}
+
 // ------------------------------------------------------------------------------- tape pruning ---
 
 TEST(RenderExpr, ThousandSphereFormulaIsPrunedAndMatchesSphereObjects) {
