@@ -11,9 +11,10 @@
 ///
 /// Interval rule (eval_interval). The result R for a box B is conservative for every point p of B:
 ///  - if f(p) is not NaN, R.lo <= f(p) <= R.hi; this also holds for the exact real value of the
-///    formula wherever it is defined (every bound is rounded outward; libm's exp, log, sin, cos, tan
-///    and atan2 are widened by kLibmUlps ulps, covering glibc's documented < 1-2 ulp errors and its
-///    non-monotonicity);
+///    formula wherever it is defined (every bound is rounded outward; libm's exp, log, tan and atan2
+///    are widened by kLibmUlps ulps, covering glibc's documented < 1-2 ulp errors and its
+///    non-monotonicity; sin and cos of |x| <= 1e6 come from barcast's own kernel, within 5e-16 of
+///    the exact value, widened by 8e-16, which covers libm's values too; beyond 1e6 from libm);
 ///  - if f(p) may be NaN for some p in B, R.lo = -inf, so "R.lo >= 0" (certainly inside) is never
 ///    claimed where a NaN (outside) point exists, while "R.hi < 0" (certainly outside) stays
 ///    available (NaN points are outside too);
