@@ -469,6 +469,38 @@ TEST(ExprInterval, ChoicesAndNaN) {
   EXPECT_TRUE(std::isnan(ev(prune(n2, ch), 0.5, -0.5)));
 }
 
+TEST(ExprTape, SignOnlyFlagsAndInputMasksTravelWithTheTape) {
+  // Every tape made by the builder, prune and negated carries its sign-only flags (what the bar
+  // tests' sign-only choices read) and input masks (what dependent_on reads), equal to working
+  // them out afresh.
+  const Tape t = parse("max(-min(x, y), sqrt(z) - 1)", {}, "t");
+  std::vector<uint8_t> fresh;
+  sign_only_slots(t, fresh);
+  ASSERT_EQ(t.sign_only, fresh);
+  for (size_t i = 0; i < t.size(); ++i) {
+    const Opcode op = t.code[i].op;
+    // Only the sign of x, y, min, neg, the subtraction and the root reaches the root; sqrt reads z's
+    // value and the subtraction reads sqrt's and the constant's.
+    const bool sign = op == Opcode::X || op == Opcode::Y || op == Opcode::Min || op == Opcode::Neg ||
+                      op == Opcode::Sub || op == Opcode::Max;
+    EXPECT_EQ(t.sign_only[i], sign ? 1 : 0) << name(op);
+    const int mask = op == Opcode::X ? 1 : op == Opcode::Y ? 2 : op == Opcode::Min ? 3 : op == Opcode::Neg ? 3
+                   : op == Opcode::Z || op == Opcode::Sqrt || op == Opcode::Sub ? 4 : op == Opcode::Max ? 7 : 0;
+    EXPECT_EQ(t.inputs[i], mask) << name(op);
+  }
+  const Tape g = parse(kGyroid, {}, "g");
+  std::vector<Interval> scratch;
+  std::vector<uint8_t> choices;
+  eval_interval(g, {0.5, 0.6}, {0.1, 0.2}, {-0.1, 0.0}, scratch, &choices, true);
+  for (const Tape& u : {g, negated(g), negated(negated(g)), prune(g, choices), negated(t), prune(t, {})}) {
+    sign_only_slots(u, fresh);
+    EXPECT_EQ(u.sign_only, fresh);
+    EXPECT_EQ(u.sign_only.size(), u.size());
+    input_masks(u, fresh);
+    EXPECT_EQ(u.inputs, fresh);
+  }
+}
+
 TEST(ExprTape, Negated) {
   Tape t = parse("sqrt(x^2+y^2) - 1", {}, "t");
   Tape n = negated(t);

@@ -279,17 +279,11 @@ double eval_only(const Tape& t, const std::vector<uint32_t>& only, double x, dou
 
 void dependent_on(const Tape& t, unsigned varying, std::vector<uint32_t>& out) {
   out.clear();
-  thread_local std::vector<uint8_t> depends;
-  depends.assign(t.size(), 0);
-  for (size_t i = 0; i < t.size(); ++i) {
-    const Instr& ins = t.code[i];
-    const int k = arity(ins.op);
-    bool d = (ins.op == Opcode::X && (varying & 1)) || (ins.op == Opcode::Y && (varying & 2)) ||
-             (ins.op == Opcode::Z && (varying & 4));
-    d = d || (k > 0 && depends[ins.a]) || (k > 1 && depends[ins.b]) || (k > 2 && depends[ins.c]);
-    depends[i] = d;
-    if (d) out.push_back(uint32_t(i));
-  }
+  const uint8_t* inputs = t.inputs.data();
+  thread_local std::vector<uint8_t> made;  // a tape assembled by hand has no masks of its own
+  if (t.inputs.size() != t.size()) input_masks(t, made), inputs = made.data();
+  for (size_t i = 0; i < t.size(); ++i)
+    if (inputs[i] & varying) out.push_back(uint32_t(i));
 }
 
 // ------------------------------------------------------------ eval_batch ---
@@ -345,25 +339,6 @@ void eval_batch(const Tape& t, const double* x, const double* y, const double* z
 // --------------------------------------------------------- eval_interval ---
 
 namespace {
-
-/// Per instruction: only its relation to zero reaches the root (through min, max and neg alone), for
-/// a root of which only the sign matters. A value used by any other consumer is needed whole.
-void sign_only_slots(const Tape& t, std::vector<uint8_t>& sign) {
-  const size_t n = t.size();
-  sign.assign(n, 1);
-  std::vector<uint8_t> value(n, 0);
-  for (size_t i = n; i-- > 0;) {
-    const Instr& ins = t.code[i];
-    sign[i] = !value[i];
-    const bool passes_sign = sign[i] && (ins.op == Opcode::Max || ins.op == Opcode::Min || ins.op == Opcode::Neg);
-    const int k = arity(ins.op);
-    if (!passes_sign) {
-      if (k > 0) value[ins.a] = 1;
-      if (k > 1) value[ins.b] = 1;
-      if (k > 2) value[ins.c] = 1;
-    }
-  }
-}
 
 /// One pass of eval_interval over the instructions `v` visits. With kFlags, each slot also carries
 /// its "may be NaN" flag (`nan`) by the rule in the header. Without, the flags are taken to be clear
@@ -452,8 +427,13 @@ bool interval_pass(const Tape& t, Visit v, Interval x, Interval y, Interval z, I
 
 Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
                              std::vector<uint8_t>* choices, bool sign_only = false) {
+  // The tape's own sign-only flags (tapes made by hand lack them: then worked out here).
   thread_local std::vector<uint8_t> sign;
-  if (choices && sign_only) sign_only_slots(t, sign);
+  const uint8_t* sign_of = nullptr;
+  if (choices && sign_only) {
+    if (t.sign_only.size() == t.size()) sign_of = t.sign_only.data();
+    else sign_only_slots(t, sign), sign_of = sign.data();
+  }
   if (choices) choices->assign(t.size(), kUndecided);
   if (t.empty()) return kNone;
   const size_t n = t.size();
@@ -465,7 +445,6 @@ Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Int
   uint8_t* nan = reinterpret_cast<uint8_t*>(s + n);
   uint8_t& clean = nan[n];
   uint8_t* choice = choices ? choices->data() : nullptr;
-  const uint8_t* sign_of = choices && sign_only ? sign.data() : nullptr;
   const bool partial = v.only != nullptr;
 
   if ((!partial || clean) && interval_pass<false>(t, v, x, y, z, s, nan, choice, sign_of)) {

@@ -43,6 +43,7 @@ Tape extract(const std::vector<Instr>& code, uint32_t root) {
     index[i] = uint32_t(t.code.size());
     t.code.push_back(ins);
   }
+  sign_only_slots(t, t.sign_only), input_masks(t, t.inputs);
   return t;
 }
 
@@ -173,6 +174,7 @@ Tape prune(const Tape& t, const std::vector<uint8_t>& choices) {
     index[i] = uint32_t(out.code.size());
     out.code.push_back(ins);
   }
+  sign_only_slots(out, out.sign_only), input_masks(out, out.inputs);
   return out;
 }
 
@@ -186,7 +188,39 @@ Tape negated(const Tape& t) {
     return out;
   }
   out.code.push_back({Opcode::Neg, uint32_t(t.size() - 1)});
+  sign_only_slots(out, out.sign_only), input_masks(out, out.inputs);
   return out;
+}
+
+void input_masks(const Tape& t, std::vector<uint8_t>& out) {
+  out.resize(t.size());
+  for (size_t i = 0; i < t.size(); ++i) {
+    const Instr& ins = t.code[i];
+    const int k = arity(ins.op);
+    out[i] = ins.op == Opcode::X ? 1 : ins.op == Opcode::Y ? 2 : ins.op == Opcode::Z ? 4 : 0;
+    if (k > 0) out[i] |= out[ins.a];
+    if (k > 1) out[i] |= out[ins.b];
+    if (k > 2) out[i] |= out[ins.c];
+  }
+}
+
+void sign_only_slots(const Tape& t, std::vector<uint8_t>& sign) {
+  const size_t n = t.size();
+  sign.assign(n, 1);
+  // A slot whose value (not only its sign) some consumer reads.
+  thread_local std::vector<uint8_t> value;
+  value.assign(n, 0);
+  for (size_t i = n; i-- > 0;) {
+    const Instr& ins = t.code[i];
+    sign[i] = !value[i];
+    const bool passes_sign = sign[i] && (ins.op == Opcode::Max || ins.op == Opcode::Min || ins.op == Opcode::Neg);
+    const int k = arity(ins.op);
+    if (!passes_sign) {
+      if (k > 0) value[ins.a] = 1;
+      if (k > 1) value[ins.b] = 1;
+      if (k > 2) value[ins.c] = 1;
+    }
+  }
 }
 
 size_t live_count(const Tape& t) {

@@ -57,6 +57,14 @@ struct Instr {
 
 struct Tape {
   std::vector<Instr> code;  ///< SSA: instruction i's result is slot i; the last is the root
+  /// Per instruction: 1 where only its relation to zero reaches the root (through Min, Max and Neg
+  /// alone), what eval_interval's sign-only choices rely on. Every tape made here (Builder::finish,
+  /// prune, negated) carries it, so bar tests need not work it out per box; a tape assembled by
+  /// hand may leave it empty (eval_interval then works it out per call).
+  std::vector<uint8_t> sign_only;
+  /// Per instruction: the inputs its value depends on (bit 0: x, 1: y, 2: z), made alongside
+  /// sign_only (and likewise optional), for expr::dependent_on, which runs once per pixel ray.
+  std::vector<uint8_t> inputs;
   size_t size() const { return code.size(); }
   bool empty() const { return code.empty(); }
   const Instr& root() const { return code.back(); }
@@ -106,6 +114,11 @@ Tape prune(const Tape& t, const std::vector<uint8_t>& choices);
 
 /// -t: converts between barcast's inside-positive and libfive/fidget's inside-negative convention.
 Tape negated(const Tape& t);
+
+/// The sign_only flags of `t`'s code (see Tape), into `out`.
+void sign_only_slots(const Tape& t, std::vector<uint8_t>& out);
+/// The input masks of `t`'s code (see Tape), into `out`.
+void input_masks(const Tape& t, std::vector<uint8_t>& out);
 
 /// Instructions the root depends on (the length of the tape finish/prune would produce).
 size_t live_count(const Tape& t);
