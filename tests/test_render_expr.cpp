@@ -26,6 +26,7 @@
 #include "barcast/expr_tape.h"
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
+#include "barcast/work_scene.h"
 #include "expression_reference.h"
 
 using nlohmann::json;
@@ -75,6 +76,7 @@ Rendered render(const json& doc, int threads = 2) {
 bool same_bits(const barcast::AovChannel<float>& a, const barcast::AovChannel<float>& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
 }
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof(double)) == 0; }
 
 struct Sphere {
   glm::dvec3 c;
@@ -564,6 +566,48 @@ TEST(RenderExpr, GyroidIdenticalForAnyThreadCount) {
     EXPECT_TRUE(same_bits(a.fb.*ch, b.fb.*ch));
   }
   EXPECT_EQ(0, std::memcmp(a.fb.depth.data(), b.fb.depth.data(), a.fb.depth.size() * sizeof(double)));
+}
+
+TEST(RenderExpr, DepthOnlyReboundEqualsFullBound) {
+  // A bar's front steps its slabs in depth only; WorkScene::bound(..., deeper) then re-evaluates
+  // only the instructions of each expression that depend on depth. Its ranges must be bit for bit
+  // those of a full bound of the same slab: for an axis-aligned gyroid (x and y constant along
+  // depth), a rotated one (every local axis varies: no shortcut) and a formula with a domain edge
+  // (the flagged evaluation), in one union.
+  json doc = gyroid_doc();
+  const json gyroid = doc["objects"][0];
+  json rotated = gyroid;
+  rotated["transform"] = {{"rotate", {20, 35, 0}}, {"translate", {0.2, 0, 0}}};
+  const json edge = {{"type", "expression"}, {"formula", "sqrt(0.3 - x^2 - y^2) - 0.2 + 0 * log(z + 0.5)"}};
+  doc["objects"] = json::array({{{"type", "union"}, {"children", json::array({gyroid, rotated, edge})}}});
+  const barcast::Scene scene = barcast::parse_scene(doc, "test");
+  const barcast::View view(scene.camera, 64, 64);
+  const barcast::WorkScene ws(scene.root, view);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1), unit(0, 1);
+  barcast::TapeRanges stepped, fresh;
+  int compared = 0, undecided = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    barcast::Box3 box;
+    const double w = std::pow(2.0, -7 * unit(rng));
+    for (int i = 0; i < 2; ++i) box.lo[i] = std::clamp(u(rng), -1.0, 1.0 - w), box.hi[i] = box.lo[i] + w;
+    double z = u(rng);
+    for (int slab = 0; slab < 6 && z < 1; ++slab) {
+      box.lo[2] = z, box.hi[2] = std::min(1.0, z + w * (0.25 + unit(rng)));
+      ws.bound(ws.tape(), box, stepped, slab > 0);
+      ws.bound(ws.tape(), box, fresh);
+      ASSERT_EQ(stepped.slot.size(), fresh.slot.size());
+      for (size_t k = 0; k < fresh.slot.size(); ++k) {
+        ASSERT_TRUE(same_bits(stepped.slot[k].lo, fresh.slot[k].lo)) << trial << " " << slab << " " << k;
+        ASSERT_TRUE(same_bits(stepped.slot[k].hi, fresh.slot[k].hi)) << trial << " " << slab << " " << k;
+      }
+      ++compared;
+      undecided += !fresh.slot.back().negative() && !fresh.slot.back().nonnegative();
+      z = box.hi[2];
+    }
+  }
+  EXPECT_GT(compared, 800);
+  EXPECT_GT(undecided, 100);  // slabs that do cross the surfaces
 }
 
 TEST(RenderExpr, GyroidSearchWorkStaysBounded) {

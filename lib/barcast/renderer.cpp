@@ -206,9 +206,10 @@ class BarCaster {
     double maybe_end = z;
     // The parent's front slab held its surface, so the child's is usually within two of its own
     // slabs: step evenly twice before galloping or paying for the column test.
-    for (int empty = 0; z < 1;) {
+    // After the first slab only depth changes: expression leaves then redo only what depends on it.
+    for (int empty = 0, tested = 0; z < 1; ++tested) {
       box.lo[2] = z, box.hi[2] = std::min(1.0, z + std::max(step, min_span(z)));
-      ws_.bound(t, box, s.ranges);
+      ws_.bound(t, box, s.ranges, tested > 0);
       c.tested(t, level, s.ranges);
       if (s.ranges.slot.back().negative()) {
         z = box.hi[2];
@@ -216,7 +217,7 @@ class BarCaster {
         if (column_untested && z < 1) {
           column_untested = false;
           box.lo[2] = z, box.hi[2] = 1;
-          ws_.bound(t, box, s.ranges);
+          ws_.bound(t, box, s.ranges, true);
           c.tested(t, level, s.ranges);
           if (s.ranges.slot.back().negative()) return 1;
         }

@@ -51,7 +51,10 @@ struct TapeRanges {
   /// Per expression (by Tape::exprs index): which operand each min/max took over the whole region
   /// (expr::eval_interval's choices), so simplify can prune the expression's own tape.
   std::vector<std::vector<uint8_t>> expr_choices;
-  std::vector<Interval> expr_scratch;
+  /// Per expression: its evaluator's slots over the last box (what a depth-only re-evaluation
+  /// starts from, see WorkScene::bound), and the instructions that depend on M's depth there.
+  std::vector<std::vector<Interval>> expr_scratch;
+  std::vector<std::vector<uint32_t>> expr_depth_dependent;
 };
 
 /// Builds `out` from `in` keeping only what can matter within the region `r` was computed over.

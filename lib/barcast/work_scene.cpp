@@ -261,10 +261,12 @@ uint32_t WorkScene::compile(const Node& n, const glm::dmat4& parent_to_world, in
   throw std::logic_error("compile: unknown node kind");
 }
 
-void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
+void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out, bool deeper) const {
   out.slot.resize(t.code.size());
   out.perturbation_active.resize(t.args.size());
   out.expr_choices.resize(t.exprs.size());
+  out.expr_scratch.resize(t.exprs.size());
+  out.expr_depth_dependent.resize(t.exprs.size());
   out.grid_depth = -1;
   out.height_finest = -1;
   Interval inv_w(1.0);
@@ -280,9 +282,20 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out) const {
         const glm::dmat4& g = expr_[size_t(leaves_[ins.leaf].index)].m_to_local;
         const glm::dvec4 rx(g[0][0], g[1][0], g[2][0], g[3][0]), ry(g[0][1], g[1][1], g[2][1], g[3][1]),
             rz(g[0][2], g[1][2], g[2][2], g[3][2]);
-        r = leaf_range(expr::eval_interval(*t.exprs[ins.a], local_axis(rx, box, inv_w, projective_),
-                                           local_axis(ry, box, inv_w, projective_), local_axis(rz, box, inv_w, projective_),
-                                           out.expr_scratch, &out.expr_choices[ins.a], !ins.value));
+        const expr::Tape& et = *t.exprs[ins.a];
+        const Interval lx = local_axis(rx, box, inv_w, projective_), ly = local_axis(ry, box, inv_w, projective_),
+                       lz = local_axis(rz, box, inv_w, projective_);
+        // Local axes that M's depth does not reach (a zero depth coefficient, no projective w) come out
+        // of local_axis bit for bit as they did for the previous slab, so only the rest is redone.
+        const unsigned depth_varying = projective_ ? 7u : (g[2][0] != 0 ? 1u : 0u) | (g[2][1] != 0 ? 2u : 0u) |
+                                                              (g[2][2] != 0 ? 4u : 0u);
+        std::vector<uint32_t>& dependent = out.expr_depth_dependent[ins.a];
+        if (deeper && depth_varying != 7) {
+          r = leaf_range(expr::eval_interval_only(et, dependent, lx, ly, lz, out.expr_scratch[ins.a]));
+        } else {
+          r = leaf_range(expr::eval_interval(et, lx, ly, lz, out.expr_scratch[ins.a], &out.expr_choices[ins.a], !ins.value));
+          if (depth_varying != 7) expr::dependent_on(et, depth_varying, dependent);
+        }
         break;
       }
       case Op::Grid: {

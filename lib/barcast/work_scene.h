@@ -108,8 +108,12 @@ class WorkScene {
   size_t leaf_count() const { return leaves_.size(); }
   size_t grid_count() const { return grid_.size(); }
 
-  /// Conservative ranges of every instruction of `t` over `box`.
-  void bound(const Tape& t, const Box3& box, TapeRanges& out) const;
+  /// Conservative ranges of every instruction of `t` over `box`. With `deeper`, `out` holds the
+  /// ranges of the same tape over a box that differs from `box` in depth only (a bar's next slab):
+  /// then expression leaves whose local x, y, z do not all vary with M's depth (orthographic views)
+  /// re-evaluate only the instructions that do, and record no min/max choices (the choices in
+  /// `out` stay those of the last full bound, so a caller that prunes must not pass `deeper`).
+  void bound(const Tape& t, const Box3& box, TapeRanges& out, bool deeper = false) const;
   /// Restricts `t` to the pixel ray (x, y) = const.
   void restrict_to_ray(const Tape& t, double x, double y, PixelProgram& out) const;
 
