@@ -174,7 +174,10 @@ class BarCaster {
       }
       return;
     }
-    double z = front(box, z0, *t, c, scratch, lone_leaf, level_of(size));
+    // An unpruned tape was just bounded over this bar's column: front()'s first slab differs from it
+    // in depth only.
+    const bool column_bounded = !lone_leaf && t == &tape;
+    double z = front(box, z0, *t, c, scratch, lone_leaf, level_of(size), column_bounded);
     if (z >= 1) return culled(x0, y0, size, c);
     const int h = size / 2;
     if (size >= kParallelSize) {
@@ -196,7 +199,8 @@ class BarCaster {
   /// First depth z >= z0 such that the slab [z, z + dz] of the bar may hold the surface, where dz is
   /// half the bar's own world width; 1 if none. Gallops (doubling steps) through empty space, then
   /// halves back down, so a surface near z0 (the usual case: the parent found it) costs a few tests.
-  double front(Box3 box, double z, const Tape& t, Counters& c, ThreadScratch& s, bool column_untested, int level) const {
+  double front(Box3 box, double z, const Tape& t, Counters& c, ThreadScratch& s, bool column_untested, int level,
+               bool column_bounded = false) const {
     double xc = 0.5 * (box.lo[0] + box.hi[0]), yc = 0.5 * (box.lo[1] + box.hi[1]);
     double width = glm::length(view_.to_world(box.hi[0], yc, z) - view_.to_world(box.lo[0], yc, z));
     double dz = std::max(kSlabPerWidth * width, tol_) / view_.distance_per_z(xc, yc, z);
@@ -206,10 +210,11 @@ class BarCaster {
     double maybe_end = z;
     // The parent's front slab held its surface, so the child's is usually within two of its own
     // slabs: step evenly twice before galloping or paying for the column test.
-    // After the first slab only depth changes: expression leaves then redo only what depends on it.
+    // After the first slab (or after the column test of the same tape, `column_bounded`) only depth
+    // changes: expression leaves then redo only what depends on it.
     for (int empty = 0, tested = 0; z < 1; ++tested) {
       box.lo[2] = z, box.hi[2] = std::min(1.0, z + std::max(step, min_span(z)));
-      ws_.bound(t, box, s.ranges, tested > 0);
+      ws_.bound(t, box, s.ranges, tested > 0 || column_bounded);
       c.tested(t, level, s.ranges);
       if (s.ranges.slot.back().negative()) {
         z = box.hi[2];
