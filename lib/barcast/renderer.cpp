@@ -603,10 +603,12 @@ class BarCaster {
   }
 
   /// A shaded surface point and the AOVs of its pixel.
+  /// Its members are left unset by default: shade() sets every one on each path (zeroing the whole
+  /// 96 bytes first compiled to a `rep stos`, 7% of the benchmark sphere's render).
   struct Surface {
-    glm::dvec3 colour{0}, normal{0}, position{0};
-    double alpha = 1, distance = 0;
-    int id = 0;
+    glm::dvec3 colour, normal, position;
+    double alpha, distance;
+    int id;
   };
 
   /// Shades the surface at the hit `h` (depth in M) on the ray (x, y). The leaf whose surface it is
@@ -615,7 +617,11 @@ class BarCaster {
   Surface shade(double x, double y, const RayHit& h, const Tape& tape, ThreadScratch& s) const {
     Surface out;
     out.distance = view_.distance(x, y, h.z);
-    if (depth_only_) return out;  // nothing else is asked for
+    if (depth_only_) {  // nothing else is asked for
+      out.colour = out.normal = out.position = glm::dvec3(0);
+      out.alpha = 1, out.id = 0;
+      return out;
+    }
     out.position = view_.to_world(x, y, h.z);
     const Instr* surface = h.surface;
     if (!surface && tape.code.size() == 1 && tape.code[0].op != Op::Const) surface = &tape.code[0];
