@@ -177,7 +177,7 @@ int64_t ceil_small(double v) {
   return i + (double(i) < v);
 }
 
-/// sin or cos over a finite interval: the end values from sincos_kernel widened, and +-1 where a
+/// sin or cos over a finite interval: the end values from sin_kernel widened, and +-1 where a
 /// peak may lie inside. Peaks are where x 2/pi is an integer m: sin has its maxima at m = 1 mod 4 and
 /// minima at 3 mod 4, cos at 0 and 2. The slop exceeds the rounding of x 2/pi (an ulp of |x 2/pi|
 /// plus the 6e-17 relative error of fl(2/pi)), so a peak inside is never missed; one just outside
@@ -192,9 +192,9 @@ Interval iv_sincos(Interval a, bool cosine, bool& nan) {
   const double ul = a.lo * kTwoOverPi, uh = a.hi * kTwoOverPi;
   const double slop = 1e-14 * (std::fabs(ul) + std::fabs(uh)) + 1e-12;
   const int64_t first = ceil_small(ul - slop), last = floor_small(uh + slop);
+  if (last - first >= 3) return {-1.0, 1.0};  // four consecutive m: every peak
   const double fl = sin_kernel(a.lo, cosine), fh = sin_kernel(a.hi, cosine);
   Interval r{std::max(-1.0, std::min(fl, fh) - kSinCosWiden), std::min(1.0, std::max(fl, fh) + kSinCosWiden)};
-  if (last - first >= 3) return {-1.0, 1.0};  // four consecutive m: every peak
   const int64_t max_at = cosine ? 0 : 1;
   for (int64_t m = first; m <= last; ++m) {
     if ((m & 3) == max_at) r.hi = 1.0;

@@ -22,6 +22,12 @@ bool commutative(Opcode op) {
   return op == Opcode::Add || op == Opcode::Mul || op == Opcode::Min || op == Opcode::Max;
 }
 
+/// Fills what a tape carries besides its code (Tape::sign_only, Tape::inputs).
+void derive(Tape& t) {
+  sign_only_slots(t, t.sign_only);
+  input_masks(t, t.inputs);
+}
+
 /// The instructions `root` depends on, in order, with operands renumbered.
 Tape extract(const std::vector<Instr>& code, uint32_t root) {
   std::vector<uint32_t> index(root + 1, 0);
@@ -43,7 +49,7 @@ Tape extract(const std::vector<Instr>& code, uint32_t root) {
     index[i] = uint32_t(t.code.size());
     t.code.push_back(ins);
   }
-  sign_only_slots(t, t.sign_only), input_masks(t, t.inputs);
+  derive(t);
   return t;
 }
 
@@ -174,7 +180,7 @@ Tape prune(const Tape& t, const std::vector<uint8_t>& choices) {
     index[i] = uint32_t(out.code.size());
     out.code.push_back(ins);
   }
-  sign_only_slots(out, out.sign_only), input_masks(out, out.inputs);
+  derive(out);
   return out;
 }
 
@@ -188,7 +194,7 @@ Tape negated(const Tape& t) {
     return out;
   }
   out.code.push_back({Opcode::Neg, uint32_t(t.size() - 1)});
-  sign_only_slots(out, out.sign_only), input_masks(out, out.inputs);
+  derive(out);
   return out;
 }
 

@@ -329,8 +329,7 @@ class BarCaster {
         if (z >= maybe_end) step *= 2;
         continue;
       }
-      // (A relative slack of 2^-40 for the rounding of the two distances and of the step.)
-      if (view_.distance_on(len, zb) - view_.distance_on(len, z) > tol_ * (1 + 0x1p-40)) {
+      if (longer_than_tolerance(len, z, zb)) {
         if (zb - z > 2 * min_span(z)) {
           step = 0.5 * (zb - z);
           maybe_end = zb;
@@ -558,12 +557,14 @@ class BarCaster {
   bool just_beyond(const PixelProgram& p, double z, double zb, double fb, double len, double step, double& zi,
                    Counters& c) const {
     const double zc = std::min(1.0, zb + std::max(step, min_span(zb)));
-    if (!(zc > zb) || view_.distance_on(len, zc) - view_.distance_on(len, zb) > tol_ * (1 + 0x1p-40)) return false;
+    if (!(zc > zb) || longer_than_tolerance(len, zb, zc)) return false;
     const double fc = p.value(zc);
     ++c.point_evals;
     if (!(fc >= 0)) return false;
     const double zr = false_position(zb, zc, fb, fc);
-    // The depth one tolerance before zr, moved a few ulps later so that rounding only widens the span proved.
+    // The depth one tolerance before zr, moved a few ulps later so that rounding tends to widen the
+    // span proved; what rounding is left (ulps of the depth map's terms) is of the order of the
+    // 2^-40 slack longer_than_tolerance allows.
     double zcut = view_.perspective() ? view_.z_at_distance_on(len, view_.distance_on(len, zr) - tol_)
                                       : zr - tol_ / view_.distance_per_z(0, 0, zr);
     zcut += 4 * min_span(zcut);
@@ -573,6 +574,12 @@ class BarCaster {
     }
     zi = zr;
     return true;
+  }
+
+  /// Whether [za, zb] on the ray whose ray_length() is `len` is longer than the tolerance in distance
+  /// (with a relative slack of 2^-40 for the rounding of the two distances and of the step).
+  bool longer_than_tolerance(double len, double za, double zb) const {
+    return view_.distance_on(len, zb) - view_.distance_on(len, za) > tol_ * (1 + 0x1p-40);
   }
 
   /// The false-position point of [za, zb] with value(za) = fa < 0 <= fb = value(zb), kept inside.

@@ -45,6 +45,14 @@ openvdb::CoordBBox index_box(const glm::dmat4& m_to_index, const Box3& b) {
   return voxels_read(lo, hi);
 }
 
+/// The local axes of an expression leaf (bit 0: x, 1: y, 2: z) that change along M's depth: all
+/// three where W does (perspective), else those with a depth coefficient.
+unsigned axes_varying_with_depth(const glm::dmat4& m_to_local) {
+  const glm::dvec4& d = m_to_local[2];
+  if (d.w != 0) return 7;
+  return (d.x != 0 ? 1u : 0u) | (d.y != 0 ? 2u : 0u) | (d.z != 0 ? 4u : 0u);
+}
+
 /// A local coordinate over an M box: (row . m) / (w . m), with m = (x, y, z, 1) in the box.
 /// Affine views (w = 1) give the exact range of the linear form; projective ones divide by W's range.
 /// In centre-radius form with one a-posteriori rounding bound, not interval operations step by step:
@@ -287,8 +295,7 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out, bool deep
                        lz = local_axis(rz, box, inv_w, projective_);
         // Local axes that M's depth does not reach (a zero depth coefficient, no projective w) come out
         // of local_axis bit for bit as they did for the previous slab, so only the rest is redone.
-        const unsigned depth_varying = projective_ ? 7u : (g[2][0] != 0 ? 1u : 0u) | (g[2][1] != 0 ? 2u : 0u) |
-                                                              (g[2][2] != 0 ? 4u : 0u);
+        const unsigned depth_varying = projective_ ? 7u : axes_varying_with_depth(g);
         std::vector<uint32_t>& dependent = out.expr_depth_dependent[ins.a];
         if (deeper && depth_varying != 7) {
           r = leaf_range(expr::eval_interval_only(et, dependent, lx, ly, lz, out.expr_scratch[ins.a]));
@@ -383,8 +390,7 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
       const glm::dmat4& g = expr_[size_t(leaves_[ins.leaf].index)].m_to_local;
       PixelProgram::ExprRay& e = out.expr_ray_[s];
       e.base = g * glm::dvec4(x, y, 0, 1), e.dir = g[2];
-      unsigned varying = 7;
-      if (e.dir.w == 0) varying = (e.dir.x != 0 ? 1u : 0u) | (e.dir.y != 0 ? 2u : 0u) | (e.dir.z != 0 ? 4u : 0u);
+      const unsigned varying = axes_varying_with_depth(g);
       e.partial = varying != 7;
       if (e.partial) expr::dependent_on(*t.exprs[ins.a], varying, e.varying);
       e.iv_ready = e.v_ready = false;
