@@ -265,13 +265,13 @@ class BarCaster {
     if (!h.found) return;
     ++c.hit_pixels;
     Surface first = shade(x, y, h, tape, s);
+    if (fb_.a.empty()) return write(i, j, first, s);  // without colour, only the first surface matters
     glm::dvec3 colour = first.alpha * first.colour;
     double alpha = first.alpha;
     // Behind a translucent surface the ray goes on: every later change of side (where it leaves an
     // object, where it enters the next) is a surface too, composited front to back.
     bool leaving = true;
-    const int layers = fb_.a.empty() ? 1 : kMaxLayers;  // without colour, only the first surface matters
-    for (int layer = 1; layer < layers && alpha < kOpaque && h.z < 1; ++layer, leaving = !leaving) {
+    for (int layer = 1; layer < kMaxLayers && alpha < kOpaque && h.z < 1; ++layer, leaving = !leaving) {
       h = search(program(), tape, x, y, step_past(x, y, h.z), leaving, c, s);
       if (!h.found) break;
       Surface next = shade(x, y, h, tape, s);
@@ -446,33 +446,33 @@ class BarCaster {
       for (int k = 0; k < n; ++k) D[k] = tol_ / view_.distance_per_z(view_.pixel_x(x0 + k), y, R[k]);
     double root[kQuadricBlock];
     int state[kQuadricBlock];  // 1 hit, 0 certified miss, -1 uncertain
+    // Every pixel's certificate, evaluated in full without branching: four point values, two of
+    // them the maxima over spans (depth steps). Cheaper than branching on each (benchmark sphere,
+    // one thread: 16.3 -> 15.7 ms).
     for (int k = 0; k < n; ++k) {
-      const double b = B[k], kk = K[k], err = E[k];
-      auto value = [&](double z) {
-        ++c.point_evals;
-        return (a * z + b) * z + kk;
-      };
-      // Maximum of the concave quadratic over [lo, hi]: at the vertex if inside, else at an end
+      const double b = B[k], kk = K[k], err = E[k], r = R[k];
+      auto value = [&](double z) { return (a * z + b) * z + kk; };
+      // Maximum of the concave quadratic over [lo, hi]: its value at the vertex clamped to the span
       // (a vertex an ulp off changes that maximum by far less than err).
       const double vertex = -b * inv_2a;
-      auto max_over = [&](double lo, double hi) {
-        ++c.depth_steps;
-        double v = vertex <= lo ? value(lo) : vertex >= hi ? value(hi) : value(vertex);
-        return v + err;
-      };
-      state[k] = -1;
-      if (!(value(z0) + err < 0)) continue;  // inside at z0 or too close to tell
-      const double r = R[k];
-      if (DISC[k] < 0 || r < z0 || r > 1) {
-        if (max_over(z0, 1) < 0) state[k] = 0;
-        continue;
-      }
-      const double d = std::max(ortho ? d_ortho : D[k], min_span(r));
-      if (value(std::min(1.0, r + d)) < 0) continue;
-      if (r - d > z0 && !(max_over(z0, r - d) < 0)) continue;
+      auto max_over = [&](double lo, double hi) { return value(std::clamp(vertex, lo, hi)) + err; };
+      const double d = std::max(ortho ? d_ortho : D[k], min_span(r)), before = r - d;
+      const bool outside_at_z0 = value(z0) + err < 0;  // else inside at z0, or too close to tell
+      const bool no_root = DISC[k] < 0 || r < z0 || r > 1;
+      const bool miss = max_over(z0, 1) < 0;
+      // Inside one tolerance past the root, and outside all the way to one tolerance before it.
+      const bool entry = !(value(std::min(1.0, r + d)) < 0) && (!(before > z0) || max_over(z0, std::max(before, z0)) < 0);
+      state[k] = !outside_at_z0 ? -1 : no_root ? (miss ? 0 : -1) : (entry ? 1 : -1);
       root[k] = r;
-      state[k] = 1;
     }
+    c.point_evals += 4 * uint64_t(n), c.depth_steps += 2 * uint64_t(n);
+    // The hits' geometry (independent pixels, no branches between them), then each hit lit and
+    // written, and the uncertain pixels searched.
+    Surface sf[kQuadricBlock];
+    glm::dvec3 to_eye[kQuadricBlock];
+    const Instr& leaf = tape.code[0];
+    for (int k = 0; k < n; ++k)
+      if (state[k] == 1) to_eye[k] = hit_geometry(view_.pixel_x(x0 + k), y, root[k], tape, leaf, sf[k]);
     for (int k = 0; k < n; ++k) {
       const int i = x0 + k;
       if (state[k] < 0) {
@@ -481,9 +481,8 @@ class BarCaster {
       }
       if (state[k] == 0) continue;
       ++c.hit_pixels;
-      RayHit h{true, root[k], &tape.code[0]};
-      Surface sf = shade(view_.pixel_x(i), y, h, tape, s);
-      write(i, j, sf, sf.alpha * sf.colour, sf.alpha, s);
+      if (!depth_only_) light_hit(view_.pixel_x(i), y, to_eye[k], int(leaf.leaf), s, sf[k]);
+      write(i, j, sf[k], s);
     }
     return true;
   }
@@ -623,33 +622,57 @@ class BarCaster {
   /// evaluating the whole tape.
   Surface shade(double x, double y, const RayHit& h, const Tape& tape, ThreadScratch& s) const {
     Surface out;
+    const Instr* surface = h.surface;
+    if (!surface && tape.code.size() == 1 && tape.code[0].op != Op::Const) surface = &tape.code[0];
+    if (depth_only_ || surface) {
+      const glm::dvec3 to_eye = hit_geometry(x, y, h.z, tape, surface ? *surface : tape.code[0], out);
+      if (!depth_only_) light_hit(x, y, to_eye, int(surface->leaf), s, out);
+      return out;
+    }
     out.distance = view_.distance(x, y, h.z);
+    out.position = view_.to_world(x, y, h.z);
+    WorkScene::PointSample sample = ws_.sample_world(tape, out.position, s.samples);
+    const glm::dvec3 to_eye = eye_direction(out.position);
+    out.normal = normal_of(sample.gradient, to_eye);
+    light_hit(x, y, to_eye, sample.leaf >= 0 ? sample.leaf : 0, s, out);
+    return out;
+  }
+
+  /// The first half of shade() for a hit at depth z on a known leaf: the distance, position and
+  /// normal of `out` (every member when only depth is asked for); returns the direction to the eye.
+  glm::dvec3 hit_geometry(double x, double y, double z, const Tape& tape, const Instr& leaf, Surface& out) const {
+    out.distance = view_.distance(x, y, z);
     if (depth_only_) {  // nothing else is asked for
       out.colour = out.normal = out.position = glm::dvec3(0);
       out.alpha = 1, out.id = 0;
-      return out;
+      return glm::dvec3(0);
     }
-    out.position = view_.to_world(x, y, h.z);
-    const Instr* surface = h.surface;
-    if (!surface && tape.code.size() == 1 && tape.code[0].op != Op::Const) surface = &tape.code[0];
-    glm::dvec3 gradient;
-    int leaf;
-    if (surface) {
-      gradient = ws_.gradient_world(tape, *surface, out.position), leaf = int(surface->leaf);
-    } else {
-      WorkScene::PointSample sample = ws_.sample_world(tape, out.position, s.samples);
-      gradient = sample.gradient, leaf = sample.leaf >= 0 ? sample.leaf : 0;
-    }
+    out.position = view_.to_world(x, y, z);
+    const glm::dvec3 to_eye = eye_direction(out.position);
+    out.normal = normal_of(ws_.gradient_world(tape, leaf, out.position), to_eye);
+    return to_eye;
+  }
+
+  glm::dvec3 eye_direction(const glm::dvec3& p) const {
+    return view_.perspective() ? glm::normalize(view_.camera().position - p) : ortho_to_eye_;
+  }
+
+  /// The outward unit normal from the gradient of F (which points inside); facing the eye where the
+  /// gradient vanishes.
+  static glm::dvec3 normal_of(const glm::dvec3& gradient, const glm::dvec3& to_eye) {
+    const double gl = glm::length(gradient);
+    return gl > 0 ? gradient * (-1 / gl) : to_eye;
+  }
+
+  /// The second half of shade(): id, colour and alpha of `out` (position and normal set), lit as the
+  /// surface of `leaf`.
+  void light_hit(double x, double y, const glm::dvec3& to_eye, int leaf, ThreadScratch& s, Surface& out) const {
     const Leaf& l = ws_.leaf(leaf);
-    glm::dvec3 to_eye = view_.perspective() ? glm::normalize(view_.camera().position - out.position) : ortho_to_eye_;
-    double gl = glm::length(gradient);
-    out.normal = gl > 0 ? gradient * (-1 / gl) : to_eye;
     glm::dvec3 facing = glm::dot(out.normal, to_eye) < 0 ? -out.normal : out.normal;
     const Material& own = scene_.materials[size_t(l.material)];
     out.id = l.id;
     if (textures_ && textured_[size_t(l.material)]) light_textured(x, y, l, own, facing, to_eye, s, out);
     else light(own, facing, to_eye, s, out);
-    return out;
   }
 
   /// light() with the material's textures applied at the surface point first.
@@ -677,19 +700,34 @@ class BarCaster {
   }
 
   /// Writes a pixel: composited (premultiplied) colour and alpha, the AOVs of the first surface;
-  /// each only where it was asked for.
+  /// each only where it was asked for. Channels come in the groups of Aovs (FrameBuffer::resize), so
+  /// one test stands for each group.
   void write(int i, int j, const Surface& first, const glm::dvec3& colour, double alpha, ThreadScratch& s) {
     FrameTile& t = *s.tile;
-    using C = FrameTile::Channel;
     const int k = t.written(i, j);
-    auto set = [&](C ch, double v) {
-      if (t.has(ch)) t.channel(ch)[k] = float(v);
-    };
-    set(C::R, colour.r), set(C::G, colour.g), set(C::B, colour.b), set(C::A, alpha);
-    set(C::Z, first.distance);
-    set(C::NX, first.normal.x), set(C::NY, first.normal.y), set(C::NZ, first.normal.z);
-    set(C::PX, first.position.x), set(C::PY, first.position.y), set(C::PZ, first.position.z);
-    set(C::ID, first.id);
+    if (t.has(Channel::R)) write_colour(t, k, colour, alpha);
+    write_aovs(t, k, first);
+  }
+  /// write() of a lone surface: its own colour, premultiplied here, only when colour is asked for.
+  /// (Premultiplying in the caller read alpha back right after light() stored it, by a wider load
+  /// that store forwarding cannot serve: benchmark sphere, Z and N, one thread 15.9 -> 14.2 ms.)
+  void write(int i, int j, const Surface& only, ThreadScratch& s) {
+    FrameTile& t = *s.tile;
+    const int k = t.written(i, j);
+    if (t.has(Channel::R)) write_colour(t, k, only.alpha * only.colour, only.alpha);
+    write_aovs(t, k, only);
+  }
+  using Channel = FrameTile::Channel;
+  static void write_colour(FrameTile& t, int k, const glm::dvec3& colour, double alpha) {
+    t.channel(Channel::R)[k] = float(colour.r), t.channel(Channel::G)[k] = float(colour.g);
+    t.channel(Channel::B)[k] = float(colour.b), t.channel(Channel::A)[k] = float(alpha);
+  }
+  static void write_aovs(FrameTile& t, int k, const Surface& first) {
+    auto set = [&](Channel ch, double v) { t.channel(ch)[k] = float(v); };
+    if (t.has(Channel::Z)) set(Channel::Z, first.distance);
+    if (t.has(Channel::NX)) set(Channel::NX, first.normal.x), set(Channel::NY, first.normal.y), set(Channel::NZ, first.normal.z);
+    if (t.has(Channel::PX)) set(Channel::PX, first.position.x), set(Channel::PY, first.position.y), set(Channel::PZ, first.position.z);
+    if (t.has(Channel::ID)) set(Channel::ID, first.id);
     if (t.has_depth()) t.depth()[k] = first.distance;
   }
 
