@@ -51,6 +51,16 @@ target_link_libraries(barcast
 # -fno-math-errno: square roots compile to one instruction and vectorize (nothing here reads the
 # errno of a math function).
 target_compile_options(barcast PRIVATE -Wall -Wextra -fno-math-errno)
+# GCC's straight-line vectorizer (SLP, on in Release's -O3) packs an Interval returned in two
+# registers through two 8-byte stores and one 16-byte load, which store forwarding cannot serve: a
+# stall on every bound. Off for the library, on for the renderer, whose quadric rows it pays for.
+# Measured with it off everywhere but the renderer: tanglecube (Z and N, one thread) 32.7 -> 31.2 ms,
+# gyroid in a sphere (two threads) 383 -> 358 ms, benchmark level set 0.201 -> 0.191 s, sphere
+# unchanged (off in the renderer too: sphere 14.3 -> 21.7 ms).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(barcast PRIVATE -fno-tree-slp-vectorize)
+  set_source_files_properties(barcast/renderer.cpp PROPERTIES COMPILE_OPTIONS -ftree-slp-vectorize)
+endif()
 # Where image_output finds barcast's OCIO config when $OCIO is unset: installed, else the source tree.
 target_compile_definitions(barcast PRIVATE
   BARCAST_INSTALL_DATA_DIR="${CMAKE_INSTALL_FULL_DATADIR}/barcast"

@@ -260,7 +260,7 @@ class BarCaster {
       h.found = program().lone_grid_entry(z0, 1, tol_, h.z);
       h.surface = &tape.code[0];
     } else if (!(quadric_union(tape) && quadrics(x, y, z0, tape, c, h))) {
-      h = search(program(), tape, x, y, z0, false, c, s);
+      search(program(), tape, x, y, z0, false, c, s, h);
     }
     if (!h.found) return;
     ++c.hit_pixels;
@@ -272,7 +272,7 @@ class BarCaster {
     // object, where it enters the next) is a surface too, composited front to back.
     bool leaving = true;
     for (int layer = 1; layer < kMaxLayers && alpha < kOpaque && h.z < 1; ++layer, leaving = !leaving) {
-      h = search(program(), tape, x, y, step_past(x, y, h.z), leaving, c, s);
+      search(program(), tape, x, y, step_past(x, y, h.z), leaving, c, s, h);
       if (!h.found) break;
       Surface next = shade(x, y, h, tape, s);
       colour += (1 - alpha) * next.alpha * next.colour;
@@ -289,8 +289,10 @@ class BarCaster {
 
   /// The subdivision search along one ray from z0: the first point inside, or with `exit` the first
   /// point outside (the program negated).
-  RayHit search(PixelProgram& p, const Tape& tape, double x, double y, double z0, bool exit, Counters& c,
-                ThreadScratch& s) {
+  /// (Into `h`, not returned: the copy of a returned RayHit read it back wider than it was stored,
+  /// which store forwarding cannot serve.)
+  void search(PixelProgram& p, const Tape& tape, double x, double y, double z0, bool exit, Counters& c,
+              ThreadScratch& s, RayHit& h) {
     p.set_negated(exit);
     bool column_untested = true;  // as in front(): tested only once the first slabs are empty
     bool unreachable = false;     // the tolerance is finer than M's depth resolution here
@@ -306,14 +308,14 @@ class BarCaster {
     double step = tolerance_step(z);
     double maybe_end = z;  // as in front(): no doubling until the last maybe slab is proved empty
     int empty = 0;  // empty slabs so far: the first kEvenSteps are stepped evenly, as in front()
-    RayHit h;
+    h = RayHit{};
     for (int budget = kPixelStepBudget; z < 1; --budget) {
       if (budget == 0) {
         // The bounds cannot decide here (M's depth resolution is far coarser than the tolerance,
         // which makes every slab "maybe"): finish with a point march and say so.
         c.unreachable += 1;
         h.found = march(tape, z, x, y, exit, h.z, c, s);
-        return h;
+        return;
       }
       double zb = std::min(1.0, z + std::max(step, min_span(z)));
       Interval r = p.bound(z, zb);
@@ -355,7 +357,6 @@ class BarCaster {
       step = tolerance_step(z);
     }
     c.unreachable += unreachable;
-    return h;
   }
 
   static bool lone_grid(const Tape& t) { return t.code.size() == 1 && t.code[0].op == Op::Grid; }
