@@ -674,8 +674,13 @@ int main(int argc, char** argv) {
       jpeers.push_back(jq);
     }
     out["peers_quoted"] = jpeers;
-    std::printf("  targets: sphere %s, tanglecube %s\n", ms_of("sphere") <= 8 ? "met" : "NOT met",
-                ms_of("tanglecube") <= 10 ? "met" : "NOT met");
+    // The peers' figures are heightmaps with normals, so Z and N is the like-for-like time; the
+    // full shaded frame is judged against the same targets too.
+    auto verdict = [](double ms, double target) { return ms <= target ? "met" : "NOT met"; };
+    std::printf("  targets, Z and N (what the peers make): sphere %s, tanglecube %s\n",
+                verdict(ms_of("sphere", false, true), 8), verdict(ms_of("tanglecube", false, true), 10));
+    std::printf("  targets, all AOVs shaded: sphere %s, tanglecube %s\n", verdict(ms_of("sphere"), 8),
+                verdict(ms_of("tanglecube"), 10));
 
     // ---- tolerance sweep ----
     if (!no_sweep) {

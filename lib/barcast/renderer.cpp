@@ -60,6 +60,11 @@ constexpr int kQuadricBlock = 8;
 // 45 at 2) and the test itself is not (gyroid bar tests 1.09 -> 1.03 a pixel).
 constexpr int kExprUnprunedBlock = 2;
 constexpr int kGridBlock = 2;
+// And so do 2x2 bars over one polynomial leaf: their slab tests cost more than the longer pixel
+// searches they spare, above all in perspective, where the polynomial in M has mixed terms (Z and
+// N, one thread: tanglecube 31.3 -> 30.9 ms, perspective tanglecube 64.5 -> 58.4 ms; 4x4 bars: 39.6
+// and 67.7 ms). Not freeforms: a 2x2 bar's test prunes their perturbations (figure9 128 -> 195 ms).
+constexpr int kPolynomialBlock = 2;
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;
@@ -165,7 +170,8 @@ class BarCaster {
       Tape& pruned = size >= kParallelSize ? local : scratch.pool[depth];
       if (simplify(tape, scratch.ranges, pruned)) t = &pruned;
     }
-    if ((size <= kQuadricBlock && quadric_union(*t)) || (size <= kGridBlock && lone_grid(*t))) {
+    if ((size <= kQuadricBlock && quadric_union(*t)) || (size <= kGridBlock && lone_grid(*t)) ||
+        (size <= kPolynomialBlock && lone_polynomial(*t))) {
       // Pixels over quadrics solve their own rays exactly; below this size the slab tests that
       // would narrow their start cost more than they save.
       for (int j = y0; j < y1; ++j) {
@@ -360,6 +366,7 @@ class BarCaster {
   }
 
   static bool lone_grid(const Tape& t) { return t.code.size() == 1 && t.code[0].op == Op::Grid; }
+  static bool lone_polynomial(const Tape& t) { return t.code.size() == 1 && t.code[0].op == Op::Polynomial; }
 
   /// Whether a tape is one quadric, or a sign-only union of quadrics: then every ray's first hit is
   /// the nearest of its quadrics' first hits, each a quadratic solved in closed form.
