@@ -444,6 +444,37 @@ TEST(RenderExpr, ThinFeaturesAreNeverMissed) {
   }
 }
 
+TEST(RenderExpr, ThinLayerJustBeforeASurfaceIsNotSteppedOver) {
+  // A tilted layer 0.4 tolerances thick along the ray, then a gap of 2 tolerances, then a thick
+  // slab. Pixel searches first probe with point values a tolerance apart and more (see
+  // probe_entry()), which step over the layer on most rays and land in the slab behind it; the one
+  // bound that must then certify the span before the probe finds the layer, so every pixel's Z is
+  // the layer's front within the tolerance (without that certificate, most are the slab's).
+  const double along = 1 / 0.8;  // distance along the ray per unit of u = 0.6 x + 0.8 z
+  const double h = 0.2 * kTol / along, gap = 2 * kTol / along, c2 = -h - gap - 0.2;
+  char formula[200];
+  std::snprintf(formula, sizeof formula, "max(%.17g - abs(0.6*x + 0.8*z), 0.2 - abs(0.6*x + 0.8*z - (%.17g)))", h, c2);
+  Rendered r = render(scene(ortho(), 128, 128, json::array({{{"type", "expression"}, {"formula", formula}}})));
+  barcast::View view = r.view();
+  int missed = 0, z_bad = 0;
+  double max_err = 0;
+  for (int j = 0; j < 128; ++j)
+    for (int i = 0; i < 128; ++i) {
+      size_t k = r.fb.index(i, j);
+      if (!r.hit(k)) {
+        ++missed;
+        continue;
+      }
+      const double z = (h - 0.6 * view.pixel_x(i)) / 0.8;  // the layer's front, from z = +1 down
+      const double err = std::fabs(r.fb.depth[k] - (1 - z));
+      max_err = std::max(max_err, err);
+      z_bad += err > kTol;
+    }
+  std::printf("thin layer before a slab: %d missed, %d beyond tolerance, max Z error %.3g\n", missed, z_bad, max_err);
+  EXPECT_EQ(missed, 0);
+  EXPECT_EQ(z_bad, 0);
+}
+
 // --------------------------------------------------------------------------- NaN and domains ---
 
 TEST(RenderExpr, DomainErrorsGiveNoNaNAndTheRightPixels) {
@@ -614,7 +645,9 @@ TEST(RenderExpr, GyroidSearchWorkStaysBounded) {
   // Work counters, not time: deterministic for any thread count, and what the galloping searches
   // decide. At 256x256 (tolerance 2/1024, finer than a pixel) the searches measured 1.65 bar tests
   // and 4.21 depth steps a pixel; before they resumed galloping past a refined slab and stepped
-  // evenly over their first empty slabs, 2.06 and 5.94.
+  // evenly over their first empty slabs, 2.06 and 5.94. Since pixels probe with point values before
+  // they bound (a point value of the gyroid costs a fifth of a bound), 2.45 depth steps and 3.17
+  // point values a pixel (1.15 before probing).
   json doc = gyroid_doc();
   doc["image"] = {{"width", 256}, {"height", 256}};
   Rendered a = render(doc, 1), b = render(doc, 2);
@@ -623,8 +656,8 @@ TEST(RenderExpr, GyroidSearchWorkStaysBounded) {
   EXPECT_EQ(a.stats.point_evals, b.stats.point_evals);
   const double px = double(a.stats.pixels);
   EXPECT_LT(double(a.stats.bar_tests) / px, 1.8);
-  EXPECT_LT(double(a.stats.depth_steps) / px, 4.6);
-  EXPECT_LT(double(a.stats.point_evals) / px, 1.3);
+  EXPECT_LT(double(a.stats.depth_steps) / px, 2.8);
+  EXPECT_LT(double(a.stats.point_evals) / px, 3.5);
 }
 
 // ------------------------------------------------------------------------------- tape pruning ---

@@ -68,6 +68,8 @@ constexpr int kPolynomialBlock = 2;
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;
+// Point values a pixel's search takes a tolerance apart before it bounds anything (probe_entry()).
+constexpr int kProbes = 4;
 // Depth steps one pixel may take before its bounds are judged useless (see pixel()).
 constexpr int kPixelStepBudget = 4096;
 
@@ -266,7 +268,7 @@ class BarCaster {
       h.found = program().lone_grid_entry(z0, 1, tol_, h.z);
       h.surface = &tape.code[0];
     } else if (!(quadric_union(tape) && quadrics(x, y, z0, tape, c, h))) {
-      search(program(), tape, x, y, z0, false, c, s, h);
+      search(program(), tape, x, y, z0, false, c, s, h, /*probe=*/!samples_data(tape));
     }
     if (!h.found) return;
     ++c.hit_pixels;
@@ -297,8 +299,9 @@ class BarCaster {
   /// point outside (the program negated).
   /// (Into `h`, not returned: the copy of a returned RayHit read it back wider than it was stored,
   /// which store forwarding cannot serve.)
+  /// With `probe`, point values a tolerance apart from z0 may find the entry first (probe_entry()).
   void search(PixelProgram& p, const Tape& tape, double x, double y, double z0, bool exit, Counters& c,
-              ThreadScratch& s, RayHit& h) {
+              ThreadScratch& s, RayHit& h, bool probe = false) {
     p.set_negated(exit);
     bool column_untested = true;  // as in front(): tested only once the first slabs are empty
     bool unreachable = false;     // the tolerance is finer than M's depth resolution here
@@ -315,6 +318,7 @@ class BarCaster {
     double maybe_end = z;  // as in front(): no doubling until the last maybe slab is proved empty
     int empty = 0;  // empty slabs so far: the first kEvenSteps are stepped evenly, as in front()
     h = RayHit{};
+    if (probe && probe_entry(p, z0, len, tolerance_step, h, c)) return;
     for (int budget = kPixelStepBudget; z < 1; --budget) {
       if (budget == 0) {
         // The bounds cannot decide here (M's depth resolution is far coarser than the tolerance,
@@ -363,6 +367,54 @@ class BarCaster {
       step = tolerance_step(z);
     }
     c.unreachable += unreachable;
+  }
+
+  /// The parent bar's front is usually within a few tolerances of the surface, so point values
+  /// from z0 (a tolerance step apart, then two, four, ...: kProbes of them) often meet the inside at
+  /// once, for a point value's cost instead of a bound's; point values then halve the bracket down
+  /// to the tolerance. One bound of the span before it certifies that nothing nearer is inside: the
+  /// search's own invariant (everything before a slab no longer than the tolerance proved outside,
+  /// the slab's far end inside), so the entry is refined as the search would refine it. False, with
+  /// nothing found, when no probe is inside, z0 itself is not outside, or the certificate fails:
+  /// the search then starts at z0 as without probing.
+  template <class Step>
+  bool probe_entry(const PixelProgram& p, double z0, double len, const Step& tolerance_step, RayHit& h,
+                   Counters& c) const {
+    auto value = [&](double z) {
+      ++c.point_evals;
+      return p.value(z);
+    };
+    double za = z0, fa = value(z0), zb = z0, fb = fa;
+    if (!(fa < 0)) return false;
+    for (int k = 0, stride = 1; k < kProbes && za < 1; ++k, stride *= k > 1 ? 2 : 1) {
+      zb = std::min(1.0, za + stride * std::max(tolerance_step(za), min_span(za)));
+      if (!(zb > za)) return false;
+      fb = value(zb);
+      if (fb >= 0) break;
+      za = zb, fa = fb;
+    }
+    if (!(fb >= 0)) return false;
+    while (longer_than_tolerance(len, za, zb)) {
+      const double zm = 0.5 * (za + zb);
+      if (!(zm > za && zm < zb)) return false;  // M cannot resolve the tolerance here: the search decides
+      const double fm = value(zm);
+      (fm >= 0 ? zb : za) = zm, (fm >= 0 ? fb : fa) = fm;
+    }
+    if (za > z0) {
+      ++c.depth_steps;
+      if (!p.bound(z0, za).negative()) return false;
+    }
+    h.found = true, h.z = false_position(za, zb, fa, fb);
+    return true;
+  }
+
+  /// Whether a tape reads a grid or a height grid: no probing there, where the trees and pyramids
+  /// answer bounds cheaply (terrain.json: probing cut depth steps from 6.85 to 6.40 a pixel but
+  /// raised point values from 1.03 to 2.36, for no time measurably saved).
+  static bool samples_data(const Tape& t) {
+    for (const Instr& i : t.code)
+      if (i.op == Op::Grid || i.op == Op::Height) return true;
+    return false;
   }
 
   static bool lone_grid(const Tape& t) { return t.code.size() == 1 && t.code[0].op == Op::Grid; }
