@@ -410,6 +410,30 @@ TEST(RenderExpr, GyroidMatchesDenseReference) {
 
 // ------------------------------------------------------------------------------ thin features ---
 
+/// Missed pixels and Z errors of an orthographic render (ortho(), 128x128) whose first surface is the
+/// tilted plane 0.6 x + 0.8 z = u_front, entered from z = +1 downwards.
+struct TiltedFront {
+  int missed = 0, z_bad = 0;
+  double max_err = 0;
+};
+TiltedFront tilted_front_errors(const Rendered& r, double u_front, double tol) {
+  barcast::View view = r.view();
+  TiltedFront t;
+  for (int j = 0; j < 128; ++j)
+    for (int i = 0; i < 128; ++i) {
+      size_t k = r.fb.index(i, j);
+      if (!r.hit(k)) {
+        ++t.missed;
+        continue;
+      }
+      const double z = (u_front - 0.6 * view.pixel_x(i)) / 0.8;
+      const double err = std::fabs(r.fb.depth[k] - (1 - z));
+      t.max_err = std::max(t.max_err, err);
+      t.z_bad += err > tol;
+    }
+  return t;
+}
+
 TEST(RenderExpr, ThinFeaturesAreNeverMissed) {
   // Tilted slabs (normal (0.6, 0, 0.8)) crossing every ray of the view: 0.025 thick along the ray for
   // the first, 0.0025 for the second. A point march at the tolerance (0.1 in the first case) steps
@@ -422,25 +446,10 @@ TEST(RenderExpr, ThinFeaturesAreNeverMissed) {
   for (const Case& cs : {Case{"0.01 - abs(0.6*x + 0.8*z)", 0.01, 0.1}, Case{"0.01 - abs(0.6*x + 0.8*z)", 0.01, kTol},
                          Case{"0.001 - abs(0.6*x + 0.8*z)", 0.001, kTol}, Case{"0.001 - abs(0.6*x + 0.8*z)", 0.001, 0.05}}) {
     Rendered r = render(scene(ortho(), 128, 128, json::array({{{"type", "expression"}, {"formula", cs.formula}}}), cs.tol));
-    barcast::View view = r.view();
-    int missed = 0, z_bad = 0;
-    double max_err = 0;
-    for (int j = 0; j < 128; ++j)
-      for (int i = 0; i < 128; ++i) {
-        size_t k = r.fb.index(i, j);
-        if (!r.hit(k)) {
-          ++missed;
-          continue;
-        }
-        // Entry from z = +1 downwards where 0.6 x + 0.8 z falls to +half.
-        double z = (cs.half - 0.6 * view.pixel_x(i)) / 0.8;
-        double err = std::fabs(r.fb.depth[k] - (1 - z));
-        max_err = std::max(max_err, err);
-        z_bad += err > cs.tol;
-      }
-    std::printf("%s at tolerance %g: %d of %d pixels missed, max Z error %.3g\n", cs.formula, cs.tol, missed, 128 * 128, max_err);
-    EXPECT_EQ(missed, 0) << cs.formula << " tol " << cs.tol;
-    EXPECT_EQ(z_bad, 0) << cs.formula << " tol " << cs.tol;
+    const TiltedFront t = tilted_front_errors(r, cs.half, cs.tol);
+    std::printf("%s at tolerance %g: %d of %d pixels missed, max Z error %.3g\n", cs.formula, cs.tol, t.missed, 128 * 128, t.max_err);
+    EXPECT_EQ(t.missed, 0) << cs.formula << " tol " << cs.tol;
+    EXPECT_EQ(t.z_bad, 0) << cs.formula << " tol " << cs.tol;
   }
 }
 
@@ -449,30 +458,16 @@ TEST(RenderExpr, ThinLayerJustBeforeASurfaceIsNotSteppedOver) {
   // slab. Pixel searches first probe with point values a tolerance apart and more (see
   // probe_entry()), which step over the layer on most rays and land in the slab behind it; the one
   // bound that must then certify the span before the probe finds the layer, so every pixel's Z is
-  // the layer's front within the tolerance (without that certificate, most are the slab's).
+  // the layer's front within the tolerance (without that certificate, half of them are the slab's).
   const double along = 1 / 0.8;  // distance along the ray per unit of u = 0.6 x + 0.8 z
   const double h = 0.2 * kTol / along, gap = 2 * kTol / along, c2 = -h - gap - 0.2;
   char formula[200];
   std::snprintf(formula, sizeof formula, "max(%.17g - abs(0.6*x + 0.8*z), 0.2 - abs(0.6*x + 0.8*z - (%.17g)))", h, c2);
   Rendered r = render(scene(ortho(), 128, 128, json::array({{{"type", "expression"}, {"formula", formula}}})));
-  barcast::View view = r.view();
-  int missed = 0, z_bad = 0;
-  double max_err = 0;
-  for (int j = 0; j < 128; ++j)
-    for (int i = 0; i < 128; ++i) {
-      size_t k = r.fb.index(i, j);
-      if (!r.hit(k)) {
-        ++missed;
-        continue;
-      }
-      const double z = (h - 0.6 * view.pixel_x(i)) / 0.8;  // the layer's front, from z = +1 down
-      const double err = std::fabs(r.fb.depth[k] - (1 - z));
-      max_err = std::max(max_err, err);
-      z_bad += err > kTol;
-    }
-  std::printf("thin layer before a slab: %d missed, %d beyond tolerance, max Z error %.3g\n", missed, z_bad, max_err);
-  EXPECT_EQ(missed, 0);
-  EXPECT_EQ(z_bad, 0);
+  const TiltedFront t = tilted_front_errors(r, h, kTol);
+  std::printf("thin layer before a slab: %d missed, %d beyond tolerance, max Z error %.3g\n", t.missed, t.z_bad, t.max_err);
+  EXPECT_EQ(t.missed, 0);
+  EXPECT_EQ(t.z_bad, 0);
 }
 
 // --------------------------------------------------------------------------- NaN and domains ---
