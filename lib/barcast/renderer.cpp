@@ -318,7 +318,7 @@ class BarCaster {
     double maybe_end = z;  // as in front(): no doubling until the last maybe slab is proved empty
     int empty = 0;  // empty slabs so far: the first kEvenSteps are stepped evenly, as in front()
     h = RayHit{};
-    if (probe && probe_entry(p, z0, len, tolerance_step, h, c)) return;
+    if (probe && probe_entry(p, z0, len, step, h, c)) return;
     for (int budget = kPixelStepBudget; z < 1; --budget) {
       if (budget == 0) {
         // The bounds cannot decide here (M's depth resolution is far coarser than the tolerance,
@@ -370,16 +370,15 @@ class BarCaster {
   }
 
   /// The parent bar's front is usually within a few tolerances of the surface, so point values
-  /// from z0 (a tolerance step apart, then two, four, ...: kProbes of them) often meet the inside at
-  /// once, for a point value's cost instead of a bound's; point values then halve the bracket down
-  /// to the tolerance. One bound of the span before it certifies that nothing nearer is inside: the
+  /// from z0 (`step` apart, the tolerance step at z0, then two and four steps: kProbes of them; in
+  /// perspective a step further on is a little longer than the tolerance there) often meet the
+  /// inside at once, for a point value's cost instead of a bound's; point values then halve the
+  /// bracket down to the tolerance. One bound of the span before it certifies that nothing nearer is inside: the
   /// search's own invariant (everything before a slab no longer than the tolerance proved outside,
   /// the slab's far end inside), so the entry is refined as the search would refine it. False, with
   /// nothing found, when no probe is inside, z0 itself is not outside, or the certificate fails:
   /// the search then starts at z0 as without probing.
-  template <class Step>
-  bool probe_entry(const PixelProgram& p, double z0, double len, const Step& tolerance_step, RayHit& h,
-                   Counters& c) const {
+  bool probe_entry(const PixelProgram& p, double z0, double len, double step, RayHit& h, Counters& c) const {
     auto value = [&](double z) {
       ++c.point_evals;
       return p.value(z);
@@ -387,7 +386,7 @@ class BarCaster {
     double za = z0, fa = value(z0), zb = z0, fb = fa;
     if (!(fa < 0)) return false;
     for (int k = 0, stride = 1; k < kProbes && za < 1; ++k, stride *= k > 1 ? 2 : 1) {
-      zb = std::min(1.0, za + stride * std::max(tolerance_step(za), min_span(za)));
+      zb = std::min(1.0, za + stride * std::max(step, min_span(za)));
       if (!(zb > za)) return false;
       fb = value(zb);
       if (fb >= 0) break;
