@@ -78,6 +78,11 @@ void Polynomial::prepare() {
     int v = t.j > 0 ? 1 : t.k > 0 ? 2 : 0;
     if (axes <= 1) axis_[v].c[e[v]] += c_[t.index];
   }
+  for (int v = 0; v < 3; ++v) {
+    axis_slope_[v].degree = std::max(0, degree_ - 1);
+    axis_slope_[v].c[0] = 0;
+    for (int e = 1; e <= degree_; ++e) axis_slope_[v].c[e - 1] = e * axis_[v].c[e];
+  }
   for (int v = 0; v < 3; ++v) linear_[v] = square_[v] = -1;
   for (int k = 0; k <= degree_; ++k)
     for (int j = 0; j + k <= degree_; ++j)
@@ -106,7 +111,7 @@ double Polynomial::eval(const glm::dvec3& x) const {
 }
 
 glm::dvec3 Polynomial::gradient(const glm::dvec3& x) const {
-  if (separable_) return {axis_[0].derivative(x.x), axis_[1].derivative(x.y), axis_[2].derivative(x.z)};
+  if (separable_) return {axis_slope_[0].eval(x.x), axis_slope_[1].eval(x.y), axis_slope_[2].eval(x.z)};
   double px[kMaxDegree + 1], py[kMaxDegree + 1], pz[kMaxDegree + 1];
   px[0] = py[0] = pz[0] = 1;
   for (int e = 1; e <= degree_; ++e) px[e] = px[e - 1] * x.x, py[e] = py[e - 1] * x.y, pz[e] = pz[e - 1] * x.z;

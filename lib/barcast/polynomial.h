@@ -74,6 +74,7 @@ class Polynomial {
   bool separable_ = false;
   uint64_t serial_ = 0;
   Poly1 axis_[3];
+  Poly1 axis_slope_[3];  ///< their derivatives (the gradient of a separable polynomial: every shaded hit)
 };
 
 }  // namespace barcast
