@@ -23,10 +23,13 @@ struct Poly1 {
     for (int i = degree - 1; i >= 0; --i) v = v * t + c[i];
     return v;
   }
-  double derivative(double t) const {
-    double v = 0;
-    for (int i = degree; i >= 1; --i) v = v * t + i * c[i];
-    return v;
+  /// The derivative polynomial (degree 0 and zero for a constant).
+  Poly1 derivative() const {
+    Poly1 d;
+    d.degree = degree > 0 ? degree - 1 : 0;
+    d.c[0] = 0;
+    for (int i = 1; i <= degree; ++i) d.c[i - 1] = i * c[i];
+    return d;
   }
   /// Conservative range over [a, b]: Taylor form at the centre, with the linear and quadratic terms
   /// bounded together exactly (they dominate on short spans), the higher terms term by term, and the

@@ -78,11 +78,7 @@ void Polynomial::prepare() {
     int v = t.j > 0 ? 1 : t.k > 0 ? 2 : 0;
     if (axes <= 1) axis_[v].c[e[v]] += c_[t.index];
   }
-  for (int v = 0; v < 3; ++v) {
-    axis_slope_[v].degree = std::max(0, degree_ - 1);
-    axis_slope_[v].c[0] = 0;
-    for (int e = 1; e <= degree_; ++e) axis_slope_[v].c[e - 1] = e * axis_[v].c[e];
-  }
+  for (int v = 0; v < 3; ++v) axis_slope_[v] = axis_[v].derivative();
   for (int v = 0; v < 3; ++v) linear_[v] = square_[v] = -1;
   for (int k = 0; k <= degree_; ++k)
     for (int j = 0; j + k <= degree_; ++j)

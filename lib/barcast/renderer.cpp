@@ -68,7 +68,8 @@ constexpr int kPolynomialBlock = 2;
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;
-// Point values a pixel's search takes a tolerance apart before it bounds anything (probe_entry()).
+// Point values a pixel's search takes, one, two, four and eight tolerance steps on, before it
+// bounds anything (probe_entry()).
 constexpr int kProbes = 4;
 // Depth steps one pixel may take before its bounds are judged useless (see pixel()).
 constexpr int kPixelStepBudget = 4096;
@@ -369,15 +370,15 @@ class BarCaster {
     c.unreachable += unreachable;
   }
 
-  /// The parent bar's front is usually within a few tolerances of the surface, so point values
-  /// from z0 (`step` apart, the tolerance step at z0, then two and four steps: kProbes of them; in
-  /// perspective a step further on is a little longer than the tolerance there) often meet the
-  /// inside at once, for a point value's cost instead of a bound's; point values then halve the
-  /// bracket down to the tolerance. One bound of the span before it certifies that nothing nearer is inside: the
-  /// search's own invariant (everything before a slab no longer than the tolerance proved outside,
-  /// the slab's far end inside), so the entry is refined as the search would refine it. False, with
-  /// nothing found, when no probe is inside, z0 itself is not outside, or the certificate fails:
-  /// the search then starts at z0 as without probing.
+  /// The parent bar's front is usually within a few tolerances of the surface, so point values at
+  /// z0 + s, 2s, 4s and 8s (s = `step`, the tolerance step at z0; in perspective a step further on
+  /// is a little longer than the tolerance there) often meet the inside at once, for a point
+  /// value's cost instead of a bound's; point values then halve the bracket down to the tolerance.
+  /// One bound of the span before it certifies that nothing nearer is inside: the search's own
+  /// invariant (everything before a slab no longer than the tolerance proved outside, the slab's
+  /// far end inside), so the entry is refined as the search would refine it. False, with nothing
+  /// found, when no probe is inside, z0 itself is not outside, or the certificate fails: the search
+  /// then starts at z0 as without probing.
   bool probe_entry(const PixelProgram& p, double z0, double len, double step, RayHit& h, Counters& c) const {
     auto value = [&](double z) {
       ++c.point_evals;
@@ -385,12 +386,15 @@ class BarCaster {
     };
     double za = z0, fa = value(z0), zb = z0, fb = fa;
     if (!(fa < 0)) return false;
-    for (int k = 0, stride = 1; k < kProbes && za < 1; ++k, stride *= k > 1 ? 2 : 1) {
-      zb = std::min(1.0, za + stride * std::max(step, min_span(za)));
+    // Spaced as the search's own first slabs (two even steps, then doubling), so a probe's bracket
+    // is one of them.
+    for (int k = 0; k < kProbes && za < 1; ++k) {
+      zb = std::min(1.0, za + std::max(step, min_span(za)));
       if (!(zb > za)) return false;
       fb = value(zb);
       if (fb >= 0) break;
       za = zb, fa = fb;
+      if (k > 0) step *= 2;
     }
     if (!(fb >= 0)) return false;
     while (longer_than_tolerance(len, za, zb)) {
