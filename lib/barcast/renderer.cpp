@@ -65,6 +65,8 @@ constexpr int kGridBlock = 2;
 // N, one thread: tanglecube 31.3 -> 30.9 ms, perspective tanglecube 64.5 -> 58.4 ms; 4x4 bars: 39.6
 // and 67.7 ms). Not freeforms: a 2x2 bar's test prunes their perturbations (figure9 128 -> 195 ms).
 constexpr int kPolynomialBlock = 2;
+// The most hits hit_geometries() takes at once.
+constexpr int kMaxBatch = std::max(kQuadricBlock, kPolynomialBlock * kPolynomialBlock);
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;
@@ -177,6 +179,7 @@ class BarCaster {
         (size <= kPolynomialBlock && lone_polynomial(*t))) {
       // Pixels over quadrics solve their own rays exactly; below this size the slab tests that
       // would narrow their start cost more than they save.
+      if (lone_polynomial(*t) && lone_polynomial_block(x0, x1, y0, y1, z0, *t, c, scratch)) return;
       for (int j = y0; j < y1; ++j) {
         if (t->code.size() == 1 && t->code[0].op == Op::Quadric && lone_concave_row(x0, x1, j, z0, *t, c, scratch)) continue;
         for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch);
@@ -550,6 +553,91 @@ class BarCaster {
     return true;
   }
 
+  /// The pixels of a bar over one opaque polynomial leaf (at most kPolynomialBlock wide), together:
+  /// pixel()'s probing search (probe_entry()) with every pixel's five point values (z0 and its four
+  /// probes) evaluated first, without branches, so the processor overlaps their Horner chains; then
+  /// each pixel's bracket halved to the tolerance and certified by one bound, as probe_entry()
+  /// would; then the hits' geometry. Pixels the probes leave undecided go to pixel(), which
+  /// searches them from z0 as before. False when the bar is not of this kind.
+  bool lone_polynomial_block(int x0, int x1, int y0, int y1, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
+    constexpr int kN = kPolynomialBlock * kPolynomialBlock;
+    const Instr& leaf = tape.code[0];
+    if (leaf.value || x1 - x0 > kPolynomialBlock || y1 - y0 > kPolynomialBlock) return false;
+    if (scene_.materials[size_t(ws_.leaf(int(leaf.leaf)).material)].may_be_translucent()) return false;
+    const Polynomial& poly = ws_.polynomial_in_m(leaf);
+    const int w = x1 - x0, n = w * (y1 - y0);
+    const bool persp = view_.perspective();
+    const double ortho_step = tol_ / view_.distance_per_z(0, 0, z0);
+    Poly1 P[kN];
+    double X[kN], Y[kN], len[kN], Z[kN][kProbes + 1], F[kN][kProbes + 1];
+    for (int k = 0; k < n; ++k) {
+      X[k] = view_.pixel_x(x0 + k % w), Y[k] = view_.pixel_y(y0 + k / w);
+      poly.along_z(X[k], Y[k], P[k]);
+      len[k] = persp ? view_.ray_length(X[k], Y[k]) : 1;
+      // The probes' depths, spaced as in probe_entry() (two even steps, then doubling).
+      double step = persp ? view_.z_at_distance_on(len[k], view_.distance_on(len[k], z0) + tol_) - z0 : ortho_step;
+      Z[k][0] = z0;
+      for (int j = 1; j <= kProbes; ++j) {
+        Z[k][j] = std::min(1.0, Z[k][j - 1] + std::max(step, min_span(Z[k][j - 1])));
+        if (j > 1) step *= 2;
+      }
+    }
+    for (int k = 0; k < n; ++k) {
+      const Poly1& p = P[k];
+      double v[kProbes + 1];
+      for (int j = 0; j <= kProbes; ++j) v[j] = p.c[p.degree];
+      for (int e = p.degree - 1; e >= 0; --e)
+        for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * Z[k][j] + p.c[e];
+      for (int j = 0; j <= kProbes; ++j) F[k][j] = v[j];
+    }
+    c.point_evals += uint64_t(n) * (kProbes + 1);
+    double root[kN];
+    bool hit[kN];
+    for (int k = 0; k < n; ++k) {
+      hit[k] = false;
+      if (!(F[k][0] < 0)) continue;
+      int j = 1;
+      while (j <= kProbes && !(F[k][j] >= 0 && Z[k][j] > Z[k][j - 1])) ++j;
+      if (j > kProbes) continue;
+      double za = Z[k][j - 1], zb = Z[k][j], fa = F[k][j - 1], fb = F[k][j];
+      bool resolved = true;
+      while (longer_than_tolerance(len[k], za, zb)) {
+        const double zm = 0.5 * (za + zb);
+        if (!(zm > za && zm < zb)) {
+          resolved = false;  // M cannot resolve the tolerance here: the search decides
+          break;
+        }
+        const double fm = P[k].eval(zm);
+        ++c.point_evals;
+        (fm >= 0 ? zb : za) = zm, (fm >= 0 ? fb : fa) = fm;
+      }
+      if (!resolved) continue;
+      if (za > z0) {
+        ++c.depth_steps;
+        if (!P[k].bound(z0, za).negative()) continue;
+      }
+      hit[k] = true, root[k] = false_position(za, zb, fa, fb);
+    }
+    Surface sf[kN];
+    glm::dvec3 to_eye[kN];
+    int at[kN], hits = 0;
+    for (int k = 0; k < n; ++k)
+      if (hit[k]) at[hits] = k, X[hits] = X[k], Y[hits] = Y[k], root[hits] = root[k], ++hits;
+    hit_geometries(X, Y, root, hits, tape, leaf, sf, to_eye);
+    for (int k = 0, h = 0; k < n; ++k) {
+      const int i = x0 + k % w, j = y0 + k / w;
+      if (h == hits || at[h] != k) {
+        pixel(i, j, z0, tape, c, s);
+        continue;
+      }
+      ++c.hit_pixels;
+      if (!depth_only_) light_hit(view_.pixel_x(i), view_.pixel_y(j), to_eye[h], int(leaf.leaf), s, sf[h]);
+      write(i, j, sf[h], s);
+      ++h;
+    }
+    return true;
+  }
+
   /// The ray's entry into a quadric union (see quadric_union) in `h`; false leaves it to the
   /// subdivision.
   bool quadrics(double x, double y, double z0, const Tape& tape, Counters& c, RayHit& h) const {
@@ -714,6 +802,26 @@ class BarCaster {
     const glm::dvec3 to_eye = eye_direction(out.position);
     out.normal = normal_of(ws_.gradient_world(tape, leaf, out.position), to_eye);
     return to_eye;
+  }
+
+  /// hit_geometry() of n hits on one leaf (rays (x[k], y[k]) at depths z[k]), stage by stage over
+  /// all of them: positions, gradients, normals. Independent hits side by side let the square roots
+  /// and divisions overlap, and a gradient is not read back while its parts are still being stored
+  /// (hit by hit, those two waits were a fifth of the tanglecube's render).
+  void hit_geometries(const double* x, const double* y, const double* z, int n, const Tape& tape, const Instr& leaf,
+                      Surface* out, glm::dvec3* to_eye) const {
+    if (depth_only_) {
+      for (int k = 0; k < n; ++k) to_eye[k] = hit_geometry(x[k], y[k], z[k], tape, leaf, out[k]);
+      return;
+    }
+    glm::dvec3 position[kMaxBatch], gradient[kMaxBatch];
+    for (int k = 0; k < n; ++k) {
+      out[k].distance = view_.distance(x[k], y[k], z[k]);
+      position[k] = out[k].position = view_.to_world(x[k], y[k], z[k]);
+      to_eye[k] = eye_direction(position[k]);
+    }
+    ws_.gradients_world(tape, leaf, position, gradient, n);
+    for (int k = 0; k < n; ++k) out[k].normal = normal_of(gradient[k], to_eye[k]);
   }
 
   glm::dvec3 eye_direction(const glm::dvec3& p) const {

@@ -555,6 +555,10 @@ glm::dvec3 WorkScene::gradient_world_other(const Tape& t, const Instr& ins, cons
   return l.gradient_to_world * g;
 }
 
+void WorkScene::gradients_world(const Tape& t, const Instr& leaf, const glm::dvec3* p, glm::dvec3* g, int n) const {
+  for (int k = 0; k < n; ++k) g[k] = gradient_world(t, leaf, p[k]);
+}
+
 WorkScene::PointSample WorkScene::sample_world(const Tape& t, const glm::dvec3& p,
                                                std::vector<PointSample>& v) const {
   if (t.code.size() == 1 && t.code[0].op != Op::Const) return sample_leaf(t, t.code[0], p);

@@ -105,6 +105,8 @@ class WorkScene {
   const Leaf& leaf(int i) const { return leaves_[i]; }
   /// A quadric leaf as mapped into M (raw: the local quadric times W^2).
   const Quadric& quadric_in_m(const Instr& leaf) const { return quadric_m_[leaves_[leaf.leaf].index]; }
+  /// A polynomial leaf as mapped into M.
+  const Polynomial& polynomial_in_m(const Instr& leaf) const { return poly_m_[leaves_[leaf.leaf].index]; }
   size_t leaf_count() const { return leaves_.size(); }
   size_t grid_count() const { return grid_.size(); }
 
@@ -134,6 +136,9 @@ class WorkScene {
     if (leaf.op == Op::Quadric) return quadric_world_[leaves_[leaf.leaf].index].gradient(p);
     return gradient_world_other(t, leaf, p);
   }
+  /// gradient_world() at n points, into g: for callers that go on to normalise many at once (a
+  /// gradient returned through the stack and read back at once waits on the store of its parts).
+  void gradients_world(const Tape& t, const Instr& leaf, const glm::dvec3* p, glm::dvec3* g, int n) const;
 
  private:
   glm::dvec3 gradient_world_other(const Tape& t, const Instr& leaf, const glm::dvec3& p) const;
