@@ -44,6 +44,10 @@ void Polynomial::prepare() {
           pattern[id] = 1;
         }
       }
+  // nonzero_ is in order of k already (the loops above): mark where each exponent of z starts.
+  by_z_.assign(size_t(degree_) + 2, uint32_t(nonzero_.size()));
+  for (size_t n = nonzero_.size(); n-- > 0;) by_z_[nonzero_[n].k] = uint32_t(n);
+  for (int k = degree_; k >= 0; --k) by_z_[k] = std::min(by_z_[k], by_z_[k + 1]);
   // Shifting variable v mixes the coefficients along each line of exponents of v; a line needs it only
   // if it holds a term with a positive exponent of v, and then fills every lower exponent.
   const int stride[3] = {1, n_, n_ * n_};
@@ -254,7 +258,8 @@ Interval Polynomial::bound(const Box3& box) const {
 
 void Polynomial::along_z(double x, double y, Poly1& p) const {
   if (separable_) {
-    p = axis_[2];
+    p.degree = degree_;  // (only the meaningful coefficients copied: the whole Poly1 is 25)
+    for (int e = 0; e <= degree_; ++e) p.c[e] = axis_[2].c[e];
     double vx = axis_[0].eval(x), vy = axis_[1].eval(y);
     p.c[0] += vx + vy;
     double mag = 0, ax = std::fabs(x), ay = std::fabs(y);
@@ -263,15 +268,20 @@ void Polynomial::along_z(double x, double y, Poly1& p) const {
     return;
   }
   p.degree = degree_;
-  for (int e = 0; e <= degree_; ++e) p.c[e] = 0;
   double px[kMaxDegree + 1], py[kMaxDegree + 1];
   px[0] = py[0] = 1;
   for (int e = 1; e <= degree_; ++e) px[e] = px[e - 1] * x, py[e] = py[e - 1] * y;
   double mag = 0;
-  for (const auto& t : nonzero_) {
-    double v = c_[t.index] * px[t.i] * py[t.j];
-    p.c[t.k] += v;
-    mag += std::fabs(v);
+  // Each coefficient summed in a register (summing into p.c[k] in memory chained every term
+  // through a store and a load).
+  for (int k = 0; k <= degree_; ++k) {
+    double sum = 0, abs_sum = 0;
+    for (uint32_t n = by_z_[k]; n < by_z_[k + 1]; ++n) {
+      const Term& t = nonzero_[n];
+      const double v = c_[t.index] * px[t.i] * py[t.j];
+      sum += v, abs_sum += std::fabs(v);
+    }
+    p.c[k] = sum, mag += abs_sum;
   }
   p.coefficient_error = mag * (2.0 * degree_ + 4) * 0x1p-52;
 }

@@ -65,6 +65,8 @@ class Polynomial {
   std::vector<double> c_{0.0};
   // Analysis of the sparsity pattern (prepare()).
   std::vector<Term> nonzero_;       ///< terms of p itself
+  /// nonzero_ grouped by the exponent of z: [by_z_[k], by_z_[k + 1]) (along_z() sums each group in a register).
+  std::vector<uint32_t> by_z_;
   std::vector<int> fill_;           ///< indices the Taylor shift fills in that p has as zeros
   std::vector<Line> shift_[3];      ///< lines shifted per variable
   std::vector<Term> shifted_;       ///< non-constant terms of the shifted form, except pure d and d^2

@@ -559,7 +559,9 @@ class BarCaster {
   /// each pixel's bracket halved to the tolerance and certified by one bound, as probe_entry()
   /// would; then the hits' geometry. Pixels the probes leave undecided go to pixel(), which
   /// searches them from z0 as before. False when the bar is not of this kind.
-  bool lone_polynomial_block(int x0, int x1, int y0, int y1, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
+  /// (Not inlined: its arrays would swell the stack frame of every level of bar()'s recursion.)
+  [[gnu::noinline]] bool lone_polynomial_block(int x0, int x1, int y0, int y1, double z0, const Tape& tape, Counters& c,
+                                               ThreadScratch& s) {
     constexpr int kN = kPolynomialBlock * kPolynomialBlock;
     const Instr& leaf = tape.code[0];
     if (leaf.value || x1 - x0 > kPolynomialBlock || y1 - y0 > kPolynomialBlock) return false;
