@@ -206,18 +206,32 @@ TEST(Render, TranslucentSurfacesShowWhatIsBehind) {
 
 TEST(Render, OnlyTheAovsAskedForAreProduced) {
   // Depth and normals only (a heightmap with normals): no colour channels, no shading, and the depth
-  // and normals identical to a full render's.
-  json doc = {{"image", {{"width", 48}, {"height", 40}}}, {"camera", ortho()},
-              {"objects", json::array({{{"type", "sphere"}, {"radius", 0.7}}})}};
-  barcast::Scene scene = barcast::parse_scene(doc, "test");
-  barcast::RenderOptions o;
-  barcast::FrameBuffer full = barcast::render(scene, o);
-  o.aovs = barcast::Aovs{false, true, true, false, false};
-  barcast::FrameBuffer zn = barcast::render(scene, o);
-  EXPECT_TRUE(zn.r.empty() && zn.a.empty() && zn.px.empty() && zn.id.empty());
-  EXPECT_TRUE(same_bits(zn.z, full.z));
-  EXPECT_TRUE(same_bits(zn.nx, full.nx));
-  EXPECT_TRUE(same_bits(zn.nz, full.nz));
+  // and normals identical to a full render's. On each path a hit takes: a quadric's rows, a lone
+  // polynomial's blocks of pixels, and a CSG tree's pixel searches.
+  const json tanglecube = {{"type", "polynomial"},
+                           {"inside", "negative"},
+                           {"terms", {{1, 4, 0, 0}, {-5, 2, 0, 0}, {1, 0, 4, 0}, {-5, 0, 2, 0}, {1, 0, 0, 4}, {-5, 0, 0, 2}, {10, 0, 0, 0}}},
+                           {"transform", {{"scale", 1 / 4.5}}}};
+  const json sphere = {{"type", "sphere"}, {"radius", 0.7}};
+  const json tree = {{"type", "union"}, {"children", {tanglecube, {{"type", "sphere"}, {"radius", 0.3}, {"center", {0.6, 0.6, 0}}}}}};
+  for (const json& object : {sphere, tanglecube, tree}) {
+    for (const json& camera : {ortho(), json{{"type", "perspective"}, {"position", {0, 0, 4}}, {"look_at", {0, 0, 0}}, {"fov", 30}}}) {
+      json doc = {{"image", {{"width", 48}, {"height", 40}}}, {"camera", camera}, {"objects", json::array({object})}};
+      barcast::Scene scene = barcast::parse_scene(doc, "test");
+      barcast::RenderOptions o;
+      barcast::FrameBuffer full = barcast::render(scene, o);
+      o.aovs = barcast::Aovs{false, true, true, false, false};
+      barcast::FrameBuffer zn = barcast::render(scene, o);
+      SCOPED_TRACE(object.dump() + " " + camera.dump());
+      EXPECT_TRUE(zn.r.empty() && zn.a.empty() && zn.px.empty() && zn.id.empty());
+      EXPECT_TRUE(same_bits(zn.z, full.z));
+      EXPECT_TRUE(same_bits(zn.nx, full.nx));
+      EXPECT_TRUE(same_bits(zn.nz, full.nz));
+      size_t hits = 0;
+      for (float z : zn.z) hits += std::isfinite(z);
+      EXPECT_GT(hits, 100u);  // the object is in view
+    }
+  }
 }
 
 TEST(Render, ReusedFrameBufferMatchesAFreshOne) {

@@ -258,7 +258,8 @@ class BarCaster {
 
   /// The seed's one-pixel bar: the first point inside along the ray from z0, then, where the surface
   /// hit is not opaque, the layers behind it composited front to back.
-  void pixel(int i, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
+  /// Without `probe`, the search does not probe first (the caller's probes from z0 failed already).
+  void pixel(int i, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s, bool probe = true) {
     const double x = view_.pixel_x(i), y = view_.pixel_y(j);
     PixelProgram& p = s.pixel;
     bool restricted = false;
@@ -272,7 +273,7 @@ class BarCaster {
       h.found = program().lone_grid_entry(z0, 1, tol_, h.z);
       h.surface = &tape.code[0];
     } else if (!(quadric_union(tape) && quadrics(x, y, z0, tape, c, h))) {
-      search(program(), tape, x, y, z0, false, c, s, h, /*probe=*/!samples_data(tape));
+      search(program(), tape, x, y, z0, false, c, s, h, probe && !samples_data(tape));
     }
     if (!h.found) return;
     ++c.hit_pixels;
@@ -547,7 +548,7 @@ class BarCaster {
       }
       if (state[k] == 0) continue;
       ++c.hit_pixels;
-      if (!depth_only_) light_hit(view_.pixel_x(i), y, to_eye[k], int(leaf.leaf), s, sf[k]);
+      if (lit_) light_hit(view_.pixel_x(i), y, to_eye[k], int(leaf.leaf), s, sf[k]);
       write(i, j, sf[k], s);
     }
     return true;
@@ -629,11 +630,11 @@ class BarCaster {
     for (int k = 0, h = 0; k < n; ++k) {
       const int i = x0 + k % w, j = y0 + k / w;
       if (h == hits || at[h] != k) {
-        pixel(i, j, z0, tape, c, s);
+        pixel(i, j, z0, tape, c, s, /*probe=*/false);  // its probes are the ones above: they would fail again
         continue;
       }
       ++c.hit_pixels;
-      if (!depth_only_) light_hit(view_.pixel_x(i), view_.pixel_y(j), to_eye[h], int(leaf.leaf), s, sf[h]);
+      if (lit_) light_hit(view_.pixel_x(i), view_.pixel_y(j), to_eye[h], int(leaf.leaf), s, sf[h]);
       write(i, j, sf[h], s);
       ++h;
     }
@@ -779,7 +780,7 @@ class BarCaster {
     if (!surface && tape.code.size() == 1 && tape.code[0].op != Op::Const) surface = &tape.code[0];
     if (depth_only_ || surface) {
       const glm::dvec3 to_eye = hit_geometry(x, y, h.z, tape, surface ? *surface : tape.code[0], out);
-      if (!depth_only_) light_hit(x, y, to_eye, int(surface->leaf), s, out);
+      if (lit_) light_hit(x, y, to_eye, int(surface->leaf), s, out);
       return out;
     }
     out.distance = view_.distance(x, y, h.z);
@@ -921,6 +922,9 @@ class BarCaster {
   const glm::dvec3 ortho_to_eye_;
   /// Only Z is asked for (and double depth): a hit needs no shading.
   const bool depth_only_ = fb_.r.empty() && fb_.nx.empty() && fb_.px.empty() && fb_.id.empty();
+  /// Whether a hit's colour, alpha or id is written anywhere: light_hit() is skipped otherwise (Z and
+  /// N, what the peers' heightmaps make, need only the geometry), and leaves those members unset.
+  const bool lit_ = !fb_.r.empty() || !fb_.id.empty();
 };
 
 }  // namespace
