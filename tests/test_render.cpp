@@ -124,6 +124,31 @@ TEST(Render, PerspectiveMatchesOrthographicOnTheAxis) {
   EXPECT_NEAR(fb.z[fb.index(16, 16)], 4.0, 1e-5);
 }
 
+TEST(Render, ThinPolynomialLayerBeforeASlabIsNotSteppedOver) {
+  // p = -K (z - r1)(z - r2)(z - r3)(z - r4): inside on a layer 0.4 tolerances thick at [r2, r1], then
+  // a gap of 2 tolerances, then a thick slab. No term mixes z with x or y, so in an orthographic view
+  // every pixel's restriction differs in its constant only, and the bars over it decide their pixels
+  // together with shared probe values and shared certificates (lone_polynomial_block): probes a
+  // tolerance apart and more step over the layer and land in the slab, and the certificate of the
+  // span before them must find the layer. Several camera offsets move where the probes fall.
+  const double tol = 2.0 / 1024, r1 = 0.3, r2 = r1 - 0.4 * tol, r3 = r2 - 2 * tol, r4 = r3 - 0.4, K = 1e6;
+  const double e1 = r1 + r2 + r3 + r4, e2 = r1 * r2 + r1 * r3 + r1 * r4 + r2 * r3 + r2 * r4 + r3 * r4,
+               e3 = r1 * r2 * r3 + r1 * r2 * r4 + r1 * r3 * r4 + r2 * r3 * r4, e4 = r1 * r2 * r3 * r4;
+  const json layers = {{"type", "polynomial"},
+                       {"terms", {{-K, 0, 0, 4}, {K * e1, 0, 0, 3}, {-K * e2, 0, 0, 2}, {K * e3, 0, 0, 1}, {-K * e4, 0, 0, 0}}}};
+  int wrong = 0, checked = 0;
+  for (int k = 0; k < 8; ++k) {
+    const double d = k * tol / 8;
+    json camera = {{"type", "orthographic"}, {"position", {0, 0, 1 + d}}, {"look_at", {0, 0, d}}, {"height", 2}, {"near", 0}, {"far", 2}};
+    json doc = {{"image", {{"width", 256}, {"height", 256}}}, {"tolerance", tol}, {"camera", camera}, {"objects", json::array({layers})}};
+    barcast::FrameBuffer fb = render(doc);
+    const double expected = 1 + d - r1;  // distance from the camera plane to the layer's front
+    for (float z : fb.z) wrong += !(std::fabs(z - expected) <= tol * (1 + 1e-6)), ++checked;
+  }
+  std::printf("thin polynomial layer: %d of %d pixels not at its front\n", wrong, checked);
+  EXPECT_EQ(wrong, 0);
+}
+
 TEST(Render, CullingSkipsEmptySpace) {
   // One small sphere in a big frame: nearly every bar is culled high in the tree, so the bar tests
   // per pixel are far below one.

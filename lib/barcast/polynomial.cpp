@@ -70,6 +70,9 @@ void Polynomial::prepare() {
         }
       }
   }
+  depth_separate_ = true;
+  for (const auto& t : nonzero_)
+    if (t.k > 0 && (t.i > 0 || t.j > 0)) depth_separate_ = false;
   separable_ = true;
   for (int v = 0; v < 3; ++v) {
     axis_[v].degree = degree_;

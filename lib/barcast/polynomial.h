@@ -31,6 +31,9 @@ class Polynomial {
   static Polynomial from_terms(const std::vector<Monomial>& terms);
 
   int degree() const { return degree_; }
+  /// No term mixes z with x or y: p = a(x, y) + g(z), so the restrictions to lines (x, y) = const
+  /// differ in their constant coefficient only (along_z() gives them the same others, bit for bit).
+  bool depth_separate() const { return depth_separate_; }
   double coefficient(int i, int j, int k) const { return c_[index(i, j, k)]; }
   std::vector<Monomial> terms() const;
 
@@ -74,6 +77,7 @@ class Polynomial {
   /// A sum of univariate polynomials (no mixed terms: the tanglecube in an orthographic view) is
   /// bounded axis by axis, exactly as tight and far cheaper than the 3-D Taylor form.
   bool separable_ = false;
+  bool depth_separate_ = false;
   uint64_t serial_ = 0;
   Poly1 axis_[3];
   Poly1 axis_slope_[3];  ///< their derivatives (the gradient of a separable polynomial: every shaded hit)

@@ -585,15 +585,50 @@ class BarCaster {
         if (j > 1) step *= 2;
       }
     }
-    for (int k = 0; k < n; ++k) {
-      const Poly1& p = P[k];
+    // In an orthographic view of p = a(x, y) + g(z) every pixel of the bar has the same probe depths
+    // and the same restriction but for its constant: the Horner chains of g are the bar's, and each
+    // pixel adds its constant last (as its own chain would: bit for bit the same values); the
+    // certificates' bounds of g are the bar's too, one per probe span asked for.
+    const bool shared = !persp && poly.depth_separate();
+    Poly1 g;
+    Interval g_bound[kProbes + 1];
+    bool g_bounded[kProbes + 1] = {};
+    if (shared) {
+      g = P[0];
+      g.c[0] = 0, g.coefficient_error = 0;
       double v[kProbes + 1];
-      for (int j = 0; j <= kProbes; ++j) v[j] = p.c[p.degree];
-      for (int e = p.degree - 1; e >= 0; --e)
-        for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * Z[k][j] + p.c[e];
-      for (int j = 0; j <= kProbes; ++j) F[k][j] = v[j];
+      for (int j = 0; j <= kProbes; ++j) v[j] = g.c[g.degree];
+      for (int e = g.degree - 1; e >= 1; --e)
+        for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * Z[0][j] + g.c[e];
+      for (int j = 0; j <= kProbes; ++j) v[j] = g.degree > 0 ? v[j] * Z[0][j] : 0;
+      for (int k = 0; k < n; ++k)
+        for (int j = 0; j <= kProbes; ++j) F[k][j] = v[j] + P[k].c[0];
+      c.point_evals += kProbes + 1;
+    } else {
+      for (int k = 0; k < n; ++k) {
+        const Poly1& p = P[k];
+        double v[kProbes + 1];
+        for (int j = 0; j <= kProbes; ++j) v[j] = p.c[p.degree];
+        for (int e = p.degree - 1; e >= 0; --e)
+          for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * Z[k][j] + p.c[e];
+        for (int j = 0; j <= kProbes; ++j) F[k][j] = v[j];
+      }
+      c.point_evals += uint64_t(n) * (kProbes + 1);
     }
-    c.point_evals += uint64_t(n) * (kProbes + 1);
+    // Whether [z0, za] (za the depth of probe j) is outside for pixel k.
+    auto certified = [&](int k, int j, double za) {
+      if (!shared) {
+        ++c.depth_steps;
+        return P[k].bound(z0, za).negative();
+      }
+      if (!g_bounded[j]) {
+        ++c.depth_steps;
+        g_bound[j] = g.bound(z0, za), g_bounded[j] = true;
+      }
+      // p = g + c0 exactly (the same coefficients): its bound is g's shifted by c0, rounded up, plus
+      // the error of this pixel's coefficients.
+      return round_up(g_bound[j].hi + P[k].c[0]) + P[k].coefficient_error < 0;
+    };
     double root[kN];
     bool hit[kN];
     for (int k = 0; k < n; ++k) {
@@ -602,6 +637,7 @@ class BarCaster {
       int j = 1;
       while (j <= kProbes && !(F[k][j] >= 0 && Z[k][j] > Z[k][j - 1])) ++j;
       if (j > kProbes) continue;
+      const int ja = j - 1;
       double za = Z[k][j - 1], zb = Z[k][j], fa = F[k][j - 1], fb = F[k][j];
       bool resolved = true;
       while (longer_than_tolerance(len[k], za, zb)) {
@@ -615,10 +651,9 @@ class BarCaster {
         (fm >= 0 ? zb : za) = zm, (fm >= 0 ? fb : fa) = fm;
       }
       if (!resolved) continue;
-      if (za > z0) {
-        ++c.depth_steps;
-        if (!P[k].bound(z0, za).negative()) continue;
-      }
+      // The span before the bracket: up to its last outside probe, or further where halving moved it.
+      if (za > z0 && !(za == Z[k][ja] ? certified(k, ja, za) : (++c.depth_steps, P[k].bound(z0, za).negative())))
+        continue;
       hit[k] = true, root[k] = false_position(za, zb, fa, fb);
     }
     Surface sf[kN];
