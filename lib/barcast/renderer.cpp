@@ -573,18 +573,25 @@ class BarCaster {
     const double ortho_step = tol_ / view_.distance_per_z(0, 0, z0);
     Poly1 P[kN];
     double X[kN], Y[kN], len[kN], Z[kN][kProbes + 1], F[kN][kProbes + 1];
+    // Stage by stage over the pixels (short loops of independent work: in perspective each pixel's
+    // step is a chain of a square root and three divisions).
+    double step[kN];
+    for (int k = 0; k < n; ++k) X[k] = view_.pixel_x(x0 + k % w), Y[k] = view_.pixel_y(y0 + k / w);
+    for (int k = 0; k < n; ++k) len[k] = persp ? view_.ray_length(X[k], Y[k]) : 1;
+    // In perspective z_at_distance_on(len, distance_on(len, z0) + tol) - z0, in closed form: with
+    // u = (f + n) - z0 (f - n) and L = 2 f n len, tol u^2 / ((f - n) (L + tol u)), one division.
+    const double nr = view_.camera().near, fr = view_.camera().far, u0 = (fr + nr) - z0 * (fr - nr);
+    for (int k = 0; k < n; ++k)
+      step[k] = persp ? tol_ * u0 * u0 / ((fr - nr) * (2 * fr * nr * len[k] + tol_ * u0)) : ortho_step;
+    // The probes' depths, spaced as in probe_entry() (two even steps, then doubling).
     for (int k = 0; k < n; ++k) {
-      X[k] = view_.pixel_x(x0 + k % w), Y[k] = view_.pixel_y(y0 + k / w);
-      poly.along_z(X[k], Y[k], P[k]);
-      len[k] = persp ? view_.ray_length(X[k], Y[k]) : 1;
-      // The probes' depths, spaced as in probe_entry() (two even steps, then doubling).
-      double step = persp ? view_.z_at_distance_on(len[k], view_.distance_on(len[k], z0) + tol_) - z0 : ortho_step;
       Z[k][0] = z0;
       for (int j = 1; j <= kProbes; ++j) {
-        Z[k][j] = std::min(1.0, Z[k][j - 1] + std::max(step, min_span(Z[k][j - 1])));
-        if (j > 1) step *= 2;
+        Z[k][j] = std::min(1.0, Z[k][j - 1] + std::max(step[k], min_span(Z[k][j - 1])));
+        if (j > 1) step[k] *= 2;
       }
     }
+    for (int k = 0; k < n; ++k) poly.along_z(X[k], Y[k], P[k]);
     // In an orthographic view of p = a(x, y) + g(z) every pixel of the bar has the same probe depths
     // and the same restriction but for its constant: the Horner chains of g are the bar's, and each
     // pixel adds its constant last (as its own chain would: bit for bit the same values); the
