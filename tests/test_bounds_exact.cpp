@@ -9,6 +9,7 @@
 #include <random>
 #include <vector>
 
+#include "barcast/depth_cells.h"
 #include "barcast/freeform.h"
 #include "barcast/polynomial.h"
 #include "barcast/quadric.h"
@@ -205,6 +206,52 @@ TEST(BarTestExact, PolynomialBoundsEncloseExactSamples) {
     for (auto& t : terms) et.push_back({t.coef, t.i, t.j, t.k});
     expect_encloses_grid(b, box, 6, [&](const std::array<Gmpq, 3>& x) { return ex::polynomial_value(et, x); }, n);
   }
+}
+
+TEST(BarTestExact, DepthCellsNeverSkipTheExactFirstRoot) {
+  // DepthCells certify that a ray g + c is outside up to the depth they return: the exact first
+  // point inside (CGAL) is never before it, and "none" only where there is none. Random quartics
+  // with their roots in view and constants that move them in and out, including the tanglecube's g.
+  Generator g;
+  int skipped = 0, none = 0, queries = 0;
+  for (int n = 0; n < 120; ++n) {
+    barcast::Poly1 p;
+    p.degree = 4;
+    if (n == 0) {
+      p.c = {};
+      p.c[4] = -410.0625, p.c[2] = 101.25;  // -(X^4 - 5 X^2) with X = 4.5 z
+    } else {
+      // K (z - r1)(z - r2)(z - r3)(z - r4), expanded in double; the exact check uses these doubles.
+      double r[4], K = (g.uniform(0, 1) < 0.5 ? -1 : 1) * g.log_uniform(-2, 3);
+      for (double& x : r) x = g.uniform(-1.2, 1.2);
+      double c[5] = {1, 0, 0, 0, 0};
+      for (double x : r)
+        for (int e = 4; e >= 0; --e) c[e] = (e > 0 ? c[e - 1] : 0) - x * c[e];
+      for (int e = 0; e <= 4; ++e) p.c[e] = K * c[e];
+    }
+    const barcast::DepthCells cells(p, -1, 1, 4096);
+    double scale = 0;
+    for (int e = 0; e <= 4; ++e) scale = std::max(scale, std::fabs(p.c[e]));
+    for (int q = 0; q < 40; ++q, ++queries) {
+      const double z = g.uniform(-1, 1), c0 = g.uniform(-1, 1) * scale * (q % 2 ? 1e-3 : 1);
+      if (!(p.eval(z) + c0 < 0)) continue;  // the cells are asked from outside points only
+      const double zs = cells.first_maybe(z, c0, 0);
+      std::vector<Gmpq> exact;
+      for (int e = 0; e <= 4; ++e) exact.push_back(Gmpq(p.c[e]) + (e == 0 ? Gmpq(c0) : Gmpq(0)));
+      const ex::FirstHit h = ex::first_nonnegative(exact, Gmpq(z), Gmpq(1));
+      ASSERT_GE(zs, z) << "case " << n << "." << q;
+      if (std::isinf(zs)) {
+        ASSERT_FALSE(h.hit) << "case " << n << "." << q << ": a root at " << h.t << " after z " << z;
+        ++none;
+      } else {
+        if (h.hit) ASSERT_LE(zs, h.t) << "case " << n << "." << q << ": cells skip to " << zs << " past the root";
+        skipped += zs > z;
+      }
+    }
+  }
+  std::printf("depth cells: %d queries, %d skipped ahead, %d certified without a root\n", queries, skipped, none);
+  EXPECT_GT(skipped, queries / 10);  // they do skip (else the test proves nothing)
+  EXPECT_GT(none, queries / 20);
 }
 
 TEST(BarTestExact, FreeformBoundsEncloseExactSamples) {

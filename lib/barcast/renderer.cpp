@@ -15,6 +15,7 @@
 #include <oneapi/tbb/task_group.h>
 
 #include "frame_tile.h"
+#include "depth_cells.h"
 #include "pixel_footprint.h"
 #include "shading.h"
 #include "work_scene.h"
@@ -73,6 +74,9 @@ constexpr double kOpaque = 0.999;
 // Point values a pixel's search takes, one, two, four and eight tolerance steps on, before it
 // bounds anything (probe_entry()).
 constexpr int kProbes = 4;
+// Depth cells of a scene that is one polynomial a(x, y) + g(z) in an orthographic view (DepthCells):
+// about four to a tolerance step at the benchmark's 1024 depth levels.
+constexpr int kDepthCells = 4096;
 // Depth steps one pixel may take before its bounds are judged useless (see pixel()).
 constexpr int kPixelStepBudget = 4096;
 
@@ -85,6 +89,18 @@ class BarCaster {
         textures_(textures), frame_clear_(frame_clear),
         ortho_to_eye_(glm::normalize(v.camera().position - v.camera().look_at)) {
     for (const Material& m : s.materials) textured_.push_back(m.textured());
+    // A scene that is one polynomial a(x, y) + g(z), seen orthographically: every ray's restriction
+    // is g plus its own constant, so g's bounds over 4096 depth cells (made here, once) certify runs
+    // of any ray's depth for an addition each (see lone_polynomial_block()).
+    const Tape& t = ws.tape();
+    if (!v.perspective() && t.code.size() == 1 && t.code[0].op == Op::Polynomial && !t.code[0].value &&
+        ws.polynomial_in_m(t.code[0]).depth_separate()) {
+      Poly1 g;
+      ws.polynomial_in_m(t.code[0]).along_z(0, 0, g);
+      g.c[0] = 0, g.coefficient_error = 0;
+      depth_cells_ = DepthCells(g, -1, 1, kDepthCells);
+      depth_cells_leaf_ = int(t.code[0].leaf);
+    }
   }
 
   void run() {
@@ -669,10 +685,15 @@ class BarCaster {
     for (int k = 0; k < n; ++k)
       if (hit[k]) at[hits] = k, X[hits] = X[k], Y[hits] = Y[k], root[hits] = root[k], ++hits;
     hit_geometries(X, Y, root, hits, tape, leaf, sf, to_eye);
+    const bool cells = shared && depth_cells_leaf_ == int(leaf.leaf);
     for (int k = 0, h = 0; k < n; ++k) {
       const int i = x0 + k % w, j = y0 + k / w;
       if (h == hits || at[h] != k) {
-        pixel(i, j, z0, tape, c, s, /*probe=*/false);  // its probes are the ones above: they would fail again
+        // Undecided: its search from z0 would repeat the probes, which failed. With g's depth cells
+        // it starts at the first cell after z0 that may hold the surface (probing afresh from there),
+        // or is a certified miss when none may.
+        const double start = cells && F[k][0] < 0 ? depth_cells_.first_maybe(z0, P[k].c[0], P[k].coefficient_error) : z0;
+        if (start < 1) pixel(i, j, start, tape, c, s, /*probe=*/start > z0);
         continue;
       }
       ++c.hit_pixels;
@@ -962,6 +983,8 @@ class BarCaster {
   std::vector<char> textured_;  ///< per material: whether any property is textured
   std::atomic<uint64_t> done_{0};
   const glm::dvec3 ortho_to_eye_;
+  DepthCells depth_cells_;     ///< g's bounds, for a scene that is one depth-separate polynomial (else empty)
+  int depth_cells_leaf_ = -1;  ///< the leaf they belong to
   /// Only Z is asked for (and double depth): a hit needs no shading.
   const bool depth_only_ = fb_.r.empty() && fb_.nx.empty() && fb_.px.empty() && fb_.id.empty();
   /// Whether a hit's colour, alpha or id is written anywhere: light_hit() is skipped otherwise (Z and
