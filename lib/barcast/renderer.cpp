@@ -120,6 +120,17 @@ class BarCaster {
     /// Made on the first textured surface.
     std::unique_ptr<TextureShader::Thread, void (*)(TextureShader::Thread*)> textures{nullptr, nullptr};
     std::unique_ptr<FrameTile> tile;  ///< where this thread's pixels are written (see bar())
+    /// A polynomial block's shared g (lone_polynomial_block()): its values at the probe depths from
+    /// z0 and its bounds over the probe spans, kept for the next block of the same leaf from the same
+    /// z0 (a bar's four children start from its front).
+    struct SharedProbes {
+      int leaf = -1;
+      double z0 = 0;
+      Poly1 g;
+      double value[kProbes + 1];
+      Interval bound[kProbes + 1];
+      bool bounded[kProbes + 1];
+    } shared;
   };
   struct Worker {
     Counters& c;
@@ -613,20 +624,23 @@ class BarCaster {
     // pixel adds its constant last (as its own chain would: bit for bit the same values); the
     // certificates' bounds of g are the bar's too, one per probe span asked for.
     const bool shared = !persp && poly.depth_separate();
-    Poly1 g;
-    Interval g_bound[kProbes + 1];
-    bool g_bounded[kProbes + 1] = {};
+    ThreadScratch::SharedProbes& sp = s.shared;
     if (shared) {
-      g = P[0];
-      g.c[0] = 0, g.coefficient_error = 0;
-      double v[kProbes + 1];
-      for (int j = 0; j <= kProbes; ++j) v[j] = g.c[g.degree];
-      for (int e = g.degree - 1; e >= 1; --e)
-        for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * Z[0][j] + g.c[e];
-      for (int j = 0; j <= kProbes; ++j) v[j] = g.degree > 0 ? v[j] * Z[0][j] : 0;
+      if (sp.leaf != int(leaf.leaf) || sp.z0 != z0) {
+        sp.leaf = int(leaf.leaf), sp.z0 = z0;
+        Poly1& g = sp.g;
+        g = P[0];
+        g.c[0] = 0, g.coefficient_error = 0;
+        double* v = sp.value;
+        for (int j = 0; j <= kProbes; ++j) v[j] = g.c[g.degree];
+        for (int e = g.degree - 1; e >= 1; --e)
+          for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * Z[0][j] + g.c[e];
+        for (int j = 0; j <= kProbes; ++j) v[j] = g.degree > 0 ? v[j] * Z[0][j] : 0;
+        for (bool& b : sp.bounded) b = false;
+        c.point_evals += kProbes + 1;
+      }
       for (int k = 0; k < n; ++k)
-        for (int j = 0; j <= kProbes; ++j) F[k][j] = v[j] + P[k].c[0];
-      c.point_evals += kProbes + 1;
+        for (int j = 0; j <= kProbes; ++j) F[k][j] = sp.value[j] + P[k].c[0];
     } else {
       for (int k = 0; k < n; ++k) {
         const Poly1& p = P[k];
@@ -644,13 +658,13 @@ class BarCaster {
         ++c.depth_steps;
         return P[k].bound(z0, za).negative();
       }
-      if (!g_bounded[j]) {
+      if (!sp.bounded[j]) {
         ++c.depth_steps;
-        g_bound[j] = g.bound(z0, za), g_bounded[j] = true;
+        sp.bound[j] = sp.g.bound(z0, za), sp.bounded[j] = true;
       }
       // p = g + c0 exactly (the same coefficients): its bound is g's shifted by c0, rounded up, plus
       // the error of this pixel's coefficients.
-      return round_up(g_bound[j].hi + P[k].c[0]) + P[k].coefficient_error < 0;
+      return round_up(sp.bound[j].hi + P[k].c[0]) + P[k].coefficient_error < 0;
     };
     double root[kN];
     bool hit[kN];
