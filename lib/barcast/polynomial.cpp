@@ -259,17 +259,30 @@ Interval Polynomial::bound(const Box3& box) const {
   return widen({lo, hi}, mag * ops * 0x1p-51);
 }
 
-void Polynomial::along_z(double x, double y, Poly1& p) const {
-  if (separable_) {
-    p.degree = degree_;  // (only the meaningful coefficients copied: the whole Poly1 is 25)
-    for (int e = 0; e <= degree_; ++e) p.c[e] = axis_[2].c[e];
-    double vx = axis_[0].eval(x), vy = axis_[1].eval(y);
-    p.c[0] += vx + vy;
-    double mag = 0, ax = std::fabs(x), ay = std::fabs(y);
-    for (int e = degree_; e >= 0; --e) mag = mag * std::max(ax, ay) + std::fabs(axis_[0].c[e]) + std::fabs(axis_[1].c[e]);
-    p.coefficient_error = (mag + std::fabs(axis_[2].c[0])) * (2.0 * degree_ + 4) * 0x1p-52;
+void Polynomial::along_z_separable(double x, double y, double vx, double vy, Poly1& p) const {
+  p.degree = degree_;  // (only the meaningful coefficients copied: the whole Poly1 is 25)
+  for (int e = 0; e <= degree_; ++e) p.c[e] = axis_[2].c[e];
+  p.c[0] += vx + vy;
+  double mag = 0, ax = std::fabs(x), ay = std::fabs(y);
+  for (int e = degree_; e >= 0; --e) mag = mag * std::max(ax, ay) + std::fabs(axis_[0].c[e]) + std::fabs(axis_[1].c[e]);
+  p.coefficient_error = (mag + std::fabs(axis_[2].c[0])) * (2.0 * degree_ + 4) * 0x1p-52;
+}
+
+void Polynomial::along_z_grid(const double* xs, int w, const double* ys, int h, Poly1* out) const {
+  if (!separable_ || w > 8 || h > 8) {
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i) along_z(xs[i], ys[j], out[j * w + i]);
     return;
   }
+  double vx[8], vy[8];
+  for (int i = 0; i < w; ++i) vx[i] = axis_[0].eval(xs[i]);
+  for (int j = 0; j < h; ++j) vy[j] = axis_[1].eval(ys[j]);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) along_z_separable(xs[i], ys[j], vx[i], vy[j], out[j * w + i]);
+}
+
+void Polynomial::along_z(double x, double y, Poly1& p) const {
+  if (separable_) return along_z_separable(x, y, axis_[0].eval(x), axis_[1].eval(y), p);
   p.degree = degree_;
   double px[kMaxDegree + 1], py[kMaxDegree + 1];
   px[0] = py[0] = 1;

@@ -50,10 +50,15 @@ class Polynomial {
   Interval bound(const Box3& box) const;
   /// The restriction to the line (x, y) = const.
   void along_z(double x, double y, Poly1& out) const;
+  /// along_z() for the w x h rays (xs[i], ys[j]) into out[j * w + i] (w, h <= 8), the same values;
+  /// a separable polynomial evaluates its x part once per column and its y part once per row.
+  void along_z_grid(const double* xs, int w, const double* ys, int h, Poly1* out) const;
 
  private:
   int index(int i, int j, int k) const { return i + n_ * (j + n_ * k); }
   void prepare();
+  /// along_z() of a separable polynomial, given its x and y parts at (x, y).
+  void along_z_separable(double x, double y, double vx, double vy, Poly1& out) const;
   static Polynomial product(const Polynomial& a, const Polynomial& b);
   void add_scaled(const Polynomial& other, double s);
 

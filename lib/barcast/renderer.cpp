@@ -618,7 +618,9 @@ class BarCaster {
         if (j > 1) step[k] *= 2;
       }
     }
-    for (int k = 0; k < n; ++k) poly.along_z(X[k], Y[k], P[k]);
+    double rows[kPolynomialBlock];
+    for (int j = 0; j < y1 - y0; ++j) rows[j] = view_.pixel_y(y0 + j);
+    poly.along_z_grid(X, w, rows, y1 - y0, P);  // X[0, w) are the columns' x
     // In an orthographic view of p = a(x, y) + g(z) every pixel of the bar has the same probe depths
     // and the same restriction but for its constant: the Horner chains of g are the bar's, and each
     // pixel adds its constant last (as its own chain would: bit for bit the same values); the
