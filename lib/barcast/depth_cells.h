@@ -25,8 +25,6 @@ class DepthCells {
     for (int i = cells - 1; i >= 0; --i) rest_hi_[size_t(i)] = rest = std::max(rest, cell_hi_[size_t(i)]);
   }
 
-  bool empty() const { return cell_hi_.empty(); }
-
   /// The first depth >= z (z in [lo, hi]) before which the ray g + c (its coefficients in error by at
   /// most err) is certified outside: z itself when its cell may hold the surface; the start of the
   /// first later cell that may; +infinity when none may (the ray is outside over [z, hi]).

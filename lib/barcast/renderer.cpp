@@ -252,7 +252,7 @@ class BarCaster {
     // After the first slab (or after the column test of the same tape, `column_bounded`) only depth
     // changes: expression leaves then redo only what depends on it.
     for (int empty = 0, tested = 0; z < 1; ++tested) {
-      box.lo[2] = z, box.hi[2] = std::min(1.0, z + std::max(step, min_span(z)));
+      box.lo[2] = z, box.hi[2] = slab_end(z, step);
       ws_.bound(t, box, s.ranges, tested > 0 || column_bounded);
       c.tested(t, level, s.ranges);
       if (s.ranges.slot.back().negative()) {
@@ -359,7 +359,7 @@ class BarCaster {
         h.found = march(tape, z, x, y, exit, h.z, c, s);
         return;
       }
-      double zb = std::min(1.0, z + std::max(step, min_span(z)));
+      double zb = slab_end(z, step);
       Interval r = p.bound(z, zb);
       ++c.depth_steps;
       if (r.negative()) {
@@ -420,25 +420,33 @@ class BarCaster {
     // Spaced as the search's own first slabs (two even steps, then doubling), so a probe's bracket
     // is one of them.
     for (int k = 0; k < kProbes && za < 1; ++k) {
-      zb = std::min(1.0, za + std::max(step, min_span(za)));
+      zb = slab_end(za, step);
       if (!(zb > za)) return false;
       fb = value(zb);
       if (fb >= 0) break;
       za = zb, fa = fb;
       if (k > 0) step *= 2;
     }
-    if (!(fb >= 0)) return false;
-    while (longer_than_tolerance(len, za, zb)) {
-      const double zm = 0.5 * (za + zb);
-      if (!(zm > za && zm < zb)) return false;  // M cannot resolve the tolerance here: the search decides
-      const double fm = value(zm);
-      (fm >= 0 ? zb : za) = zm, (fm >= 0 ? fb : fa) = fm;
-    }
+    if (!(fb >= 0) || !halve_to_tolerance(len, za, zb, fa, fb, value)) return false;
     if (za > z0) {
       ++c.depth_steps;
       if (!p.bound(z0, za).negative()) return false;
     }
     h.found = true, h.z = false_position(za, zb, fa, fb);
+    return true;
+  }
+
+  /// Halves the bracket [za, zb] (value(za) = fa < 0 <= fb = value(zb)) by point values until it is
+  /// within the tolerance along the ray whose ray_length() is `len`; false where M cannot resolve
+  /// the tolerance there (the search then decides).
+  template <class Value>
+  bool halve_to_tolerance(double len, double& za, double& zb, double& fa, double& fb, Value value) const {
+    while (longer_than_tolerance(len, za, zb)) {
+      const double zm = 0.5 * (za + zb);
+      if (!(zm > za && zm < zb)) return false;
+      const double fm = value(zm);
+      (fm >= 0 ? zb : za) = zm, (fm >= 0 ? fb : fa) = fm;
+    }
     return true;
   }
 
@@ -614,7 +622,7 @@ class BarCaster {
     for (int k = 0; k < n; ++k) {
       Z[k][0] = z0;
       for (int j = 1; j <= kProbes; ++j) {
-        Z[k][j] = std::min(1.0, Z[k][j - 1] + std::max(step[k], min_span(Z[k][j - 1])));
+        Z[k][j] = slab_end(Z[k][j - 1], step[k]);
         if (j > 1) step[k] *= 2;
       }
     }
@@ -654,9 +662,10 @@ class BarCaster {
       }
       c.point_evals += uint64_t(n) * (kProbes + 1);
     }
-    // Whether [z0, za] (za the depth of probe j) is outside for pixel k.
+    // Whether [z0, za] is outside for pixel k: up to its last outside probe j, or further where
+    // halving moved za on (then by its own bound).
     auto certified = [&](int k, int j, double za) {
-      if (!shared) {
+      if (!shared || za != Z[k][j]) {
         ++c.depth_steps;
         return P[k].bound(z0, za).negative();
       }
@@ -676,23 +685,13 @@ class BarCaster {
       int j = 1;
       while (j <= kProbes && !(F[k][j] >= 0 && Z[k][j] > Z[k][j - 1])) ++j;
       if (j > kProbes) continue;
-      const int ja = j - 1;
       double za = Z[k][j - 1], zb = Z[k][j], fa = F[k][j - 1], fb = F[k][j];
-      bool resolved = true;
-      while (longer_than_tolerance(len[k], za, zb)) {
-        const double zm = 0.5 * (za + zb);
-        if (!(zm > za && zm < zb)) {
-          resolved = false;  // M cannot resolve the tolerance here: the search decides
-          break;
-        }
-        const double fm = P[k].eval(zm);
+      auto value = [&](double z) {
         ++c.point_evals;
-        (fm >= 0 ? zb : za) = zm, (fm >= 0 ? fb : fa) = fm;
-      }
-      if (!resolved) continue;
-      // The span before the bracket: up to its last outside probe, or further where halving moved it.
-      if (za > z0 && !(za == Z[k][ja] ? certified(k, ja, za) : (++c.depth_steps, P[k].bound(z0, za).negative())))
-        continue;
+        return P[k].eval(z);
+      };
+      if (!halve_to_tolerance(len[k], za, zb, fa, fb, value)) continue;
+      if (za > z0 && !certified(k, j - 1, za)) continue;
       hit[k] = true, root[k] = false_position(za, zb, fa, fb);
     }
     Surface sf[kN];
@@ -768,6 +767,8 @@ class BarCaster {
 
   /// Smallest depth span worth testing at z: a few ulps, below which M cannot resolve depth.
   static double min_span(double z) { return std::max(std::fabs(z), 0x1p-30) * 0x1p-50; }
+  /// The end of the slab of length `step` from z: at least min_span(z) long, and not past M's far plane.
+  static double slab_end(double z, double step) { return std::min(1.0, z + std::max(step, min_span(z))); }
 
   /// Root of the 1-D program in [za, zb], where value(za) < 0 <= value(zb) = fb and zb - za is within
   /// the tolerance: one false-position step, whose error is second order in the (already small) span.
@@ -788,7 +789,7 @@ class BarCaster {
   /// searches the slab for a thin feature as before.
   bool just_beyond(const PixelProgram& p, double z, double zb, double fb, double len, double step, double& zi,
                    Counters& c) const {
-    const double zc = std::min(1.0, zb + std::max(step, min_span(zb)));
+    const double zc = slab_end(zb, step);
     if (!(zc > zb) || longer_than_tolerance(len, zb, zc)) return false;
     const double fc = p.value(zc);
     ++c.point_evals;
