@@ -15,6 +15,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "barcast/error.h"
@@ -607,6 +608,70 @@ TEST(ExprEval, BatchEqualsPointByPoint) {
     for (size_t i = 0; i < count; ++i) x[i] = r.uniform(-3, 3), y[i] = r.uniform(-3, 3), z[i] = r.uniform(-3, 3);
     eval_batch(t, x.data(), y.data(), z.data(), count, out.data(), bs);
     for (size_t i = 0; i < count; ++i) ASSERT_TRUE(same(out[i], eval(t, x[i], y[i], z[i], ps))) << "case " << n << " point " << i;
+  }
+}
+
+TEST(ExprEval, RepeatedSinCosArgumentsGiveTheValuesOfFreshCalls) {
+  // Point, gradient and interval sin/cos keep a small per-thread table of recent arguments
+  // (expr_eval.cpp, "trig memo"). Whatever the order and however often arguments recur or collide
+  // in the table, every value must be what a fresh call gives: libm's bits for points, and for
+  // intervals what a thread that has seen nothing else computes for the same box.
+  const Tape s = parse("sin(x)", {}, "t"), c = parse("cos(x)", {}, "t"), g = parse(kGyroid, {}, "g");
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-20, 20);
+  // Neighbours a few ulps apart too: a table that compared part of the key would confuse them.
+  std::vector<double> args;
+  for (int i = 0; i < 1000; ++i) {
+    const double a = u(rng);
+    args.push_back(a), args.push_back(std::nextafter(a, 100.0)), args.push_back(a + 64 * std::fabs(a) * 0x1p-52);
+  }
+  std::vector<double> ps;
+  std::vector<Gradient> gs;
+  // Recurring arguments (a quarter of the draws), interleaved with fresh ones that evict them.
+  std::uniform_int_distribution<size_t> pick(0, args.size() - 1);
+  for (int i = 0; i < 200000; ++i) {
+    const double x = i % 4 == 0 ? args[pick(rng) % 16] : args[pick(rng)];
+    ASSERT_TRUE(same(eval(s, x, 0, 0, ps), std::sin(x))) << x;
+    ASSERT_TRUE(same(eval(c, x, 0, 0, ps), std::cos(x))) << x;
+    const Gradient gs_ = eval_gradient(s, x, 0, 0, gs), gc = eval_gradient(c, x, 0, 0, gs);
+    ASSERT_TRUE(same(gs_.value, std::sin(x)) && same(gs_.dx, std::cos(x))) << x;
+    ASSERT_TRUE(same(gc.value, std::cos(x)) && same(gc.dx, -std::sin(x))) << x;
+  }
+  // Intervals: boxes over the gyroid (three sin/cos pairs), each first computed alone on a fresh
+  // thread, then all of them on this one in a shuffled order with repeats, twice.
+  struct Box {
+    Interval x, y, z;
+  };
+  std::vector<Box> boxes;
+  for (int i = 0; i < 100; ++i) {
+    const double x = u(rng) / 20, y = u(rng) / 20, z = u(rng) / 20, w = std::pow(10.0, -1 - 4 * (u(rng) + 20) / 40);
+    boxes.push_back({{x, x + (i % 3 ? w : 0)}, {y, y + w}, {z, z + w}});
+    // Boxes that share one end of their depth range with this one (as a bar's depth slabs do), many
+    // to a shared end, so some meet in the table: it must compare both ends.
+    const Box base = boxes.back();
+    for (int k = 1; k <= 12; ++k) {
+      Box b = base;
+      b.z.lo = base.z.lo - k * 64 * std::fabs(base.z.lo) * 0x1p-52;
+      boxes.push_back(b);
+      b = base;
+      b.z.hi = base.z.hi + k * 64 * std::fabs(base.z.hi) * 0x1p-52;
+      boxes.push_back(b);
+    }
+  }
+  std::vector<Interval> fresh(boxes.size());
+  for (size_t i = 0; i < boxes.size(); ++i) {
+    std::thread([&, i] {
+      std::vector<Interval> scratch;
+      fresh[i] = eval_interval(g, boxes[i].x, boxes[i].y, boxes[i].z, scratch);
+    }).join();
+  }
+  std::vector<Interval> scratch;
+  for (int round = 0; round < 2; ++round) {
+    for (int k = 0; k < 20000; ++k) {
+      const size_t i = k % 3 == 0 ? pick(rng) % 25 : pick(rng) % boxes.size();
+      const Interval r = eval_interval(g, boxes[i].x, boxes[i].y, boxes[i].z, scratch);
+      ASSERT_TRUE(same(r.lo, fresh[i].lo) && same(r.hi, fresh[i].hi)) << "box " << i << " round " << round;
+    }
   }
 }
 

@@ -248,6 +248,8 @@ int run_render(RenderArgs a) {
   if (!a.stats.empty()) {
     nlohmann::json tape_lengths = nlohmann::json::object();
     for (auto [size, length] : st.tape_length_by_bar_size) tape_lengths[std::to_string(size)] = length;
+    nlohmann::json tests_by_size = nlohmann::json::object();
+    for (auto [size, tests] : st.bar_tests_by_bar_size) tests_by_size[std::to_string(size)] = tests;
     nlohmann::json j = {{"scene", a.scene},
                         {"output", a.output},
                         {"width", scene.width},
@@ -264,6 +266,7 @@ int run_render(RenderArgs a) {
                         {"mean_tape_length", st.mean_tape_length()},
                         {"unreachable_tolerance_pixels", st.unreachable_tolerance},
                         {"mean_tape_length_by_bar_size", tape_lengths},
+                        {"bar_tests_by_bar_size", tests_by_size},
                         {"grid_bar_tests", st.grid_bar_tests},
                         {"grid_bar_tests_decided_above_leaf_level",
                          st.grid_bar_tests ? double(st.grid_bar_tests_above_leaf) / double(st.grid_bar_tests) : 0.0},

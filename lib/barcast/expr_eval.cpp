@@ -16,6 +16,53 @@ constexpr double kPi = 3.141592653589793;          // fl(pi), below pi by 1.2e-1
 constexpr double kHalfPi = 1.5707963267948966;     // fl(pi/2)
 constexpr double kTwoPi = 6.283185307179586;       // fl(2 pi)
 
+// ------------------------------------------------------------ trig memo ---
+//
+// Neighbouring bars and pixels ask for the same sines and cosines: in an orthographic view along
+// an axis, sibling bars start their depth slabs at their parent's front and sibling pixels probe
+// at the same depths, so sin(10 z) over a slab, or at a probe, recurs bit for bit; a column of
+// pixels shares every function of x alone. A small per-thread table keyed by the argument's bits
+// returns what the same call returned before: the values are identical by construction (so images
+// and thread counts are unaffected), a hit costs a hash and a compare, a miss ~3 ns on top of the
+// call it makes. Direct-mapped; every entry is valid from the start (the argument +0, its value).
+
+constexpr int kMemoBits = 7;
+
+inline uint32_t memo_slot(uint64_t key) { return uint32_t((key * 0x9E3779B97F4A7C15ull) >> (64 - kMemoBits)); }
+
+inline uint64_t bits_of(double v) {
+  uint64_t b;
+  std::memcpy(&b, &v, sizeof b);
+  return b;
+}
+
+struct PointMemo {
+  struct Entry {
+    uint64_t arg = 0;  // +0.0, whose sine is 0 and cosine 1
+    double value = 0;
+  };
+  Entry e[2][1 << kMemoBits];  // sin, cos
+  constexpr PointMemo() {
+    for (Entry& c : e[1]) c.value = 1;
+  }
+};
+thread_local constinit PointMemo point_memo;
+
+/// std::sin or std::cos of x, through the memo: the same double the call returns.
+inline double memo_sin_cos(double x, bool cosine) {
+  const uint64_t b = bits_of(x);
+  PointMemo::Entry& e = point_memo.e[cosine][memo_slot(b)];
+  if (e.arg != b) e.arg = b, e.value = cosine ? std::cos(x) : std::sin(x);
+  return e.value;
+}
+
+/// apply() with sin and cos through the memo (the same values: see above).
+inline double apply_memo(Opcode op, double a, double b, double c) {
+  if (op == Opcode::Sin) return memo_sin_cos(a, false);
+  if (op == Opcode::Cos) return memo_sin_cos(a, true);
+  return apply(op, a, b, c);
+}
+
 // ------------------------------------------------------------- interval ---
 //
 // Outward rounding as in interval.h, but safe at infinity (there, +inf - inf would be NaN): a bound
@@ -182,6 +229,17 @@ int64_t ceil_small(double v) {
 /// minima at 3 mod 4, cos at 0 and 2. The slop exceeds the rounding of x 2/pi (an ulp of |x 2/pi|
 /// plus the 6e-17 relative error of fl(2/pi)), so a peak inside is never missed; one just outside
 /// may be counted (the bound is then looser, never wrong).
+Interval iv_sincos_finite(Interval a, bool cosine);
+
+struct IntervalMemo {
+  struct Entry {
+    uint64_t lo = 1, hi = 0;  // [4.9e-324, 0]: empty, never asked
+    Interval sin, cos;
+  };
+  Entry e[1 << kMemoBits];
+};
+thread_local constinit IntervalMemo interval_memo;
+
 Interval iv_sincos(Interval a, bool cosine, bool& nan) {
   if (!finite(a)) {
     if (a.lo == a.hi) return kNone;  // sin(+-inf) is NaN everywhere
@@ -189,6 +247,16 @@ Interval iv_sincos(Interval a, bool cosine, bool& nan) {
   }
   if (a.hi - a.lo >= kTwoPi || std::fabs(a.lo) > 1e15 || std::fabs(a.hi) > 1e15) return {-1.0, 1.0};
   if (std::fabs(a.lo) > kReducedMax || std::fabs(a.hi) > kReducedMax) return iv_sincos_libm(a, cosine);
+  // Through the memo (see "trig memo"): both functions of the argument at once, as sin and cos of
+  // one argument usually come in pairs (the gyroid has three).
+  const uint64_t lo = bits_of(a.lo), hi = bits_of(a.hi);
+  IntervalMemo::Entry& e = interval_memo.e[memo_slot(lo ^ (hi * 0xC2B2AE3D27D4EB4Full))];
+  if (e.lo != lo || e.hi != hi) e.lo = lo, e.hi = hi, e.sin = iv_sincos_finite(a, false), e.cos = iv_sincos_finite(a, true);
+  return cosine ? e.cos : e.sin;
+}
+
+/// iv_sincos() of a finite interval with |a| <= kReducedMax, a.hi - a.lo < 2 pi.
+Interval iv_sincos_finite(Interval a, bool cosine) {
   const double ul = a.lo * kTwoOverPi, uh = a.hi * kTwoOverPi;
   const double slop = 1e-14 * (std::fabs(ul) + std::fabs(uh)) + 1e-12;
   const int64_t first = ceil_small(ul - slop), last = floor_small(uh + slop);
@@ -260,7 +328,7 @@ double eval_visit(const Tape& t, Visit v, double x, double y, double z, std::vec
       case Opcode::Y: s[i] = y; break;
       case Opcode::Z: s[i] = z; break;
       case Opcode::Const: s[i] = ins.value; break;
-      default: s[i] = apply(ins.op, s[ins.a], s[ins.b], s[ins.c]); break;
+      default: s[i] = apply_memo(ins.op, s[ins.a], s[ins.b], s[ins.c]); break;
     }
   }
   return s[t.size() - 1];
@@ -506,8 +574,8 @@ Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<
       case Opcode::Square: ka = 2 * a.value; break;
       case Opcode::Exp: ka = std::exp(a.value); break;
       case Opcode::Log: ka = 1 / a.value; break;
-      case Opcode::Sin: ka = std::cos(a.value); break;
-      case Opcode::Cos: ka = -std::sin(a.value); break;
+      case Opcode::Sin: ka = memo_sin_cos(a.value, true); break;
+      case Opcode::Cos: ka = -memo_sin_cos(a.value, false); break;
       case Opcode::Tan: {
         double v = std::tan(a.value);
         ka = 1 + v * v;
@@ -530,7 +598,7 @@ Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<
       }
     }
     if (arity(ins.op) == 1 || arity(ins.op) == 2) {
-      r.value = apply(ins.op, a.value, b.value, 0);
+      r.value = apply_memo(ins.op, a.value, b.value, 0);
       // Terms with a zero factor are skipped, so an infinite derivative elsewhere cannot make 0*inf.
       auto term = [](double k, double d) { return k == 0 ? 0.0 : k * d; };
       r.dx = term(ka, a.dx) + term(kb, b.dx);

@@ -4,7 +4,9 @@
 /// gradient (forward mode, for normals).
 ///
 /// Point semantics are plain IEEE double with glibc's libm, exactly apply() below, identical in
-/// eval, eval_batch, eval_gradient's value and the Builder's constant folding. Domain errors follow
+/// eval, eval_batch, eval_gradient's value and the Builder's constant folding. (eval and
+/// eval_gradient look sin and cos up in a per-thread table of recent arguments first, as the
+/// interval evaluator does its sin and cos bounds: the same values, without the repeated calls.) Domain errors follow
 /// IEEE: sqrt(x < 0) = NaN, log(0) = -inf, log(x < 0) = NaN, x/0 = +-inf or NaN, sin(inf) = NaN,
 /// noise of a non-finite point = NaN; every operation maps NaN to NaN (Min/Max included), so a NaN
 /// anywhere in the tape reaches the root. The renderer reads NaN as "not inside" (NaN >= 0 is false).

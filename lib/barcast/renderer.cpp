@@ -1072,7 +1072,7 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
     for (int l = 0; l < kLevels; ++l) {
       uint64_t tests = 0, instr = 0;
       for (const Counters& c : counters) tests += c.level_tests[l], instr += c.level_instructions[l];
-      if (tests) s.tape_length_by_bar_size[1 << l] = double(instr) / double(tests);
+      if (tests) s.tape_length_by_bar_size[1 << l] = double(instr) / double(tests), s.bar_tests_by_bar_size[1 << l] = tests;
       s.tape_instructions += instr;
     }
     s.volumes = volume_stats;

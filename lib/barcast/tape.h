@@ -55,6 +55,9 @@ struct TapeRanges {
   /// starts from, see WorkScene::bound), and the instructions that depend on M's depth there.
   std::vector<std::vector<Interval>> expr_scratch;
   std::vector<std::vector<uint32_t>> expr_depth_dependent;
+  /// Per expression: the tape and axes expr_depth_dependent was made for (held, so that its address
+  /// is not reused by another tape while the list is kept).
+  std::vector<std::pair<std::shared_ptr<const expr::Tape>, unsigned>> expr_depth_dependent_of;
 };
 
 /// Builds `out` from `in` keeping only what can matter within the region `r` was computed over.

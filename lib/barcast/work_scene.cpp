@@ -275,6 +275,7 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out, bool deep
   out.expr_choices.resize(t.exprs.size());
   out.expr_scratch.resize(t.exprs.size());
   out.expr_depth_dependent.resize(t.exprs.size());
+  out.expr_depth_dependent_of.resize(t.exprs.size());
   out.grid_depth = -1;
   out.height_finest = -1;
   Interval inv_w(1.0);
@@ -301,7 +302,11 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out, bool deep
           r = leaf_range(expr::eval_interval_only(et, dependent, lx, ly, lz, out.expr_scratch[ins.a]));
         } else {
           r = leaf_range(expr::eval_interval(et, lx, ly, lz, out.expr_scratch[ins.a], &out.expr_choices[ins.a], !ins.value));
-          if (depth_varying != 7) expr::dependent_on(et, depth_varying, dependent);
+          auto& made_for = out.expr_depth_dependent_of[ins.a];
+          if (depth_varying != 7 && (made_for.first != t.exprs[ins.a] || made_for.second != depth_varying)) {
+            expr::dependent_on(et, depth_varying, dependent);
+            made_for = {t.exprs[ins.a], depth_varying};
+          }
         }
         break;
       }
@@ -392,7 +397,11 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
       e.base = g * glm::dvec4(x, y, 0, 1), e.dir = g[2];
       const unsigned varying = axes_varying_with_depth(g);
       e.partial = varying != 7;
-      if (e.partial) expr::dependent_on(*t.exprs[ins.a], varying, e.varying);
+      // The list depends on the tape and the axes only: neighbouring rays keep it.
+      if (e.partial && (e.varying_of.first != t.exprs[ins.a] || e.varying_of.second != varying)) {
+        expr::dependent_on(*t.exprs[ins.a], varying, e.varying);
+        e.varying_of = {t.exprs[ins.a], varying};
+      }
       e.iv_ready = e.v_ready = false;
     } else if (ins.op == Op::Quadric) {
       quadric_m_[leaves_[ins.leaf].index].along_z(x, y, out.poly_[s]);

@@ -76,6 +76,8 @@ class PixelProgram {
     glm::dvec4 base, dir;
     bool partial = false;            ///< some coordinate is constant along the ray
     std::vector<uint32_t> varying;   ///< the instructions that depend on the others
+    /// The tape and axes `varying` was made for (held, so that no other tape takes its address).
+    std::pair<std::shared_ptr<const expr::Tape>, unsigned> varying_of;
     mutable bool iv_ready = false, v_ready = false;  ///< the constant slots are filled
     mutable std::vector<Interval> iv;
     mutable std::vector<double> v;
