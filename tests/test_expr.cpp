@@ -7,8 +7,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <limits>
@@ -611,68 +613,69 @@ TEST(ExprEval, BatchEqualsPointByPoint) {
   }
 }
 
-TEST(ExprEval, RepeatedSinCosArgumentsGiveTheValuesOfFreshCalls) {
-  // Point, gradient and interval sin/cos keep a small per-thread table of recent arguments
-  // (expr_eval.cpp, "trig memo"). Whatever the order and however often arguments recur or collide
-  // in the table, every value must be what a fresh call gives: libm's bits for points, and for
-  // intervals what a thread that has seen nothing else computes for the same box.
-  const Tape s = parse("sin(x)", {}, "t"), c = parse("cos(x)", {}, "t"), g = parse(kGyroid, {}, "g");
-  std::mt19937_64 rng(5);
-  std::uniform_real_distribution<double> u(-20, 20);
-  // Neighbours a few ulps apart too: a table that compared part of the key would confuse them.
-  std::vector<double> args;
-  for (int i = 0; i < 1000; ++i) {
-    const double a = u(rng);
-    args.push_back(a), args.push_back(std::nextafter(a, 100.0)), args.push_back(a + 64 * std::fabs(a) * 0x1p-52);
-  }
-  std::vector<double> ps;
-  std::vector<Gradient> gs;
-  // Recurring arguments (a quarter of the draws), interleaved with fresh ones that evict them.
-  std::uniform_int_distribution<size_t> pick(0, args.size() - 1);
-  for (int i = 0; i < 200000; ++i) {
-    const double x = i % 4 == 0 ? args[pick(rng) % 16] : args[pick(rng)];
-    ASSERT_TRUE(same(eval(s, x, 0, 0, ps), std::sin(x))) << x;
-    ASSERT_TRUE(same(eval(c, x, 0, 0, ps), std::cos(x))) << x;
-    const Gradient gs_ = eval_gradient(s, x, 0, 0, gs), gc = eval_gradient(c, x, 0, 0, gs);
-    ASSERT_TRUE(same(gs_.value, std::sin(x)) && same(gs_.dx, std::cos(x))) << x;
-    ASSERT_TRUE(same(gc.value, std::cos(x)) && same(gc.dx, -std::sin(x))) << x;
-  }
-  // Intervals: boxes over the gyroid (three sin/cos pairs), each first computed alone on a fresh
-  // thread, then all of them on this one in a shuffled order with repeats, twice.
-  struct Box {
-    Interval x, y, z;
-  };
-  std::vector<Box> boxes;
-  for (int i = 0; i < 100; ++i) {
-    const double x = u(rng) / 20, y = u(rng) / 20, z = u(rng) / 20, w = std::pow(10.0, -1 - 4 * (u(rng) + 20) / 40);
-    boxes.push_back({{x, x + (i % 3 ? w : 0)}, {y, y + w}, {z, z + w}});
-    // Boxes that share one end of their depth range with this one (as a bar's depth slabs do), many
-    // to a shared end, so some meet in the table: it must compare both ends.
-    const Box base = boxes.back();
-    for (int k = 1; k <= 12; ++k) {
-      Box b = base;
-      b.z.lo = base.z.lo - k * 64 * std::fabs(base.z.lo) * 0x1p-52;
-      boxes.push_back(b);
-      b = base;
-      b.z.hi = base.z.hi + k * 64 * std::fabs(base.z.hi) * 0x1p-52;
-      boxes.push_back(b);
+bool same_bits(double a, double b) { return std::bit_cast<uint64_t>(a) == std::bit_cast<uint64_t>(b); }
+
+TEST(ExprEval, MemoisedSinCosGiveTheValuesOfFreshCalls) {
+  // With `memo`, point, gradient and interval sin/cos look up a small per-thread table of recent
+  // arguments (expr_eval.cpp, "trig memo"). Whatever the order, however often arguments recur or
+  // collide in the table, every value must be bit for bit what the evaluation without it gives:
+  // every slot, not just the root. Run on a fresh thread, so the table starts as a render's does.
+  std::thread([] {
+    const Tape s = parse("sin(x)", {}, "t"), c = parse("cos(x)", {}, "t"), g = parse(kGyroid, {}, "g");
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> u(-20, 20);
+    // Signed zeros first (the point table starts holding +0), special values, and neighbours a few
+    // ulps apart: a table that compared part of the key, or values instead of bits, would confuse them.
+    std::vector<double> args = {0.0, -0.0, std::numeric_limits<double>::denorm_min(), -kInf, kInf,
+                                std::numeric_limits<double>::quiet_NaN(), 1e300};
+    for (int i = 0; i < 1000; ++i) {
+      const double a = u(rng);
+      args.push_back(a), args.push_back(std::nextafter(a, 100.0)), args.push_back(a + 64 * std::fabs(a) * 0x1p-52);
     }
-  }
-  std::vector<Interval> fresh(boxes.size());
-  for (size_t i = 0; i < boxes.size(); ++i) {
-    std::thread([&, i] {
-      std::vector<Interval> scratch;
-      fresh[i] = eval_interval(g, boxes[i].x, boxes[i].y, boxes[i].z, scratch);
-    }).join();
-  }
-  std::vector<Interval> scratch;
-  for (int round = 0; round < 2; ++round) {
-    for (int k = 0; k < 20000; ++k) {
+    std::vector<double> pm, pf;
+    std::vector<Gradient> gm, gf;
+    std::uniform_int_distribution<size_t> pick(0, args.size() - 1);
+    for (int i = 0; i < 200000; ++i) {
+      // In order at first, then recurring arguments (a quarter of the draws) among fresh ones that evict them.
+      const double x = i < int(args.size()) ? args[size_t(i)] : i % 4 == 0 ? args[pick(rng) % 16] : args[pick(rng)];
+      for (const Tape* t : {&s, &c, &s}) {  // sin, then cos of the same argument, then sin again
+        ASSERT_TRUE(same_bits(eval(*t, x, 0, 0, pm, true), eval(*t, x, 0, 0, pf, false))) << x;
+        const Gradient a = eval_gradient(*t, x, 0, 0, gm, true), b = eval_gradient(*t, x, 0, 0, gf, false);
+        ASSERT_TRUE(same_bits(a.value, b.value) && same_bits(a.dx, b.dx)) << x;
+      }
+    }
+    // Intervals: boxes over the gyroid (three sin/cos pairs) and over sin(x) and cos(x) alone, many
+    // sharing one end of their depth range (as a bar's depth slabs do), in a shuffled order with repeats.
+    struct Box {
+      Interval x, y, z;
+    };
+    std::vector<Box> boxes;
+    for (int i = 0; i < 100; ++i) {
+      const double x = u(rng) / 20, y = u(rng) / 20, z = u(rng) / 20, w = std::pow(10.0, -1 - 4 * (u(rng) + 20) / 40);
+      boxes.push_back({{x, x + (i % 3 ? w : 0)}, {y, y + w}, {z, z + w}});
+      const Box base = boxes.back();
+      for (int k = 1; k <= 12; ++k) {
+        Box b = base;
+        b.z.lo = base.z.lo - k * 64 * std::fabs(base.z.lo) * 0x1p-52;
+        boxes.push_back(b);
+        b = base;
+        b.z.hi = base.z.hi + k * 64 * std::fabs(base.z.hi) * 0x1p-52;
+        boxes.push_back(b);
+      }
+    }
+    std::vector<Interval> sm, sf;
+    for (int k = 0; k < 30000; ++k) {
       const size_t i = k % 3 == 0 ? pick(rng) % 25 : pick(rng) % boxes.size();
-      const Interval r = eval_interval(g, boxes[i].x, boxes[i].y, boxes[i].z, scratch);
-      ASSERT_TRUE(same(r.lo, fresh[i].lo) && same(r.hi, fresh[i].hi)) << "box " << i << " round " << round;
+      const Box& b = boxes[i];
+      for (const Tape* t : {&g, &c, &s}) {
+        const Interval rm = eval_interval(*t, b.z, b.y, b.x, sm, nullptr, false, true),
+                       rf = eval_interval(*t, b.z, b.y, b.x, sf, nullptr, false, false);
+        ASSERT_TRUE(same_bits(rm.lo, rf.lo) && same_bits(rm.hi, rf.hi)) << "box " << i;
+        for (size_t slot = 0; slot < t->size(); ++slot)
+          ASSERT_TRUE(same_bits(sm[slot].lo, sf[slot].lo) && same_bits(sm[slot].hi, sf[slot].hi)) << "box " << i << " slot " << slot;
+      }
     }
-  }
+  }).join();
 }
 
 std::string dump(const Tape& t) {

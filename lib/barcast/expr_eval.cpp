@@ -5,6 +5,7 @@
 #include <cfloat>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 
 namespace barcast::expr {
 
@@ -24,7 +25,10 @@ constexpr double kTwoPi = 6.283185307179586;       // fl(2 pi)
 // pixels shares every function of x alone. A small per-thread table keyed by the argument's bits
 // returns what the same call returned before: the values are identical by construction (so images
 // and thread counts are unaffected), a hit costs a hash and a compare, a miss ~3 ns on top of the
-// call it makes. Direct-mapped; every entry is valid from the start (the argument +0, its value).
+// call it makes. Direct-mapped; the point tables start valid (the argument +0 and its value), the
+// interval table with a key no finite interval has. Where nothing recurs (perspective views) the
+// misses cost more than the hits save, so the evaluators come in two variants (kMemo) and the
+// caller says which (`memo`): the one without is the code as it was before the table.
 
 constexpr int kMemoBits = 7;
 
@@ -229,17 +233,6 @@ int64_t ceil_small(double v) {
 /// minima at 3 mod 4, cos at 0 and 2. The slop exceeds the rounding of x 2/pi (an ulp of |x 2/pi|
 /// plus the 6e-17 relative error of fl(2/pi)), so a peak inside is never missed; one just outside
 /// may be counted (the bound is then looser, never wrong).
-Interval iv_sincos_finite(Interval a, bool cosine);
-
-struct IntervalMemo {
-  struct Entry {
-    uint64_t lo = 1, hi = 0;  // [4.9e-324, 0]: empty, never asked
-    Interval sin, cos;
-  };
-  Entry e[1 << kMemoBits];
-};
-thread_local constinit IntervalMemo interval_memo;
-
 Interval iv_sincos(Interval a, bool cosine, bool& nan) {
   if (!finite(a)) {
     if (a.lo == a.hi) return kNone;  // sin(+-inf) is NaN everywhere
@@ -247,16 +240,6 @@ Interval iv_sincos(Interval a, bool cosine, bool& nan) {
   }
   if (a.hi - a.lo >= kTwoPi || std::fabs(a.lo) > 1e15 || std::fabs(a.hi) > 1e15) return {-1.0, 1.0};
   if (std::fabs(a.lo) > kReducedMax || std::fabs(a.hi) > kReducedMax) return iv_sincos_libm(a, cosine);
-  // Through the memo (see "trig memo"): both functions of the argument at once, as sin and cos of
-  // one argument usually come in pairs (the gyroid has three).
-  const uint64_t lo = bits_of(a.lo), hi = bits_of(a.hi);
-  IntervalMemo::Entry& e = interval_memo.e[memo_slot(lo ^ (hi * 0xC2B2AE3D27D4EB4Full))];
-  if (e.lo != lo || e.hi != hi) e.lo = lo, e.hi = hi, e.sin = iv_sincos_finite(a, false), e.cos = iv_sincos_finite(a, true);
-  return cosine ? e.cos : e.sin;
-}
-
-/// iv_sincos() of a finite interval with |a| <= kReducedMax, a.hi - a.lo < 2 pi.
-Interval iv_sincos_finite(Interval a, bool cosine) {
   const double ul = a.lo * kTwoOverPi, uh = a.hi * kTwoOverPi;
   const double slop = 1e-14 * (std::fabs(ul) + std::fabs(uh)) + 1e-12;
   const int64_t first = ceil_small(ul - slop), last = floor_small(uh + slop);
@@ -269,6 +252,27 @@ Interval iv_sincos_finite(Interval a, bool cosine) {
     if ((m & 3) == ((max_at + 2) & 3)) r.lo = -1.0;
   }
   return r;
+}
+
+struct IntervalMemo {
+  struct Entry {
+    uint64_t lo = 0x7ff8000000000000ull, hi = 0x7ff8000000000000ull;  // [NaN, NaN]: never asked (not finite)
+    Interval value[2];  // sin, cos: both made on a miss (they usually come in pairs; the gyroid has three)
+  };
+  Entry e[1 << kMemoBits];
+};
+thread_local constinit IntervalMemo interval_memo;
+
+/// iv_sincos() through the memo (see "trig memo"), for finite intervals (the others raise flags).
+Interval iv_sincos_memo(Interval a, bool cosine, bool& nan) {
+  if (!finite(a)) return iv_sincos(a, cosine, nan);
+  const uint64_t lo = bits_of(a.lo), hi = bits_of(a.hi);
+  IntervalMemo::Entry& e = interval_memo.e[memo_slot(lo ^ (hi * 0xC2B2AE3D27D4EB4Full))];
+  if (e.lo != lo || e.hi != hi) {
+    bool unused = false;  // finite intervals raise no flag
+    e.lo = lo, e.hi = hi, e.value[0] = iv_sincos(a, false, unused), e.value[1] = iv_sincos(a, true, unused);
+  }
+  return e.value[cosine];
 }
 
 Interval iv_tan(Interval a, bool& nan) {
@@ -316,6 +320,7 @@ struct Visit {
   size_t operator[](size_t j) const { return only ? only[j] : j; }
 };
 
+template <bool kMemo>
 double eval_visit(const Tape& t, Visit v, double x, double y, double z, std::vector<double>& scratch) {
   if (t.empty()) return kNaN;
   if (scratch.size() < t.size()) scratch.resize(t.size());
@@ -328,7 +333,7 @@ double eval_visit(const Tape& t, Visit v, double x, double y, double z, std::vec
       case Opcode::Y: s[i] = y; break;
       case Opcode::Z: s[i] = z; break;
       case Opcode::Const: s[i] = ins.value; break;
-      default: s[i] = apply_memo(ins.op, s[ins.a], s[ins.b], s[ins.c]); break;
+      default: s[i] = kMemo ? apply_memo(ins.op, s[ins.a], s[ins.b], s[ins.c]) : apply(ins.op, s[ins.a], s[ins.b], s[ins.c]); break;
     }
   }
   return s[t.size() - 1];
@@ -336,13 +341,15 @@ double eval_visit(const Tape& t, Visit v, double x, double y, double z, std::vec
 
 }  // namespace
 
-double eval(const Tape& t, double x, double y, double z, std::vector<double>& scratch) {
-  return eval_visit(t, Visit{nullptr, t.size()}, x, y, z, scratch);
+double eval(const Tape& t, double x, double y, double z, std::vector<double>& scratch, bool memo) {
+  const Visit v{nullptr, t.size()};
+  return memo ? eval_visit<true>(t, v, x, y, z, scratch) : eval_visit<false>(t, v, x, y, z, scratch);
 }
 
 double eval_only(const Tape& t, const std::vector<uint32_t>& only, double x, double y, double z,
-                 std::vector<double>& scratch) {
-  return eval_visit(t, Visit{only.data(), only.size()}, x, y, z, scratch);
+                 std::vector<double>& scratch, bool memo) {
+  const Visit v{only.data(), only.size()};
+  return memo ? eval_visit<true>(t, v, x, y, z, scratch) : eval_visit<false>(t, v, x, y, z, scratch);
 }
 
 void dependent_on(const Tape& t, unsigned varying, std::vector<uint32_t>& out) {
@@ -414,7 +421,7 @@ namespace {
 /// is NaN throughout; as long as it has not, every flag of the flagged pass would have stayed clear,
 /// so its slots and choices are exactly the flagged pass's. Formulas whose domain is never left over
 /// a box (the gyroid, sums of spheres) pay for no flag then.
-template <bool kFlags>
+template <bool kFlags, bool kMemo>
 bool interval_pass(const Tape& t, Visit v, Interval x, Interval y, Interval z, Interval* s, uint8_t* nan,
                    uint8_t* choice, const uint8_t* sign) {
   for (size_t j = 0; j < v.count; ++j) {
@@ -472,8 +479,8 @@ bool interval_pass(const Tape& t, Visit v, Interval x, Interval y, Interval z, I
       case Opcode::Square: r = iv_square(a); break;
       case Opcode::Exp: r = iv_exp(a); break;
       case Opcode::Log: r = iv_log(a, f); break;
-      case Opcode::Sin: r = iv_sincos(a, false, f); break;
-      case Opcode::Cos: r = iv_sincos(a, true, f); break;
+      case Opcode::Sin: r = kMemo ? iv_sincos_memo(a, false, f) : iv_sincos(a, false, f); break;
+      case Opcode::Cos: r = kMemo ? iv_sincos_memo(a, true, f) : iv_sincos(a, true, f); break;
       case Opcode::Tan: r = iv_tan(a, f); break;
       case Opcode::Atan2: r = iv_atan2(a, b); break;
       case Opcode::Floor: r = {std::floor(a.lo), std::floor(a.hi)}; break;
@@ -494,7 +501,7 @@ bool interval_pass(const Tape& t, Visit v, Interval x, Interval y, Interval z, I
 }
 
 Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
-                             std::vector<uint8_t>* choices, bool sign_only = false) {
+                             std::vector<uint8_t>* choices, bool sign_only, bool memo) {
   // The tape's own sign-only flags (tapes made by hand lack them: then worked out here).
   thread_local std::vector<uint8_t> sign;
   const uint8_t* sign_of = nullptr;
@@ -515,12 +522,17 @@ Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Int
   uint8_t* choice = choices ? choices->data() : nullptr;
   const bool partial = v.only != nullptr;
 
-  if ((!partial || clean) && interval_pass<false>(t, v, x, y, z, s, nan, choice, sign_of)) {
+  auto pass = [&](auto flags) {
+    constexpr bool kFlags = decltype(flags)::value;
+    return memo ? interval_pass<kFlags, true>(t, v, x, y, z, s, nan, choice, sign_of)
+                : interval_pass<kFlags, false>(t, v, x, y, z, s, nan, choice, sign_of);
+  };
+  if ((!partial || clean) && pass(std::false_type{})) {
     if (!partial && !clean) std::memset(nan, 0, n), clean = 1;
     return s[n - 1];
   }
   if (choices) choices->assign(n, kUndecided);  // the unflagged pass gave up part way
-  interval_pass<true>(t, v, x, y, z, s, nan, choice, sign_of);
+  pass(std::true_type{});
   clean = 0;
   Interval r = s[n - 1];
   if (all_nan(r)) return kNone;
@@ -531,18 +543,18 @@ Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Int
 }  // namespace
 
 Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
-                       std::vector<uint8_t>* choices, bool sign_only) {
-  return eval_interval_visit(t, Visit{nullptr, t.size()}, x, y, z, scratch, choices, sign_only);
+                       std::vector<uint8_t>* choices, bool sign_only, bool memo) {
+  return eval_interval_visit(t, Visit{nullptr, t.size()}, x, y, z, scratch, choices, sign_only, memo);
 }
 
 Interval eval_interval_only(const Tape& t, const std::vector<uint32_t>& only, Interval x, Interval y, Interval z,
-                            std::vector<Interval>& scratch) {
-  return eval_interval_visit(t, Visit{only.data(), only.size()}, x, y, z, scratch, nullptr);
+                            std::vector<Interval>& scratch, bool memo) {
+  return eval_interval_visit(t, Visit{only.data(), only.size()}, x, y, z, scratch, nullptr, false, memo);
 }
 
 // --------------------------------------------------------- eval_gradient ---
 
-Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<Gradient>& scratch) {
+Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<Gradient>& scratch, bool memo) {
   if (t.empty()) return {kNaN, kNaN, kNaN, kNaN};
   if (scratch.size() < t.size()) scratch.resize(t.size());
   Gradient* s = scratch.data();
@@ -574,8 +586,8 @@ Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<
       case Opcode::Square: ka = 2 * a.value; break;
       case Opcode::Exp: ka = std::exp(a.value); break;
       case Opcode::Log: ka = 1 / a.value; break;
-      case Opcode::Sin: ka = memo_sin_cos(a.value, true); break;
-      case Opcode::Cos: ka = -memo_sin_cos(a.value, false); break;
+      case Opcode::Sin: ka = memo ? memo_sin_cos(a.value, true) : std::cos(a.value); break;
+      case Opcode::Cos: ka = memo ? -memo_sin_cos(a.value, false) : -std::sin(a.value); break;
       case Opcode::Tan: {
         double v = std::tan(a.value);
         ka = 1 + v * v;
@@ -598,7 +610,7 @@ Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<
       }
     }
     if (arity(ins.op) == 1 || arity(ins.op) == 2) {
-      r.value = apply_memo(ins.op, a.value, b.value, 0);
+      r.value = memo ? apply_memo(ins.op, a.value, b.value, 0) : apply(ins.op, a.value, b.value, 0);
       // Terms with a zero factor are skipped, so an infinite derivative elsewhere cannot make 0*inf.
       auto term = [](double k, double d) { return k == 0 ? 0.0 : k * d; };
       r.dx = term(ka, a.dx) + term(kb, b.dx);

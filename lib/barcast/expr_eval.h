@@ -4,9 +4,7 @@
 /// gradient (forward mode, for normals).
 ///
 /// Point semantics are plain IEEE double with glibc's libm, exactly apply() below, identical in
-/// eval, eval_batch, eval_gradient's value and the Builder's constant folding. (eval and
-/// eval_gradient look sin and cos up in a per-thread table of recent arguments first, as the
-/// interval evaluator does its sin and cos bounds: the same values, without the repeated calls.) Domain errors follow
+/// eval, eval_batch, eval_gradient's value and the Builder's constant folding. Domain errors follow
 /// IEEE: sqrt(x < 0) = NaN, log(0) = -inf, log(x < 0) = NaN, x/0 = +-inf or NaN, sin(inf) = NaN,
 /// noise of a non-finite point = NaN; every operation maps NaN to NaN (Min/Max included), so a NaN
 /// anywhere in the tape reaches the root. The renderer reads NaN as "not inside" (NaN >= 0 is false).
@@ -72,8 +70,15 @@ inline double apply(Opcode op, double a, double b, double c) {
 /// How many ulps of their result libm's transcendental functions are widened by in intervals.
 inline constexpr double kLibmUlps = 4;
 
+/// `memo` (eval, eval_only, eval_interval, eval_interval_only, eval_gradient): look sin and cos up
+/// in a per-thread table of the 128 most recent arguments of each (sin and cos bounds of finite
+/// intervals up to 1e6, likewise) before computing them. The values are the same either way. It
+/// pays where arguments recur bit for bit, as along the rays of a view down a local axis (sibling
+/// bars' depth slabs, sibling pixels' probes, a column of pixels' functions of x alone), and costs
+/// a few per cent where they do not (perspective views).
+
 /// f(x, y, z). `scratch` is resized as needed (one double per instruction).
-double eval(const Tape& t, double x, double y, double z, std::vector<double>& scratch);
+double eval(const Tape& t, double x, double y, double z, std::vector<double>& scratch, bool memo = false);
 
 /// Points evaluated per block by eval_batch: every instruction runs over a block of this many lanes
 /// in a fixed-length loop (the compiler vectorises them); libm calls run over the used lanes only.
@@ -97,7 +102,7 @@ void eval_batch(const Tape& t, const double* x, const double* y, const double* z
 /// pruned tape then has the same sign as the original everywhere in the box, and near its zero set
 /// the same values (so normals are unchanged), but not the same values elsewhere.
 Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
-                       std::vector<uint8_t>* choices = nullptr, bool sign_only = false);
+                       std::vector<uint8_t>* choices = nullptr, bool sign_only = false, bool memo = false);
 
 /// The instructions of `t` that depend on the inputs in `varying` (bit 0: x, 1: y, 2: z), in tape
 /// order, into `out`. Along a pixel's ray in an axis-aligned view some local coordinates are
@@ -108,9 +113,9 @@ void dependent_on(const Tape& t, unsigned varying, std::vector<uint32_t>& out);
 /// slot of `scratch` must hold its value from an earlier full evaluation with the same values of
 /// the inputs that are not varying. The results are those of the full evaluation.
 double eval_only(const Tape& t, const std::vector<uint32_t>& only, double x, double y, double z,
-                 std::vector<double>& scratch);
+                 std::vector<double>& scratch, bool memo = false);
 Interval eval_interval_only(const Tape& t, const std::vector<uint32_t>& only, Interval x, Interval y, Interval z,
-                            std::vector<Interval>& scratch);
+                            std::vector<Interval>& scratch, bool memo = false);
 
 struct Gradient {
   double value;
@@ -122,6 +127,7 @@ struct Gradient {
 /// finite wherever the value is finite except where the formula's derivative genuinely is infinite,
 /// with these exceptions: sqrt at 0 has derivative 0 (not inf), and atan2 has derivative 0 at the
 /// origin and where x^2 + y^2 is infinite, so a normal is never NaN from those alone.
-Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<Gradient>& scratch);
+Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<Gradient>& scratch,
+                       bool memo = false);
 
 }  // namespace barcast::expr

@@ -164,7 +164,7 @@ uint32_t WorkScene::add_leaf(const Node& n, const glm::dmat4& to_world, int mate
       l.kind = ins.op = Op::Expr;
       l.index = int(expr_.size());
       l.w_power = 0;
-      expr_.push_back(ExprLeaf{g});
+      expr_.push_back(ExprLeaf{g, axes_varying_with_depth(g) != 7});
       ins.a = uint32_t(tape_.exprs.size());
       tape_.exprs.push_back(n.expression);
       break;
@@ -298,10 +298,12 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out, bool deep
         // of local_axis bit for bit as they did for the previous slab, so only the rest is redone.
         const unsigned depth_varying = projective_ ? 7u : axes_varying_with_depth(g);
         std::vector<uint32_t>& dependent = out.expr_depth_dependent[ins.a];
+        // Sines and cosines recur bit for bit only in views down a local axis (see expr::eval's memo).
+        const bool memo = depth_varying != 7;
         if (deeper && depth_varying != 7) {
-          r = leaf_range(expr::eval_interval_only(et, dependent, lx, ly, lz, out.expr_scratch[ins.a]));
+          r = leaf_range(expr::eval_interval_only(et, dependent, lx, ly, lz, out.expr_scratch[ins.a], memo));
         } else {
-          r = leaf_range(expr::eval_interval(et, lx, ly, lz, out.expr_scratch[ins.a], &out.expr_choices[ins.a], !ins.value));
+          r = leaf_range(expr::eval_interval(et, lx, ly, lz, out.expr_scratch[ins.a], &out.expr_choices[ins.a], !ins.value, memo));
           auto& made_for = out.expr_depth_dependent_of[ins.a];
           if (depth_varying != 7 && (made_for.first != t.exprs[ins.a] || made_for.second != depth_varying)) {
             expr::dependent_on(et, depth_varying, dependent);
@@ -490,9 +492,9 @@ Interval PixelProgram::bound(double za, double zb) const {
                          const Interval lx = ray_axis(e.base.x, e.dir.x, e.base.w, e.dir.w, za, zb),
                                         ly = ray_axis(e.base.y, e.dir.y, e.base.w, e.dir.w, za, zb),
                                         lz = ray_axis(e.base.z, e.dir.z, e.base.w, e.dir.w, za, zb);
-                         if (e.partial && e.iv_ready) return leaf_range(expr::eval_interval_only(et, e.varying, lx, ly, lz, e.iv));
+                         if (e.partial && e.iv_ready) return leaf_range(expr::eval_interval_only(et, e.varying, lx, ly, lz, e.iv, true));
                          e.iv_ready = true;
-                         return leaf_range(expr::eval_interval(et, lx, ly, lz, e.iv));
+                         return leaf_range(expr::eval_interval(et, lx, ly, lz, e.iv, nullptr, false, e.partial));
                        },
                        inv_w, iv_);
 }
@@ -511,9 +513,9 @@ double PixelProgram::value(double z) const {
                        const ExprRay& e = expr_ray_[s];
                        const expr::Tape& et = *tape_->exprs[ins.a];
                        const glm::dvec4 h = e.base + z * e.dir;
-                       if (e.partial && e.v_ready) return leaf_value(expr::eval_only(et, e.varying, h.x / h.w, h.y / h.w, h.z / h.w, e.v));
+                       if (e.partial && e.v_ready) return leaf_value(expr::eval_only(et, e.varying, h.x / h.w, h.y / h.w, h.z / h.w, e.v, true));
                        e.v_ready = true;
-                       return leaf_value(expr::eval(et, h.x / h.w, h.y / h.w, h.z / h.w, e.v));
+                       return leaf_value(expr::eval(et, h.x / h.w, h.y / h.w, h.z / h.w, e.v, e.partial));
                      },
                      inv_w, v_);
 }
@@ -543,7 +545,7 @@ WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, c
     r.value = height_[size_t(l.index)].object->value(x, &g);
   } else if (ins.op == Op::Expr) {
     thread_local std::vector<expr::Gradient> scratch;
-    const expr::Gradient e = expr::eval_gradient(*t.exprs[ins.a], x.x, x.y, x.z, scratch);
+    const expr::Gradient e = expr::eval_gradient(*t.exprs[ins.a], x.x, x.y, x.z, scratch, expr_[size_t(l.index)].memo);
     r.value = leaf_value(e.value), g = glm::dvec3(e.dx, e.dy, e.dz);
   } else if (ins.op == Op::Quadric) {
     r.value = quadric_local_[l.index].eval(x), g = quadric_local_[l.index].gradient(x);

@@ -166,6 +166,7 @@ class WorkScene {
   std::vector<HeightLeaf> height_;
   struct ExprLeaf {
     glm::dmat4 m_to_local;  ///< projective: local = (m_to_local * m).xyz / w
+    bool memo;              ///< the view runs down a local axis: sines and cosines recur (expr::eval)
   };
   std::vector<ExprLeaf> expr_;
   glm::dmat4 m_to_world_;
