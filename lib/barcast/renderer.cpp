@@ -570,12 +570,17 @@ class BarCaster {
     c.point_evals += 4 * uint64_t(n), c.depth_steps += 2 * uint64_t(n);
     // The hits' geometry (independent pixels, no branches between them), then each hit lit and
     // written, and the uncertain pixels searched.
+    // (Stage by stage over the row's hits, as the polynomial blocks do, so that their square roots
+    // and divisions overlap.)
     Surface sf[kQuadricBlock];
     glm::dvec3 to_eye[kQuadricBlock];
     const Instr& leaf = tape.code[0];
+    double hx[kQuadricBlock], hy[kQuadricBlock], hz[kQuadricBlock];
+    int hits = 0;
     for (int k = 0; k < n; ++k)
-      if (state[k] == 1) to_eye[k] = hit_geometry(view_.pixel_x(x0 + k), y, root[k], tape, leaf, sf[k]);
-    for (int k = 0; k < n; ++k) {
+      if (state[k] == 1) hx[hits] = view_.pixel_x(x0 + k), hy[hits] = y, hz[hits] = root[k], ++hits;
+    hit_geometries(hx, hy, hz, hits, tape, leaf, sf, to_eye);
+    for (int k = 0, h = 0; k < n; ++k) {
       const int i = x0 + k;
       if (state[k] < 0) {
         pixel(i, j, z0, tape, c, s);
@@ -583,8 +588,9 @@ class BarCaster {
       }
       if (state[k] == 0) continue;
       ++c.hit_pixels;
-      if (lit_) light_hit(view_.pixel_x(i), y, to_eye[k], int(leaf.leaf), s, sf[k]);
-      write(i, j, sf[k], s);
+      if (lit_) light_hit(view_.pixel_x(i), y, to_eye[h], int(leaf.leaf), s, sf[h]);
+      write(i, j, sf[h], s);
+      ++h;
     }
     return true;
   }
@@ -677,7 +683,7 @@ class BarCaster {
       // the error of this pixel's coefficients.
       return round_up(sp.bound[j].hi + P[k].c[0]) + P[k].coefficient_error < 0;
     };
-    double root[kN];
+    double root[kN] = {};  // (set for every hit; zeroed so the compiler can see it)
     bool hit[kN];
     for (int k = 0; k < n; ++k) {
       hit[k] = false;
@@ -897,7 +903,7 @@ class BarCaster {
       for (int k = 0; k < n; ++k) to_eye[k] = hit_geometry(x[k], y[k], z[k], tape, leaf, out[k]);
       return;
     }
-    glm::dvec3 position[kMaxBatch], gradient[kMaxBatch];
+    glm::dvec3 position[kMaxBatch] = {}, gradient[kMaxBatch];  // (positions zeroed so the compiler sees them set)
     for (int k = 0; k < n; ++k) {
       out[k].distance = view_.distance(x[k], y[k], z[k]);
       position[k] = out[k].position = view_.to_world(x[k], y[k], z[k]);
