@@ -567,6 +567,19 @@ glm::dvec3 WorkScene::gradient_world_other(const Tape& t, const Instr& ins, cons
 }
 
 void WorkScene::gradients_world(const Tape& t, const Instr& leaf, const glm::dvec3* p, glm::dvec3* g, int n) const {
+  if (leaf.op == Op::Polynomial) {
+    // The polynomial blocks' hits: the leaf's frames and polynomial looked up once, and the points
+    // moved into its frame before any gradient is taken (independent work side by side).
+    const Leaf& l = leaves_[leaf.leaf];
+    const Polynomial& poly = poly_local_[size_t(l.index)];
+    glm::dvec3 x[8];
+    for (int base = 0; base < n; base += 8) {
+      const int m = std::min(8, n - base);
+      for (int k = 0; k < m; ++k) x[k] = glm::dvec3(l.world_to_local * glm::dvec4(p[base + k], 1));
+      for (int k = 0; k < m; ++k) g[base + k] = l.gradient_to_world * poly.gradient(x[k]);
+    }
+    return;
+  }
   for (int k = 0; k < n; ++k) g[k] = gradient_world(t, leaf, p[k]);
 }
 
