@@ -567,6 +567,12 @@ glm::dvec3 WorkScene::gradient_world_other(const Tape& t, const Instr& ins, cons
 }
 
 void WorkScene::gradients_world(const Tape& t, const Instr& leaf, const glm::dvec3* p, glm::dvec3* g, int n) const {
+  if (leaf.op == Op::Quadric) {
+    // A copy, so its coefficients stay in registers: the stores to g could alias the scene's.
+    const Quadric q = quadric_world_[size_t(leaves_[leaf.leaf].index)];
+    for (int k = 0; k < n; ++k) g[k] = q.gradient(p[k]);
+    return;
+  }
   if (leaf.op == Op::Polynomial) {
     // The polynomial blocks' hits: the leaf's frames and polynomial looked up once, and the points
     // moved into its frame before any gradient is taken (independent work side by side).
