@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "expr_eval.h"
 #include "expr_tape.h"
 
 namespace barcast {
@@ -195,6 +196,11 @@ bool simplify(const Tape& in, const TapeRanges& r, Tape& out) {
   s.visit(uint32_t(in.code.size() - 1));
   if (!s.changed && out.code.size() == in.code.size()) return false;
   return true;
+}
+
+const std::vector<uint32_t>& DependentList::of(const std::shared_ptr<const expr::Tape>& t, unsigned a) {
+  if (tape != t || axes != a) expr::dependent_on(*t, a, list), tape = t, axes = a;
+  return list;
 }
 
 }  // namespace barcast

@@ -41,6 +41,15 @@ struct Tape {
   size_t length() const;
 };
 
+/// expr::dependent_on()'s list of a tape's instructions that depend on some of its axes, remade only
+/// when the tape or the axes change (the tape is held, so that no other takes its address meanwhile).
+struct DependentList {
+  std::vector<uint32_t> list;
+  std::shared_ptr<const expr::Tape> tape;
+  unsigned axes = 0;
+  const std::vector<uint32_t>& of(const std::shared_ptr<const expr::Tape>& t, unsigned a);
+};
+
 /// Results of evaluating a tape over one region: one interval per instruction, plus for each
 /// freeform perturbation (by args entry) whether it can be non-zero there.
 struct TapeRanges {
@@ -54,10 +63,7 @@ struct TapeRanges {
   /// Per expression: its evaluator's slots over the last box (what a depth-only re-evaluation
   /// starts from, see WorkScene::bound), and the instructions that depend on M's depth there.
   std::vector<std::vector<Interval>> expr_scratch;
-  std::vector<std::vector<uint32_t>> expr_depth_dependent;
-  /// Per expression: the tape and axes expr_depth_dependent was made for (held, so that its address
-  /// is not reused by another tape while the list is kept).
-  std::vector<std::pair<std::shared_ptr<const expr::Tape>, unsigned>> expr_depth_dependent_of;
+  std::vector<DependentList> expr_depth_dependent;
 };
 
 /// Builds `out` from `in` keeping only what can matter within the region `r` was computed over.

@@ -164,7 +164,7 @@ uint32_t WorkScene::add_leaf(const Node& n, const glm::dmat4& to_world, int mate
       l.kind = ins.op = Op::Expr;
       l.index = int(expr_.size());
       l.w_power = 0;
-      expr_.push_back(ExprLeaf{g, axes_varying_with_depth(g) != 7});
+      expr_.push_back(ExprLeaf{g, axes_varying_with_depth(g)});
       ins.a = uint32_t(tape_.exprs.size());
       tape_.exprs.push_back(n.expression);
       break;
@@ -275,7 +275,6 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out, bool deep
   out.expr_choices.resize(t.exprs.size());
   out.expr_scratch.resize(t.exprs.size());
   out.expr_depth_dependent.resize(t.exprs.size());
-  out.expr_depth_dependent_of.resize(t.exprs.size());
   out.grid_depth = -1;
   out.height_finest = -1;
   Interval inv_w(1.0);
@@ -288,7 +287,8 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out, bool deep
     Interval r;
     switch (ins.op) {
       case Op::Expr: {
-        const glm::dmat4& g = expr_[size_t(leaves_[ins.leaf].index)].m_to_local;
+        const ExprLeaf& leaf = expr_[size_t(leaves_[ins.leaf].index)];
+        const glm::dmat4& g = leaf.m_to_local;
         const glm::dvec4 rx(g[0][0], g[1][0], g[2][0], g[3][0]), ry(g[0][1], g[1][1], g[2][1], g[3][1]),
             rz(g[0][2], g[1][2], g[2][2], g[3][2]);
         const expr::Tape& et = *t.exprs[ins.a];
@@ -296,19 +296,15 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out, bool deep
                        lz = local_axis(rz, box, inv_w, projective_);
         // Local axes that M's depth does not reach (a zero depth coefficient, no projective w) come out
         // of local_axis bit for bit as they did for the previous slab, so only the rest is redone.
-        const unsigned depth_varying = projective_ ? 7u : axes_varying_with_depth(g);
-        std::vector<uint32_t>& dependent = out.expr_depth_dependent[ins.a];
-        // Sines and cosines recur bit for bit only in views down a local axis (see expr::eval's memo).
-        const bool memo = depth_varying != 7;
-        if (deeper && depth_varying != 7) {
-          r = leaf_range(expr::eval_interval_only(et, dependent, lx, ly, lz, out.expr_scratch[ins.a], memo));
+        // Sines and cosines recur bit for bit there too (expr::eval's memo).
+        const unsigned depth_varying = projective_ ? 7u : leaf.depth_axes;
+        const bool partial = depth_varying != 7;
+        DependentList& dependent = out.expr_depth_dependent[ins.a];
+        if (deeper && partial) {
+          r = leaf_range(expr::eval_interval_only(et, dependent.list, lx, ly, lz, out.expr_scratch[ins.a], partial));
         } else {
-          r = leaf_range(expr::eval_interval(et, lx, ly, lz, out.expr_scratch[ins.a], &out.expr_choices[ins.a], !ins.value, memo));
-          auto& made_for = out.expr_depth_dependent_of[ins.a];
-          if (depth_varying != 7 && (made_for.first != t.exprs[ins.a] || made_for.second != depth_varying)) {
-            expr::dependent_on(et, depth_varying, dependent);
-            made_for = {t.exprs[ins.a], depth_varying};
-          }
+          r = leaf_range(expr::eval_interval(et, lx, ly, lz, out.expr_scratch[ins.a], &out.expr_choices[ins.a], !ins.value, partial));
+          if (partial) dependent.of(t.exprs[ins.a], depth_varying);
         }
         break;
       }
@@ -394,16 +390,11 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
       const HeightLeaf& h = height_[size_t(leaves_[ins.leaf].index)];
       out.height_ray_[s] = {h.object, h.m_to_local * glm::dvec4(x, y, 0, 1), h.m_to_local[2]};
     } else if (ins.op == Op::Expr) {
-      const glm::dmat4& g = expr_[size_t(leaves_[ins.leaf].index)].m_to_local;
+      const ExprLeaf& leaf = expr_[size_t(leaves_[ins.leaf].index)];
       PixelProgram::ExprRay& e = out.expr_ray_[s];
-      e.base = g * glm::dvec4(x, y, 0, 1), e.dir = g[2];
-      const unsigned varying = axes_varying_with_depth(g);
-      e.partial = varying != 7;
-      // The list depends on the tape and the axes only: neighbouring rays keep it.
-      if (e.partial && (e.varying_of.first != t.exprs[ins.a] || e.varying_of.second != varying)) {
-        expr::dependent_on(*t.exprs[ins.a], varying, e.varying);
-        e.varying_of = {t.exprs[ins.a], varying};
-      }
+      e.base = leaf.m_to_local * glm::dvec4(x, y, 0, 1), e.dir = leaf.m_to_local[2];
+      e.partial = leaf.depth_axes != 7;
+      if (e.partial) e.varying.of(t.exprs[ins.a], leaf.depth_axes);  // kept across neighbouring rays
       e.iv_ready = e.v_ready = false;
     } else if (ins.op == Op::Quadric) {
       quadric_m_[leaves_[ins.leaf].index].along_z(x, y, out.poly_[s]);
@@ -492,7 +483,7 @@ Interval PixelProgram::bound(double za, double zb) const {
                          const Interval lx = ray_axis(e.base.x, e.dir.x, e.base.w, e.dir.w, za, zb),
                                         ly = ray_axis(e.base.y, e.dir.y, e.base.w, e.dir.w, za, zb),
                                         lz = ray_axis(e.base.z, e.dir.z, e.base.w, e.dir.w, za, zb);
-                         if (e.partial && e.iv_ready) return leaf_range(expr::eval_interval_only(et, e.varying, lx, ly, lz, e.iv, true));
+                         if (e.partial && e.iv_ready) return leaf_range(expr::eval_interval_only(et, e.varying.list, lx, ly, lz, e.iv, true));
                          e.iv_ready = true;
                          return leaf_range(expr::eval_interval(et, lx, ly, lz, e.iv, nullptr, false, e.partial));
                        },
@@ -513,7 +504,7 @@ double PixelProgram::value(double z) const {
                        const ExprRay& e = expr_ray_[s];
                        const expr::Tape& et = *tape_->exprs[ins.a];
                        const glm::dvec4 h = e.base + z * e.dir;
-                       if (e.partial && e.v_ready) return leaf_value(expr::eval_only(et, e.varying, h.x / h.w, h.y / h.w, h.z / h.w, e.v, true));
+                       if (e.partial && e.v_ready) return leaf_value(expr::eval_only(et, e.varying.list, h.x / h.w, h.y / h.w, h.z / h.w, e.v, true));
                        e.v_ready = true;
                        return leaf_value(expr::eval(et, h.x / h.w, h.y / h.w, h.z / h.w, e.v, e.partial));
                      },
@@ -545,7 +536,7 @@ WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, c
     r.value = height_[size_t(l.index)].object->value(x, &g);
   } else if (ins.op == Op::Expr) {
     thread_local std::vector<expr::Gradient> scratch;
-    const expr::Gradient e = expr::eval_gradient(*t.exprs[ins.a], x.x, x.y, x.z, scratch, expr_[size_t(l.index)].memo);
+    const expr::Gradient e = expr::eval_gradient(*t.exprs[ins.a], x.x, x.y, x.z, scratch, expr_[size_t(l.index)].depth_axes != 7);
     r.value = leaf_value(e.value), g = glm::dvec3(e.dx, e.dy, e.dz);
   } else if (ins.op == Op::Quadric) {
     r.value = quadric_local_[l.index].eval(x), g = quadric_local_[l.index].gradient(x);

@@ -75,9 +75,7 @@ class PixelProgram {
   struct ExprRay {
     glm::dvec4 base, dir;
     bool partial = false;            ///< some coordinate is constant along the ray
-    std::vector<uint32_t> varying;   ///< the instructions that depend on the others
-    /// The tape and axes `varying` was made for (held, so that no other tape takes its address).
-    std::pair<std::shared_ptr<const expr::Tape>, unsigned> varying_of;
+    DependentList varying;           ///< the instructions that depend on the others
     mutable bool iv_ready = false, v_ready = false;  ///< the constant slots are filled
     mutable std::vector<Interval> iv;
     mutable std::vector<double> v;
@@ -166,7 +164,9 @@ class WorkScene {
   std::vector<HeightLeaf> height_;
   struct ExprLeaf {
     glm::dmat4 m_to_local;  ///< projective: local = (m_to_local * m).xyz / w
-    bool memo;              ///< the view runs down a local axis: sines and cosines recur (expr::eval)
+    /// The local axes that move with M's depth (bit 0: x, 1: y, 2: z). Fewer than all three: a view
+    /// down a local axis, where rays repeat work and sines and cosines recur (expr::eval's memo).
+    unsigned depth_axes;
   };
   std::vector<ExprLeaf> expr_;
   glm::dmat4 m_to_world_;
