@@ -568,10 +568,9 @@ class BarCaster {
       root[k] = r;
     }
     c.point_evals += 4 * uint64_t(n), c.depth_steps += 2 * uint64_t(n);
-    // The hits' geometry (independent pixels, no branches between them), then each hit lit and
-    // written, and the uncertain pixels searched.
-    // (Stage by stage over the row's hits, as the polynomial blocks do, so that their square roots
-    // and divisions overlap.)
+    // The hits' geometry, stage by stage over the row's hits as the polynomial blocks do (so that
+    // their square roots and divisions overlap), then each hit lit and written, and the uncertain
+    // pixels searched.
     Surface sf[kQuadricBlock];
     glm::dvec3 to_eye[kQuadricBlock];
     const Instr& leaf = tape.code[0];
