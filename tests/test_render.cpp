@@ -177,6 +177,18 @@ TEST(Render, TapePruningKeepsTapesShort) {
     previous = it->second;
   }
   EXPECT_LT(st.tape_length_by_bar_size.begin()->second, 20.0);  // 2% of the root tape
+  // The bar tests by size account for every bar test, at the sizes that report a tape length, and
+  // their counts times those lengths for every instruction the bar tests evaluated.
+  uint64_t tests = 0;
+  double instructions = 0;
+  for (auto [size, count] : st.bar_tests_by_bar_size) {
+    ASSERT_TRUE(st.tape_length_by_bar_size.count(size)) << size;
+    tests += count, instructions += double(count) * st.tape_length_by_bar_size.at(size);
+  }
+  EXPECT_EQ(st.bar_tests_by_bar_size.size(), st.tape_length_by_bar_size.size());
+  EXPECT_EQ(tests, st.bar_tests);
+  EXPECT_NEAR(instructions, double(st.tape_instructions), 1e-6 * double(st.tape_instructions));
+  EXPECT_GE(st.bar_tests_by_bar_size.at(256), 1u);
 }
 
 TEST(Render, NormalsStayPreciseFarFromTheOrigin) {
