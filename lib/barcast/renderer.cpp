@@ -532,8 +532,10 @@ class BarCaster {
     // First the arithmetic of every pixel, branch free so it runs two pixels at a time (the square
     // roots and divisions are most of it); then each pixel's certificate, which branches.
     double B[kQuadricBlock], K[kQuadricBlock], E[kQuadricBlock], R[kQuadricBlock], D[kQuadricBlock], DISC[kQuadricBlock];
+    double xs[kQuadricBlock], ys[kQuadricBlock];
     for (int k = 0; k < n; ++k) {
-      const double x = view_.pixel_x(x0 + k), ax = std::fabs(x);
+      const double x = xs[k] = view_.pixel_x(x0 + k), ax = std::fabs(x);
+      ys[k] = y;
       const double b = 2 * q.a02 * x + by, kk = x * (q.a00 * x + 2 * (q.a01 * y + q.b0)) + ky;
       // Rounding of the coefficients and of evaluating them at |z| <= 1 (see Quadric::along_z, Poly1::bound).
       E[k] = (ax * (std::fabs(q.a00) * ax + 2 * (std::fabs(q.a01) * ay + std::fabs(q.b0))) + ky_abs +
@@ -545,7 +547,7 @@ class BarCaster {
       B[k] = b, K[k] = kk, DISC[k] = disc, R[k] = b <= 0 ? r_neg : r_pos;
     }
     if (!ortho)
-      for (int k = 0; k < n; ++k) D[k] = tol_ / view_.distance_per_z(view_.pixel_x(x0 + k), y, R[k]);
+      for (int k = 0; k < n; ++k) D[k] = tol_ / view_.distance_per_z(xs[k], y, R[k]);
     double root[kQuadricBlock];
     int state[kQuadricBlock];  // 1 hit, 0 certified miss, -1 uncertain
     // Every pixel's certificate, evaluated in full without branching: four point values, two of
@@ -568,30 +570,36 @@ class BarCaster {
       root[k] = r;
     }
     c.point_evals += 4 * uint64_t(n), c.depth_steps += 2 * uint64_t(n);
-    // The hits' geometry, stage by stage over the row's hits as the polynomial blocks do (so that
-    // their square roots and divisions overlap), then each hit lit and written, and the uncertain
-    // pixels searched.
-    Surface sf[kQuadricBlock];
-    glm::dvec3 to_eye[kQuadricBlock];
+    finish_batch(x0, j, n, n, xs, ys, root, state, tape, c, s, [&](int k) { pixel(x0 + k, j, z0, tape, c, s); });
+    return true;
+  }
+
+  /// The end of a batch of pixels solved together (a quadric row, a polynomial block): the hits'
+  /// geometry stage by stage over the batch's hits (so that their square roots and divisions
+  /// overlap), then each pixel in order: a hit (state 1) lit and written, an undecided one (state
+  /// < 0) handed to `undecided(k)`, a certified miss (0) left empty. Pixel k of the batch is
+  /// (i0 + k % w, j0 + k / w), its ray (x[k], y[k]); the tape is one leaf.
+  template <class Undecided>
+  void finish_batch(int i0, int j0, int w, int n, const double* x, const double* y, const double* root,
+                    const int* state, const Tape& tape, Counters& c, ThreadScratch& s, Undecided undecided) {
     const Instr& leaf = tape.code[0];
-    double hx[kQuadricBlock], hy[kQuadricBlock], hz[kQuadricBlock];
+    Surface sf[kMaxBatch];
+    glm::dvec3 to_eye[kMaxBatch];
+    double hx[kMaxBatch] = {}, hy[kMaxBatch] = {}, hz[kMaxBatch] = {};  // (zeroed so the compiler sees them set)
     int hits = 0;
     for (int k = 0; k < n; ++k)
-      if (state[k] == 1) hx[hits] = view_.pixel_x(x0 + k), hy[hits] = y, hz[hits] = root[k], ++hits;
+      if (state[k] == 1) hx[hits] = x[k], hy[hits] = y[k], hz[hits] = root[k], ++hits;
     hit_geometries(hx, hy, hz, hits, tape, leaf, sf, to_eye);
     for (int k = 0, h = 0; k < n; ++k) {
-      const int i = x0 + k;
-      if (state[k] < 0) {
-        pixel(i, j, z0, tape, c, s);
+      if (state[k] != 1) {
+        if (state[k] < 0) undecided(k);
         continue;
       }
-      if (state[k] == 0) continue;
       ++c.hit_pixels;
-      if (lit_) light_hit(view_.pixel_x(i), y, to_eye[h], int(leaf.leaf), s, sf[h]);
-      write(i, j, sf[h], s);
+      if (lit_) light_hit(x[k], y[k], to_eye[h], int(leaf.leaf), s, sf[h]);
+      write(i0 + k % w, j0 + k / w, sf[h], s);
       ++h;
     }
-    return true;
   }
 
   /// The pixels of a bar over one opaque polynomial leaf (at most kPolynomialBlock wide), together:
@@ -683,9 +691,9 @@ class BarCaster {
       return round_up(sp.bound[j].hi + P[k].c[0]) + P[k].coefficient_error < 0;
     };
     double root[kN] = {};  // (set for every hit; zeroed so the compiler can see it)
-    bool hit[kN];
+    int state[kN];         // 1 hit, -1 undecided
     for (int k = 0; k < n; ++k) {
-      hit[k] = false;
+      state[k] = -1;
       if (!(F[k][0] < 0)) continue;
       int j = 1;
       while (j <= kProbes && !(F[k][j] >= 0 && Z[k][j] > Z[k][j - 1])) ++j;
@@ -697,30 +705,16 @@ class BarCaster {
       };
       if (!halve_to_tolerance(len[k], za, zb, fa, fb, value)) continue;
       if (za > z0 && !certified(k, j - 1, za)) continue;
-      hit[k] = true, root[k] = false_position(za, zb, fa, fb);
+      state[k] = 1, root[k] = false_position(za, zb, fa, fb);
     }
-    Surface sf[kN];
-    glm::dvec3 to_eye[kN];
-    int at[kN], hits = 0;
-    for (int k = 0; k < n; ++k)
-      if (hit[k]) at[hits] = k, X[hits] = X[k], Y[hits] = Y[k], root[hits] = root[k], ++hits;
-    hit_geometries(X, Y, root, hits, tape, leaf, sf, to_eye);
     const bool cells = shared && depth_cells_leaf_ == int(leaf.leaf);
-    for (int k = 0, h = 0; k < n; ++k) {
-      const int i = x0 + k % w, j = y0 + k / w;
-      if (h == hits || at[h] != k) {
-        // Undecided: its search from z0 would repeat the probes, which failed. With g's depth cells
-        // it starts at the first cell after z0 that may hold the surface (probing afresh from there),
-        // or is a certified miss when none may.
-        const double start = cells && F[k][0] < 0 ? depth_cells_.first_maybe(z0, P[k].c[0], P[k].coefficient_error) : z0;
-        if (start < 1) pixel(i, j, start, tape, c, s, /*probe=*/start > z0);
-        continue;
-      }
-      ++c.hit_pixels;
-      if (lit_) light_hit(view_.pixel_x(i), view_.pixel_y(j), to_eye[h], int(leaf.leaf), s, sf[h]);
-      write(i, j, sf[h], s);
-      ++h;
-    }
+    finish_batch(x0, y0, w, n, X, Y, root, state, tape, c, s, [&](int k) {
+      // Undecided: its search from z0 would repeat the probes, which failed. With g's depth cells
+      // it starts at the first cell after z0 that may hold the surface (probing afresh from there),
+      // or is a certified miss when none may.
+      const double start = cells && F[k][0] < 0 ? depth_cells_.first_maybe(z0, P[k].c[0], P[k].coefficient_error) : z0;
+      if (start < 1) pixel(x0 + k % w, y0 + k / w, start, tape, c, s, /*probe=*/start > z0);
+    });
     return true;
   }
 
