@@ -25,6 +25,7 @@ add_library(barcast
   barcast/pixel_footprint.cpp
   barcast/poly1.cpp
   barcast/polynomial.cpp
+  barcast/polynomial_rays.cpp
   barcast/quadric.cpp
   barcast/renderer.cpp
   barcast/scene_json.cpp

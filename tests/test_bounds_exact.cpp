@@ -12,6 +12,7 @@
 #include "barcast/depth_cells.h"
 #include "barcast/freeform.h"
 #include "barcast/polynomial.h"
+#include "barcast/polynomial_rays.h"
 #include "barcast/quadric.h"
 #include "exact_reference.h"
 
@@ -206,6 +207,70 @@ TEST(BarTestExact, PolynomialBoundsEncloseExactSamples) {
     for (auto& t : terms) et.push_back({t.coef, t.i, t.j, t.k});
     expect_encloses_grid(b, box, 6, [&](const std::array<Gmpq, 3>& x) { return ex::polynomial_value(et, x); }, n);
   }
+}
+
+TEST(BarTestExact, PolynomialRaysFromAnEyeHaveTheExactRestrictionWithinTheirError) {
+  // The perspective polynomial blocks' restriction t -> p(e + t D): every coefficient, composed in
+  // exact rationals from the same doubles, within the error the restriction reports, and the bound
+  // it gives over spans of t (the certificates) enclosing exact values there.
+  Generator g;
+  int checked = 0;
+  for (int n = 0; n < 2000; ++n) {
+    std::vector<barcast::Monomial> terms = {{g.uniform(-1, 1) * g.log_uniform(-3, 3), 0, 0, 0}};
+    const int degree = 2 + n % 5;
+    for (int v = 0; v < 3; ++v)
+      for (int e = 1; e <= degree; ++e)
+        if (e == degree || g.uniform(0, 1) < 0.7)
+          terms.push_back({g.uniform(-1, 1) * g.log_uniform(-3, 3), v == 0 ? e : 0, v == 1 ? e : 0, v == 2 ? e : 0});
+    const barcast::Polynomial p = barcast::Polynomial::from_terms(terms);
+    ASSERT_TRUE(p.separable());
+    // Eyes near and far from the surface's frame (a camera at distance 4 to 1e3), directions that
+    // reach a few units within t <= 1 (far planes 1 to 10 away).
+    const double reach = g.log_uniform(0, 1), far_eye = g.log_uniform(0.5, 3);
+    const glm::dvec3 eye(g.uniform(-1, 1) * far_eye, g.uniform(-1, 1) * far_eye, g.uniform(-1, 1) * far_eye);
+    const glm::dvec3 dir(g.uniform(-1, 1) * reach, g.uniform(-1, 1) * reach, g.uniform(-1, 1) * reach);
+    const barcast::PolynomialRays rays(p, eye);
+    barcast::Poly1 r;
+    rays.along(dir, r);
+    ASSERT_EQ(r.degree, degree);
+    // Exact: sum over terms of coef (e_v + t D_v)^e, expanded by the binomial theorem.
+    std::vector<Gmpq> exact(size_t(degree) + 1, Gmpq(0));
+    for (const auto& t : terms) {
+      const int v = t.i ? 0 : t.j ? 1 : t.k ? 2 : -1, e = t.i + t.j + t.k;
+      if (v < 0) {
+        exact[0] += Gmpq(t.coef);
+        continue;
+      }
+      Gmpq binom(1);
+      for (int m = 0; m <= e; ++m) {
+        Gmpq term = Gmpq(t.coef) * binom;
+        for (int a = 0; a < e - m; ++a) term *= Gmpq(eye[v]);
+        for (int a = 0; a < m; ++a) term *= Gmpq(dir[v]);
+        exact[size_t(m)] += term;
+        binom = binom * Gmpq(e - m) / Gmpq(m + 1);
+      }
+    }
+    Gmpq total_error(0);
+    for (int m = 0; m <= degree; ++m) {
+      Gmpq d = Gmpq(r.c[size_t(m)]) - exact[size_t(m)];
+      total_error += d < 0 ? -d : d;
+    }
+    ASSERT_LE(total_error, Gmpq(r.coefficient_error)) << "case " << n;
+    // Bounds over a span of t in (0, 1] enclose exact values of p along the ray there.
+    const double ta = g.uniform(0, 1), tb = std::min(1.0, ta + g.log_uniform(-4, 0));
+    const Interval b = r.bound(ta, tb);
+    for (int s = 0; s <= 8; ++s) {
+      const Gmpq t = Gmpq(ta) + (Gmpq(tb) - Gmpq(ta)) * Gmpq(s) / Gmpq(8);
+      std::array<Gmpq, 3> x = {Gmpq(eye[0]) + t * Gmpq(dir[0]), Gmpq(eye[1]) + t * Gmpq(dir[1]), Gmpq(eye[2]) + t * Gmpq(dir[2])};
+      std::vector<ex::Term> et;
+      for (auto& tm : terms) et.push_back({tm.coef, tm.i, tm.j, tm.k});
+      const Gmpq value = ex::polynomial_value(et, x);
+      ASSERT_LE(Gmpq(b.lo), value) << "case " << n << " sample " << s;
+      ASSERT_GE(Gmpq(b.hi), value) << "case " << n << " sample " << s;
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 2000 * 9);
 }
 
 TEST(BarTestExact, DepthCellsNeverSkipTheExactFirstRoot) {

@@ -37,6 +37,11 @@ class View {
 
   /// Homogeneous M -> world: world = (H m).xyz / (H m).w for m = (x, y, z, 1).
   const glm::dmat4& m_to_world() const { return h_; }
+  /// Camera space -> world, affine.
+  const glm::dmat4& camera_to_world() const { return cam_to_world_; }
+  /// Perspective: M's point (x, y, z) is the camera-space point camera_direction(x, y) times its
+  /// eye depth, distance_on(1, z).
+  glm::dvec3 camera_direction(double x, double y) const { return {x * tan_x_, y * tan_y_, -1}; }
   /// World -> camera space (camera at the origin looking down -z, y up), affine.
   glm::dmat4 world_to_camera() const;
   /// M coordinates of the centre of pixel (i, j); row 0 is the top of the image.

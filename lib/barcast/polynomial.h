@@ -34,6 +34,8 @@ class Polynomial {
   /// No term mixes z with x or y: p = a(x, y) + g(z), so the restrictions to lines (x, y) = const
   /// differ in their constant coefficient only (along_z() gives them the same others, bit for bit).
   bool depth_separate() const { return depth_separate_; }
+  /// A sum of univariate polynomials, one per axis (no term mixes two variables).
+  bool separable() const { return separable_; }
   double coefficient(int i, int j, int k) const { return c_[index(i, j, k)]; }
   std::vector<Monomial> terms() const;
 

@@ -441,7 +441,12 @@ class BarCaster {
   /// the tolerance there (the search then decides).
   template <class Value>
   bool halve_to_tolerance(double len, double& za, double& zb, double& fa, double& fb, Value value) const {
-    while (longer_than_tolerance(len, za, zb)) {
+    return halve_while(za, zb, fa, fb, value, [&](double a, double b) { return longer_than_tolerance(len, a, b); });
+  }
+  /// halve_to_tolerance() for any parameter of the ray: halves while `longer(za, zb)`.
+  template <class Value, class Longer>
+  static bool halve_while(double& za, double& zb, double& fa, double& fb, Value value, Longer longer) {
+    while (longer(za, zb)) {
       const double zm = 0.5 * (za + zb);
       if (!(zm > za && zm < zb)) return false;
       const double fm = value(zm);
@@ -615,6 +620,7 @@ class BarCaster {
     const Instr& leaf = tape.code[0];
     if (leaf.value || x1 - x0 > kPolynomialBlock || y1 - y0 > kPolynomialBlock) return false;
     if (scene_.materials[size_t(ws_.leaf(int(leaf.leaf)).material)].may_be_translucent()) return false;
+    if (const PolynomialRays* rays = ws_.polynomial_rays(leaf)) return eye_polynomial_block(x0, x1, y0, y1, z0, tape, c, s, *rays);
     const Polynomial& poly = ws_.polynomial_in_m(leaf);
     const int w = x1 - x0, n = w * (y1 - y0);
     const bool persp = view_.perspective();
@@ -715,6 +721,70 @@ class BarCaster {
       const double start = cells && F[k][0] < 0 ? depth_cells_.first_maybe(z0, P[k].c[0], P[k].coefficient_error) : z0;
       if (start < 1) pixel(x0 + k % w, y0 + k / w, start, tape, c, s, /*probe=*/start > z0);
     });
+    return true;
+  }
+
+  /// lone_polynomial_block() in perspective for a polynomial separable in its own frame: the same
+  /// probes, halving and certificates, but along each pixel's ray from the eye in t, its eye depth
+  /// over the far plane's, where the restriction is a few products a ray (PolynomialRays) and
+  /// distance is len * far * t, linear; the hits go back to M's depth for their geometry.
+  [[gnu::noinline]] bool eye_polynomial_block(int x0, int x1, int y0, int y1, double z0, const Tape& tape, Counters& c,
+                                              ThreadScratch& s, const PolynomialRays& rays) {
+    constexpr int kN = kPolynomialBlock * kPolynomialBlock;
+    const Instr& leaf = tape.code[0];
+    const int w = x1 - x0, n = w * (y1 - y0);
+    const double nr = view_.camera().near, fr = view_.camera().far;
+    // t at z0, rounded down, so that spans certified from it cover z0 (the parent proved what lies
+    // before).
+    const double t0 = view_.distance_on(1, z0) / fr * (1 - 0x1p-50);
+    Poly1 P[kN];
+    double X[kN], Y[kN], along[kN], T[kN][kProbes + 1], F[kN][kProbes + 1];  // along: distance per unit of t
+    for (int k = 0; k < n; ++k) X[k] = view_.pixel_x(x0 + k % w), Y[k] = view_.pixel_y(y0 + k / w);
+    for (int k = 0; k < n; ++k) along[k] = view_.ray_length(X[k], Y[k]) * fr;
+    for (int k = 0; k < n; ++k) rays.along(ws_.polynomial_ray_direction(leaf, X[k], Y[k]), P[k]);
+    // The probes, spaced as in probe_entry() (two even steps, then doubling) from one tolerance step.
+    for (int k = 0; k < n; ++k) {
+      double step = tol_ / along[k];
+      T[k][0] = t0;
+      for (int j = 1; j <= kProbes; ++j) {
+        T[k][j] = std::min(1.0, T[k][j - 1] + step);
+        if (j > 1) step *= 2;
+      }
+    }
+    for (int k = 0; k < n; ++k) {
+      const Poly1& p = P[k];
+      double v[kProbes + 1];
+      for (int j = 0; j <= kProbes; ++j) v[j] = p.c[p.degree];
+      for (int e = p.degree - 1; e >= 0; --e)
+        for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * T[k][j] + p.c[e];
+      for (int j = 0; j <= kProbes; ++j) F[k][j] = v[j];
+    }
+    c.point_evals += uint64_t(n) * (kProbes + 1);
+    double root[kN] = {};  // (set for every hit; zeroed so the compiler can see it)
+    int state[kN];         // 1 hit, -1 undecided
+    for (int k = 0; k < n; ++k) {
+      state[k] = -1;
+      if (!(F[k][0] < 0)) continue;
+      int j = 1;
+      while (j <= kProbes && !(F[k][j] >= 0 && T[k][j] > T[k][j - 1])) ++j;
+      if (j > kProbes) continue;
+      double ta = T[k][j - 1], tb = T[k][j], fa = F[k][j - 1], fb = F[k][j];
+      auto value = [&](double t) {
+        ++c.point_evals;
+        return P[k].eval(t);
+      };
+      // (The slack for rounding as in longer_than_tolerance().)
+      auto longer = [&](double a, double b) { return along[k] * (b - a) > tol_ * (1 + 0x1p-40); };
+      if (!halve_while(ta, tb, fa, fb, value, longer)) continue;
+      if (ta > t0) {
+        ++c.depth_steps;
+        if (!P[k].bound(t0, ta).negative()) continue;
+      }
+      const double tr = false_position(ta, tb, fa, fb);
+      state[k] = 1, root[k] = std::clamp(((fr + nr) - 2 * nr / tr) / (fr - nr), z0, 1.0);
+    }
+    finish_batch(x0, y0, w, n, X, Y, root, state, tape, c, s,
+                 [&](int k) { pixel(x0 + k % w, y0 + k / w, z0, tape, c, s, /*probe=*/false); });
     return true;
   }
 

@@ -91,7 +91,7 @@ Interval ray_axis(double a, double b, double c, double d, double za, double zb) 
 }
 }  // namespace
 
-WorkScene::WorkScene(const Node& root, const View& view) : m_to_world_(view.m_to_world()) {
+WorkScene::WorkScene(const Node& root, const View& view) : view_(view), m_to_world_(view.m_to_world()) {
   for (int c = 0; c < 4; ++c) w_[c] = m_to_world_[c][3];
   projective_ = !(w_[0] == 0 && w_[1] == 0 && w_[2] == 0 && w_[3] == 1);
   compile(root, glm::dmat4(1.0), 0, 0, false);
@@ -128,6 +128,18 @@ uint32_t WorkScene::add_leaf(const Node& n, const glm::dmat4& to_world, int mate
       l.w_power = n.polynomial.degree();
       poly_local_.push_back(n.polynomial);
       poly_m_.push_back(n.polynomial.mapped(g));
+      poly_.emplace_back();
+      if (view_.perspective() && n.polynomial.separable()) {
+        PolyLeaf& p = poly_.back();
+        const glm::dmat4 cam_to_local = l.world_to_local * view_.camera_to_world();
+        const glm::dmat3 a(cam_to_local);
+        const double far = view_.camera().far;
+        p.from_eye = true;
+        p.rays = PolynomialRays(n.polynomial, glm::dvec3(cam_to_local[3]));
+        p.direction[0] = far * (a * glm::dvec3(view_.camera_direction(1, 0) - view_.camera_direction(0, 0)));
+        p.direction[1] = far * (a * glm::dvec3(view_.camera_direction(0, 1) - view_.camera_direction(0, 0)));
+        p.direction[2] = far * (a * view_.camera_direction(0, 0));
+      }
       break;
     case NodeKind::Freeform:
       l.kind = ins.op = Op::Freeform;

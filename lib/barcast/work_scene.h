@@ -22,6 +22,7 @@
 #include "node.h"
 #include "poly1.h"
 #include "polynomial.h"
+#include "polynomial_rays.h"
 #include "quadric.h"
 #include "tape.h"
 
@@ -107,6 +108,17 @@ class WorkScene {
   const Quadric& quadric_in_m(const Instr& leaf) const { return quadric_m_[leaves_[leaf.leaf].index]; }
   /// A polynomial leaf as mapped into M.
   const Polynomial& polynomial_in_m(const Instr& leaf) const { return poly_m_[leaves_[leaf.leaf].index]; }
+  /// In perspective, a polynomial leaf that is separable in its own frame along the rays from the
+  /// eye: the local point of M's (x, y, z) is eye + t D with t = distance_on(1, z) / far and
+  /// D = polynomial_ray_direction(leaf, x, y). Null otherwise.
+  const PolynomialRays* polynomial_rays(const Instr& leaf) const {
+    const PolyLeaf& p = poly_[size_t(leaves_[leaf.leaf].index)];
+    return p.from_eye ? &p.rays : nullptr;
+  }
+  glm::dvec3 polynomial_ray_direction(const Instr& leaf, double x, double y) const {
+    const glm::dmat3& d = poly_[size_t(leaves_[leaf.leaf].index)].direction;
+    return x * d[0] + y * d[1] + d[2];
+  }
   size_t leaf_count() const { return leaves_.size(); }
   size_t grid_count() const { return grid_.size(); }
 
@@ -146,10 +158,17 @@ class WorkScene {
   uint32_t emit(Instr i);
   uint32_t add_leaf(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
 
+  View view_;
   Tape tape_;
   std::vector<Leaf> leaves_;
   std::vector<Quadric> quadric_m_, quadric_local_, quadric_world_;
   std::vector<Polynomial> poly_m_, poly_local_;
+  struct PolyLeaf {
+    bool from_eye = false;  ///< perspective, and separable in its frame: `rays` and `direction` are set
+    PolynomialRays rays;
+    glm::dmat3 direction{1.0};  ///< D = direction * (x, y, 1)
+  };
+  std::vector<PolyLeaf> poly_;
   std::vector<Freeform> freeform_m_, freeform_local_;
   struct GridLeaf {
     const GridObject* object;
