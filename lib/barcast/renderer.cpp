@@ -671,14 +671,7 @@ class BarCaster {
       for (int k = 0; k < n; ++k)
         for (int j = 0; j <= kProbes; ++j) F[k][j] = sp.value[j] + P[k].c[0];
     } else {
-      for (int k = 0; k < n; ++k) {
-        const Poly1& p = P[k];
-        double v[kProbes + 1];
-        for (int j = 0; j <= kProbes; ++j) v[j] = p.c[p.degree];
-        for (int e = p.degree - 1; e >= 0; --e)
-          for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * Z[k][j] + p.c[e];
-        for (int j = 0; j <= kProbes; ++j) F[k][j] = v[j];
-      }
+      for (int k = 0; k < n; ++k) probe_values(P[k], Z[k], F[k]);
       c.point_evals += uint64_t(n) * (kProbes + 1);
     }
     // Whether [z0, za] is outside for pixel k: up to its last outside probe j, or further where
@@ -699,19 +692,9 @@ class BarCaster {
     double root[kN] = {};  // (set for every hit; zeroed so the compiler can see it)
     int state[kN];         // 1 hit, -1 undecided
     for (int k = 0; k < n; ++k) {
-      state[k] = -1;
-      if (!(F[k][0] < 0)) continue;
-      int j = 1;
-      while (j <= kProbes && !(F[k][j] >= 0 && Z[k][j] > Z[k][j - 1])) ++j;
-      if (j > kProbes) continue;
-      double za = Z[k][j - 1], zb = Z[k][j], fa = F[k][j - 1], fb = F[k][j];
-      auto value = [&](double z) {
-        ++c.point_evals;
-        return P[k].eval(z);
-      };
-      if (!halve_to_tolerance(len[k], za, zb, fa, fb, value)) continue;
-      if (za > z0 && !certified(k, j - 1, za)) continue;
-      state[k] = 1, root[k] = false_position(za, zb, fa, fb);
+      auto longer = [&](double a, double b) { return longer_than_tolerance(len[k], a, b); };
+      auto certify = [&](int j, double za) { return certified(k, j, za); };
+      state[k] = entry_from_probes(Z[k], F[k], P[k], longer, certify, c, root[k]) ? 1 : -1;
     }
     const bool cells = shared && depth_cells_leaf_ == int(leaf.leaf);
     finish_batch(x0, y0, w, n, X, Y, root, state, tape, c, s, [&](int k) {
@@ -751,40 +734,54 @@ class BarCaster {
         if (j > 1) step *= 2;
       }
     }
-    for (int k = 0; k < n; ++k) {
-      const Poly1& p = P[k];
-      double v[kProbes + 1];
-      for (int j = 0; j <= kProbes; ++j) v[j] = p.c[p.degree];
-      for (int e = p.degree - 1; e >= 0; --e)
-        for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * T[k][j] + p.c[e];
-      for (int j = 0; j <= kProbes; ++j) F[k][j] = v[j];
-    }
+    for (int k = 0; k < n; ++k) probe_values(P[k], T[k], F[k]);
     c.point_evals += uint64_t(n) * (kProbes + 1);
     double root[kN] = {};  // (set for every hit; zeroed so the compiler can see it)
     int state[kN];         // 1 hit, -1 undecided
     for (int k = 0; k < n; ++k) {
-      state[k] = -1;
-      if (!(F[k][0] < 0)) continue;
-      int j = 1;
-      while (j <= kProbes && !(F[k][j] >= 0 && T[k][j] > T[k][j - 1])) ++j;
-      if (j > kProbes) continue;
-      double ta = T[k][j - 1], tb = T[k][j], fa = F[k][j - 1], fb = F[k][j];
-      auto value = [&](double t) {
-        ++c.point_evals;
-        return P[k].eval(t);
-      };
       // (The slack for rounding as in longer_than_tolerance().)
       auto longer = [&](double a, double b) { return along[k] * (b - a) > tol_ * (1 + 0x1p-40); };
-      if (!halve_while(ta, tb, fa, fb, value, longer)) continue;
-      if (ta > t0) {
+      auto certify = [&](int, double ta) {
         ++c.depth_steps;
-        if (!P[k].bound(t0, ta).negative()) continue;
-      }
-      const double tr = false_position(ta, tb, fa, fb);
-      state[k] = 1, root[k] = std::clamp(((fr + nr) - 2 * nr / tr) / (fr - nr), z0, 1.0);
+        return P[k].bound(t0, ta).negative();
+      };
+      double tr = 0;
+      state[k] = entry_from_probes(T[k], F[k], P[k], longer, certify, c, tr) ? 1 : -1;
+      if (state[k] == 1) root[k] = std::clamp(((fr + nr) - 2 * nr / tr) / (fr - nr), z0, 1.0);
     }
     finish_batch(x0, y0, w, n, X, Y, root, state, tape, c, s,
                  [&](int k) { pixel(x0 + k % w, y0 + k / w, z0, tape, c, s, /*probe=*/false); });
+    return true;
+  }
+
+  /// The values of p at a block pixel's probe depths `at` into `f`, as one interleaved Horner chain.
+  static void probe_values(const Poly1& p, const double* at, double* f) {
+    double v[kProbes + 1];
+    for (int j = 0; j <= kProbes; ++j) v[j] = p.c[p.degree];
+    for (int e = p.degree - 1; e >= 0; --e)
+      for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * at[j] + p.c[e];
+    for (int j = 0; j <= kProbes; ++j) f[j] = v[j];
+  }
+
+  /// A block pixel's entry from its probes (depths `at` from the start at[0], p's values `f` there),
+  /// as probe_entry() finds it: the first probe inside, its bracket halved while `longer`, the span
+  /// from the start to the bracket's outside end za certified by `certified(j, za)` (j the last
+  /// outside probe), then the false-position root into `root`. False: undecided.
+  template <class Longer, class Certified>
+  bool entry_from_probes(const double* at, const double* f, const Poly1& p, Longer longer, Certified certified, Counters& c,
+                         double& root) const {
+    if (!(f[0] < 0)) return false;
+    int j = 1;
+    while (j <= kProbes && !(f[j] >= 0 && at[j] > at[j - 1])) ++j;
+    if (j > kProbes) return false;
+    double za = at[j - 1], zb = at[j], fa = f[j - 1], fb = f[j];
+    auto value = [&](double z) {
+      ++c.point_evals;
+      return p.eval(z);
+    };
+    if (!halve_while(za, zb, fa, fb, value, longer)) return false;
+    if (za > at[0] && !certified(j - 1, za)) return false;
+    root = false_position(za, zb, fa, fb);
     return true;
   }
 
