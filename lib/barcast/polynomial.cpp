@@ -70,6 +70,8 @@ void Polynomial::prepare() {
         }
       }
   }
+  abs_by_degree_.assign(size_t(degree_) + 1, 0.0);
+  for (const auto& t : nonzero_) abs_by_degree_[size_t(t.i + t.j + t.k)] += std::fabs(c_[t.index]);
   depth_separate_ = true;
   for (const auto& t : nonzero_)
     if (t.k > 0 && (t.i > 0 || t.j > 0)) depth_separate_ = false;
@@ -99,7 +101,7 @@ void Polynomial::prepare() {
             (e[v] == 1 ? linear_[v] : square_[v]) = id;
             pure = true;
           }
-        if (!pure) shifted_.push_back({id, uint8_t(i), uint8_t(j), uint8_t(k)});
+        if (!pure) shifted_.push_back({id, uint8_t(i), uint8_t(j), uint8_t(k), i % 2 == 0 && j % 2 == 0 && k % 2 == 0});
       }
 }
 
@@ -231,11 +233,12 @@ Interval Polynomial::bound(const Box3& box) const {
     if (s == 0) continue;
     for (const Line& l : shift_[v]) shift_line(t.data() + l.base, l.stride, l.length - 1, s);
   }
-  double hp[3][kMaxDegree + 1], ap[3][kMaxDegree + 1];
+  double hp[3][kMaxDegree + 1];
+  double reach = 0;  // the largest |coordinate| in the box
   for (int v = 0; v < 3; ++v) {
-    hp[v][0] = ap[v][0] = 1;
-    double av = std::fabs(cb.c[v]) + cb.h[v];
-    for (int e = 1; e <= degree_; ++e) hp[v][e] = hp[v][e - 1] * cb.h[v], ap[v][e] = ap[v][e - 1] * av;
+    hp[v][0] = 1;
+    for (int e = 1; e <= degree_; ++e) hp[v][e] = hp[v][e - 1] * cb.h[v];
+    reach = std::max(reach, std::fabs(cb.c[v]) + cb.h[v]);
   }
   double lo = t[0], hi = t[0];
   for (int v = 0; v < 3; ++v) {
@@ -246,15 +249,18 @@ Interval Polynomial::bound(const Box3& box) const {
   }
   for (const auto& s : shifted_) {
     double v = t[s.index] * hp[0][s.i] * hp[1][s.j] * hp[2][s.k];
-    if (s.i % 2 == 0 && s.j % 2 == 0 && s.k % 2 == 0) {
+    if (s.even) {
       (v < 0 ? lo : hi) += v;
     } else {
       lo -= std::fabs(v);
       hi += std::fabs(v);
     }
   }
-  double mag = 0;
-  for (const auto& s : nonzero_) mag += std::fabs(c_[s.index]) * ap[0][s.i] * ap[1][s.j] * ap[2][s.k];
+  // The magnitude that bounds every intermediate of the shift and the sum: the polynomial with
+  // absolute coefficients at |centre| + half width in each axis, itself at most its terms' absolute
+  // sums by total degree at the box's largest such reach (one Horner chain, not a pass over the terms).
+  double mag = abs_by_degree_[size_t(degree_)];
+  for (int e = degree_ - 1; e >= 0; --e) mag = mag * reach + abs_by_degree_[size_t(e)];
   double ops = 6.0 * degree_ + double(shifted_.size()) + 16;
   return widen({lo, hi}, mag * ops * 0x1p-51);
 }

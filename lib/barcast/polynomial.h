@@ -70,6 +70,7 @@ class Polynomial {
   struct Term {
     int index;
     uint8_t i, j, k;
+    bool even = false;  ///< every exponent even (shifted_ only: the term's sign over a centred box is its coefficient's)
   };
   int degree_ = 0, n_ = 1;
   std::vector<double> c_{0.0};
@@ -77,6 +78,7 @@ class Polynomial {
   std::vector<Term> nonzero_;       ///< terms of p itself
   /// nonzero_ grouped by the exponent of z: [by_z_[k], by_z_[k + 1]) (along_z() sums each group in a register).
   std::vector<uint32_t> by_z_;
+  std::vector<double> abs_by_degree_;  ///< sums of |coefficient| by total degree (bound()'s rounding)
   std::vector<int> fill_;           ///< indices the Taylor shift fills in that p has as zeros
   std::vector<Line> shift_[3];      ///< lines shifted per variable
   std::vector<Term> shifted_;       ///< non-constant terms of the shifted form, except pure d and d^2
