@@ -66,8 +66,13 @@ constexpr int kGridBlock = 2;
 // N, one thread: tanglecube 31.3 -> 30.9 ms, perspective tanglecube 64.5 -> 58.4 ms; 4x4 bars: 39.6
 // and 67.7 ms). Not freeforms: a 2x2 bar's test prunes their perturbations (figure9 128 -> 195 ms).
 constexpr int kPolynomialBlock = 2;
+// In perspective, bars of up to 4x4 over a polynomial followed along the eye rays
+// (eye_polynomial_block), whose undecided pixels search on in t cheaply: their slab tests were
+// three quarters of the perspective tanglecube's bar tests (Z and N, one thread: 495.2M -> 414.7M
+// instructions a render).
+constexpr int kEyeBlock = 4;
 // The most hits hit_geometries() takes at once.
-constexpr int kMaxBatch = std::max(kQuadricBlock, kPolynomialBlock * kPolynomialBlock);
+constexpr int kMaxBatch = std::max(kQuadricBlock, kEyeBlock * kEyeBlock);
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;
@@ -203,7 +208,7 @@ class BarCaster {
       if (simplify(tape, scratch.ranges, pruned)) t = &pruned;
     }
     if ((size <= kQuadricBlock && quadric_union(*t)) || (size <= kGridBlock && lone_grid(*t)) ||
-        (size <= kPolynomialBlock && lone_polynomial(*t))) {
+        ((size <= kPolynomialBlock || (size <= kEyeBlock && eye_polynomial(*t))) && lone_polynomial(*t))) {
       // Pixels over quadrics solve their own rays exactly; below this size the slab tests that
       // would narrow their start cost more than they save.
       if (lone_polynomial(*t) && lone_polynomial_block(x0, x1, y0, y1, z0, *t, c, scratch)) return;
@@ -458,6 +463,10 @@ class BarCaster {
   /// Whether a tape reads a grid or a height grid: no probing there, where the trees and pyramids
   /// answer bounds cheaply (terrain.json: probing cut depth steps from 6.85 to 6.40 a pixel but
   /// raised point values from 1.03 to 2.36, for no time measurably saved).
+  /// Whether a tape is one polynomial leaf followed along the rays from the eye (perspective).
+  bool eye_polynomial(const Tape& t) const {
+    return t.code.size() == 1 && t.code[0].op == Op::Polynomial && ws_.polynomial_rays(t.code[0]);
+  }
   static bool samples_data(const Tape& t) {
     for (const Instr& i : t.code)
       if (i.op == Op::Grid || i.op == Op::Height) return true;
@@ -607,7 +616,8 @@ class BarCaster {
     }
   }
 
-  /// The pixels of a bar over one opaque polynomial leaf (at most kPolynomialBlock wide), together:
+  /// The pixels of a bar over one opaque polynomial leaf (at most kPolynomialBlock wide, kEyeBlock
+  /// along eye rays), together:
   /// pixel()'s probing search (probe_entry()) with every pixel's five point values (z0 and its four
   /// probes) evaluated first, without branches, so the processor overlaps their Horner chains; then
   /// each pixel's bracket halved to the tolerance and certified by one bound, as probe_entry()
@@ -618,9 +628,11 @@ class BarCaster {
                                                ThreadScratch& s) {
     constexpr int kN = kPolynomialBlock * kPolynomialBlock;
     const Instr& leaf = tape.code[0];
-    if (leaf.value || x1 - x0 > kPolynomialBlock || y1 - y0 > kPolynomialBlock) return false;
+    const PolynomialRays* rays = ws_.polynomial_rays(leaf);
+    const int most = rays ? kEyeBlock : kPolynomialBlock;
+    if (leaf.value || x1 - x0 > most || y1 - y0 > most) return false;
     if (scene_.materials[size_t(ws_.leaf(int(leaf.leaf)).material)].may_be_translucent()) return false;
-    if (const PolynomialRays* rays = ws_.polynomial_rays(leaf)) return eye_polynomial_block(x0, x1, y0, y1, z0, tape, c, s, *rays);
+    if (rays) return eye_polynomial_block(x0, x1, y0, y1, z0, tape, c, s, *rays);
     const Polynomial& poly = ws_.polynomial_in_m(leaf);
     const int w = x1 - x0, n = w * (y1 - y0);
     const bool persp = view_.perspective();
@@ -713,7 +725,7 @@ class BarCaster {
   /// distance is len * far * t, linear; the hits go back to M's depth for their geometry.
   [[gnu::noinline]] bool eye_polynomial_block(int x0, int x1, int y0, int y1, double z0, const Tape& tape, Counters& c,
                                               ThreadScratch& s, const PolynomialRays& rays) {
-    constexpr int kN = kPolynomialBlock * kPolynomialBlock;
+    constexpr int kN = kEyeBlock * kEyeBlock;
     const Instr& leaf = tape.code[0];
     const int w = x1 - x0, n = w * (y1 - y0);
     const double nr = view_.camera().near, fr = view_.camera().far;
@@ -749,9 +761,53 @@ class BarCaster {
       state[k] = entry_from_probes(T[k], F[k], P[k], longer, certify, c, tr) ? 1 : -1;
       if (state[k] == 1) root[k] = std::clamp(((fr + nr) - 2 * nr / tr) / (fr - nr), z0, 1.0);
     }
+    // Undecided pixels search on in t from their last outside probe; what that cannot settle
+    // goes to the search in M.
+    for (int k = 0; k < n; ++k) {
+      if (state[k] == 1 || !(F[k][0] < 0)) continue;
+      double tr = 0;
+      const int found = eye_search(P[k], T[k][0], along[k], c, tr, tol_);
+      if (found > 0) state[k] = 1, root[k] = std::clamp(((fr + nr) - 2 * nr / tr) / (fr - nr), z0, 1.0);
+      else if (found == 0) state[k] = 0;
+    }
     finish_batch(x0, y0, w, n, X, Y, root, state, tape, c, s,
                  [&](int k) { pixel(x0 + k % w, y0 + k / w, z0, tape, c, s, /*probe=*/false); });
     return true;
+  }
+
+  /// The first point inside along one eye ray p(t) from t0 (p(t0) < 0), `along` its distance per
+  /// unit of t: slabs of one tolerance, stepped evenly then galloping through what bounds prove
+  /// outside and halved where they may not, as search() does in M. 1 with the root of the first
+  /// slab no longer than the tolerance whose far end is inside (everything before it proved
+  /// outside) in `root`; 0 when all of [t0, 1] is proved outside; -1 when neither (both ends of a
+  /// tolerance slab outside, or the step budget spent): the caller searches in M.
+  static int eye_search(const Poly1& p, double t0, double along, Counters& c, double& root, double tol) {
+    const double tol_step = tol / along;
+    double t = t0, step = tol_step, maybe_end = t0;
+    int empty = 0;
+    for (int budget = 256; t < 1 && budget > 0; --budget) {
+      const double tb = std::min(1.0, t + step);
+      if (!(tb > t)) return -1;
+      ++c.depth_steps;
+      if (p.bound(t, tb).negative()) {
+        t = tb;
+        if (++empty >= kEvenSteps && t >= maybe_end) step *= 2;
+        continue;
+      }
+      if (along * (tb - t) > tol * (1 + 0x1p-40)) {
+        step = 0.5 * (tb - t), maybe_end = tb;
+        continue;
+      }
+      ++c.point_evals;
+      const double fb = p.eval(tb);
+      if (!(fb >= 0)) return -1;
+      ++c.point_evals;
+      const double fa = p.eval(t);
+      if (!(fa < 0)) return -1;
+      root = false_position(t, tb, fa, fb);
+      return 1;
+    }
+    return t >= 1 ? 0 : -1;
   }
 
   /// The values of p at a block pixel's probe depths `at` into `f`, as one interleaved Horner chain.
