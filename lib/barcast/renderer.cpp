@@ -71,8 +71,6 @@ constexpr int kPolynomialBlock = 2;
 // three quarters of the perspective tanglecube's bar tests (Z and N, one thread: 495.2M -> 414.7M
 // instructions a render).
 constexpr int kEyeBlock = 4;
-// The most hits hit_geometries() takes at once.
-constexpr int kMaxBatch = std::max(kQuadricBlock, kEyeBlock * kEyeBlock);
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;
@@ -463,10 +461,6 @@ class BarCaster {
   /// Whether a tape reads a grid or a height grid: no probing there, where the trees and pyramids
   /// answer bounds cheaply (terrain.json: probing cut depth steps from 6.85 to 6.40 a pixel but
   /// raised point values from 1.03 to 2.36, for no time measurably saved).
-  /// Whether a tape is one polynomial leaf followed along the rays from the eye (perspective).
-  bool eye_polynomial(const Tape& t) const {
-    return t.code.size() == 1 && t.code[0].op == Op::Polynomial && ws_.polynomial_rays(t.code[0]);
-  }
   static bool samples_data(const Tape& t) {
     for (const Instr& i : t.code)
       if (i.op == Op::Grid || i.op == Op::Height) return true;
@@ -475,6 +469,8 @@ class BarCaster {
 
   static bool lone_grid(const Tape& t) { return t.code.size() == 1 && t.code[0].op == Op::Grid; }
   static bool lone_polynomial(const Tape& t) { return t.code.size() == 1 && t.code[0].op == Op::Polynomial; }
+  /// Whether a tape is one polynomial leaf followed along the rays from the eye (perspective).
+  bool eye_polynomial(const Tape& t) const { return lone_polynomial(t) && ws_.polynomial_rays(t.code[0]); }
 
   /// Whether a tape is one quadric, or a sign-only union of quadrics: then every ray's first hit is
   /// the nearest of its quadrics' first hits, each a quadratic solved in closed form.
@@ -584,7 +580,7 @@ class BarCaster {
       root[k] = r;
     }
     c.point_evals += 4 * uint64_t(n), c.depth_steps += 2 * uint64_t(n);
-    finish_batch(x0, j, n, n, xs, ys, root, state, tape, c, s, [&](int k) { pixel(x0 + k, j, z0, tape, c, s); });
+    finish_batch<kQuadricBlock>(x0, j, n, n, xs, ys, root, state, tape, c, s, [&](int k) { pixel(x0 + k, j, z0, tape, c, s); });
     return true;
   }
 
@@ -592,18 +588,19 @@ class BarCaster {
   /// geometry stage by stage over the batch's hits (so that their square roots and divisions
   /// overlap), then each pixel in order: a hit (state 1) lit and written, an undecided one (state
   /// < 0) handed to `undecided(k)`, a certified miss (0) left empty. Pixel k of the batch is
-  /// (i0 + k % w, j0 + k / w), its ray (x[k], y[k]); the tape is one leaf.
-  template <class Undecided>
+  /// (i0 + k % w, j0 + k / w), its ray (x[k], y[k]); the tape is one leaf. N: the most pixels the
+  /// caller's batches hold (the arrays here are that size, so small batches zero small arrays).
+  template <int N, class Undecided>
   void finish_batch(int i0, int j0, int w, int n, const double* x, const double* y, const double* root,
                     const int* state, const Tape& tape, Counters& c, ThreadScratch& s, Undecided undecided) {
     const Instr& leaf = tape.code[0];
-    Surface sf[kMaxBatch];
-    glm::dvec3 to_eye[kMaxBatch];
-    double hx[kMaxBatch] = {}, hy[kMaxBatch] = {}, hz[kMaxBatch] = {};  // (zeroed so the compiler sees them set)
+    Surface sf[N];
+    glm::dvec3 to_eye[N];
+    double hx[N] = {}, hy[N] = {}, hz[N] = {};  // (zeroed so the compiler sees them set)
     int hits = 0;
     for (int k = 0; k < n; ++k)
       if (state[k] == 1) hx[hits] = x[k], hy[hits] = y[k], hz[hits] = root[k], ++hits;
-    hit_geometries(hx, hy, hz, hits, tape, leaf, sf, to_eye);
+    hit_geometries<N>(hx, hy, hz, hits, tape, leaf, sf, to_eye);
     for (int k = 0, h = 0; k < n; ++k) {
       if (state[k] != 1) {
         if (state[k] < 0) undecided(k);
@@ -709,7 +706,7 @@ class BarCaster {
       state[k] = entry_from_probes(Z[k], F[k], P[k], longer, certify, c, root[k]) ? 1 : -1;
     }
     const bool cells = shared && depth_cells_leaf_ == int(leaf.leaf);
-    finish_batch(x0, y0, w, n, X, Y, root, state, tape, c, s, [&](int k) {
+    finish_batch<kN>(x0, y0, w, n, X, Y, root, state, tape, c, s, [&](int k) {
       // Undecided: its search from z0 would repeat the probes, which failed. With g's depth cells
       // it starts at the first cell after z0 that may hold the surface (probing afresh from there),
       // or is a certified miss when none may.
@@ -732,6 +729,8 @@ class BarCaster {
     // t at z0, rounded down, so that spans certified from it cover z0 (the parent proved what lies
     // before).
     const double t0 = view_.distance_on(1, z0) / fr * (1 - 0x1p-50);
+    // A hit's t back to M's depth (the inverse of distance_on(1, z) / far), kept in [z0, 1].
+    auto depth_of = [&](double t) { return std::clamp(((fr + nr) - 2 * nr / t) / (fr - nr), z0, 1.0); };
     Poly1 P[kN];
     double X[kN], Y[kN], along[kN], T[kN][kProbes + 1], F[kN][kProbes + 1];  // along: distance per unit of t
     for (int k = 0; k < n; ++k) X[k] = view_.pixel_x(x0 + k % w), Y[k] = view_.pixel_y(y0 + k / w);
@@ -751,27 +750,26 @@ class BarCaster {
     double root[kN] = {};  // (set for every hit; zeroed so the compiler can see it)
     int state[kN];         // 1 hit, -1 undecided
     for (int k = 0; k < n; ++k) {
-      // (The slack for rounding as in longer_than_tolerance().)
-      auto longer = [&](double a, double b) { return along[k] * (b - a) > tol_ * (1 + 0x1p-40); };
+      auto longer = [&](double a, double b) { return longer_than_tolerance_along(along[k], a, b); };
       auto certify = [&](int, double ta) {
         ++c.depth_steps;
         return P[k].bound(t0, ta).negative();
       };
       double tr = 0;
       state[k] = entry_from_probes(T[k], F[k], P[k], longer, certify, c, tr) ? 1 : -1;
-      if (state[k] == 1) root[k] = std::clamp(((fr + nr) - 2 * nr / tr) / (fr - nr), z0, 1.0);
+      if (state[k] == 1) root[k] = depth_of(tr);
     }
-    // Undecided pixels search on in t from their last outside probe; what that cannot settle
-    // goes to the search in M.
+    // Undecided pixels search on in t from t0 (not in M, where each would restrict its ray again);
+    // what that cannot settle goes to the search in M.
     for (int k = 0; k < n; ++k) {
       if (state[k] == 1 || !(F[k][0] < 0)) continue;
       double tr = 0;
-      const int found = eye_search(P[k], T[k][0], along[k], c, tr, tol_);
-      if (found > 0) state[k] = 1, root[k] = std::clamp(((fr + nr) - 2 * nr / tr) / (fr - nr), z0, 1.0);
+      const int found = eye_search(P[k], T[k][0], along[k], c, tr);
+      if (found > 0) state[k] = 1, root[k] = depth_of(tr);
       else if (found == 0) state[k] = 0;
     }
-    finish_batch(x0, y0, w, n, X, Y, root, state, tape, c, s,
-                 [&](int k) { pixel(x0 + k % w, y0 + k / w, z0, tape, c, s, /*probe=*/false); });
+    finish_batch<kN>(x0, y0, w, n, X, Y, root, state, tape, c, s,
+                     [&](int k) { pixel(x0 + k % w, y0 + k / w, z0, tape, c, s, /*probe=*/false); });
     return true;
   }
 
@@ -781,9 +779,8 @@ class BarCaster {
   /// slab no longer than the tolerance whose far end is inside (everything before it proved
   /// outside) in `root`; 0 when all of [t0, 1] is proved outside; -1 when neither (both ends of a
   /// tolerance slab outside, or the step budget spent): the caller searches in M.
-  static int eye_search(const Poly1& p, double t0, double along, Counters& c, double& root, double tol) {
-    const double tol_step = tol / along;
-    double t = t0, step = tol_step, maybe_end = t0;
+  int eye_search(const Poly1& p, double t0, double along, Counters& c, double& root) const {
+    double t = t0, step = tol_ / along, maybe_end = t0;
     int empty = 0;
     for (int budget = 256; t < 1 && budget > 0; --budget) {
       const double tb = std::min(1.0, t + step);
@@ -794,7 +791,7 @@ class BarCaster {
         if (++empty >= kEvenSteps && t >= maybe_end) step *= 2;
         continue;
       }
-      if (along * (tb - t) > tol * (1 + 0x1p-40)) {
+      if (longer_than_tolerance_along(along, t, tb)) {
         step = 0.5 * (tb - t), maybe_end = tb;
         continue;
       }
@@ -936,6 +933,10 @@ class BarCaster {
   bool longer_than_tolerance(double len, double za, double zb) const {
     return view_.distance_on(len, zb) - view_.distance_on(len, za) > tol_ * (1 + 0x1p-40);
   }
+  /// The same along an eye ray in t, whose distance is `along` per unit of t (the same slack).
+  bool longer_than_tolerance_along(double along, double ta, double tb) const {
+    return along * (tb - ta) > tol_ * (1 + 0x1p-40);
+  }
 
   /// The false-position point of [za, zb] with value(za) = fa < 0 <= fb = value(zb), kept inside.
   static double false_position(double za, double zb, double fa, double fb) {
@@ -1013,13 +1014,16 @@ class BarCaster {
   /// all of them: positions, gradients, normals. Independent hits side by side let the square roots
   /// and divisions overlap, and a gradient is not read back while its parts are still being stored
   /// (hit by hit, those two waits were a fifth of the tanglecube's render).
-  void hit_geometries(const double* x, const double* y, const double* z, int n, const Tape& tape, const Instr& leaf,
+  /// (Not inlined: inlined into its callers, the positions' projective maps and distances were
+  /// left out of line instead, sphere Z and N 229M -> 244M instructions a render.)
+  template <int N>  // n <= N
+  [[gnu::noinline]] void hit_geometries(const double* x, const double* y, const double* z, int n, const Tape& tape, const Instr& leaf,
                       Surface* out, glm::dvec3* to_eye) const {
     if (depth_only_) {
       for (int k = 0; k < n; ++k) to_eye[k] = hit_geometry(x[k], y[k], z[k], tape, leaf, out[k]);
       return;
     }
-    glm::dvec3 position[kMaxBatch] = {}, gradient[kMaxBatch];  // (positions zeroed so the compiler sees them set)
+    glm::dvec3 position[N] = {}, gradient[N];  // (positions zeroed so the compiler sees them set)
     for (int k = 0; k < n; ++k) {
       out[k].distance = view_.distance(x[k], y[k], z[k]);
       position[k] = out[k].position = view_.to_world(x[k], y[k], z[k]);
