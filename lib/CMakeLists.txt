@@ -60,7 +60,10 @@ target_compile_options(barcast PRIVATE -Wall -Wextra -fno-math-errno)
 # unchanged (off in the renderer too: sphere 14.3 -> 21.7 ms).
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   target_compile_options(barcast PRIVATE -fno-tree-slp-vectorize)
-  set_source_files_properties(barcast/renderer.cpp PROPERTIES COMPILE_OPTIONS -ftree-slp-vectorize)
+  # -fno-trapping-math in the renderer: without it the loop vectorizer will not if-convert the
+  # selects of the quadric rows' roots (a comparison might trap), and leaves them scalar. Nothing
+  # here reads or traps floating-point exceptions; values are unchanged.
+  set_source_files_properties(barcast/renderer.cpp PROPERTIES COMPILE_OPTIONS "-ftree-slp-vectorize;-fno-trapping-math")
 endif()
 # Where image_output finds barcast's OCIO config when $OCIO is unset: installed, else the source tree.
 target_compile_definitions(barcast PRIVATE

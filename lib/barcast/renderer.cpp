@@ -15,6 +15,7 @@
 #include <oneapi/tbb/task_group.h>
 
 #include "frame_tile.h"
+#include "lanes2.h"
 #include "depth_cells.h"
 #include "pixel_footprint.h"
 #include "shading.h"
@@ -556,28 +557,36 @@ class BarCaster {
       const double r_neg = (sq - b) * inv_2a, r_pos = 2 * kk / (-b - sq);
       B[k] = b, K[k] = kk, DISC[k] = disc, R[k] = b <= 0 ? r_neg : r_pos;
     }
-    if (!ortho)
+    if (ortho)
+      for (int k = 0; k < n; ++k) D[k] = d_ortho;
+    else
       for (int k = 0; k < n; ++k) D[k] = tol_ / view_.distance_per_z(xs[k], y, R[k]);
     double root[kQuadricBlock];
     int state[kQuadricBlock];  // 1 hit, 0 certified miss, -1 uncertain
-    // Every pixel's certificate, evaluated in full without branching: four point values, two of
-    // them the maxima over spans (depth steps). Cheaper than branching on each (benchmark sphere,
-    // one thread: 16.3 -> 15.7 ms).
-    for (int k = 0; k < n; ++k) {
-      const double b = B[k], kk = K[k], err = E[k], r = R[k];
-      auto value = [&](double z) { return (a * z + b) * z + kk; };
+    // Every pixel's certificate, evaluated in full without branching, two pixels at a time: four
+    // point values, two of them the maxima over spans (depth steps). (Branching on each was slower:
+    // benchmark sphere, one thread, 16.3 -> 15.7 ms when this went branch free.)
+    if (n % 2) B[n] = B[n - 1], K[n] = K[n - 1], E[n] = E[n - 1], R[n] = R[n - 1], D[n] = D[n - 1], DISC[n] = DISC[n - 1];
+    const Lanes2 lo = splat2(z0), one = splat2(1.0);
+    for (int k = 0; k < n; k += 2) {
+      const Lanes2 b = load2(B + k), kk = load2(K + k), err = load2(E + k), r = load2(R + k);
+      auto value = [&](Lanes2 z) { return (a * z + b) * z + kk; };
       // Maximum of the concave quadratic over [lo, hi]: its value at the vertex clamped to the span
       // (a vertex an ulp off changes that maximum by far less than err).
-      const double vertex = -b * inv_2a;
-      auto max_over = [&](double lo, double hi) { return value(std::clamp(vertex, lo, hi)) + err; };
-      const double d = std::max(ortho ? d_ortho : D[k], min_span(r)), before = r - d;
-      const bool outside_at_z0 = value(z0) + err < 0;  // else inside at z0, or too close to tell
-      const bool no_root = DISC[k] < 0 || r < z0 || r > 1;
-      const bool miss = max_over(z0, 1) < 0;
+      const Lanes2 vertex = -b * inv_2a;
+      auto max_over = [&](Lanes2 from, Lanes2 to) { return value(min2(max2(vertex, from), to)) + err; };
+      const Lanes2 min_span = max2(abs2(r), splat2(0x1p-30)) * 0x1p-50;  // min_span(r) in each lane
+      const Lanes2 d = max2(load2(D + k), min_span), before = r - d;
+      const Mask2 outside_at_z0 = value(lo) + err < 0;  // else inside at z0, or too close to tell
+      const Mask2 no_root = (load2(DISC + k) < 0) | (r < lo) | (r > one);
+      const Mask2 miss = max_over(lo, one) < 0;
       // Inside one tolerance past the root, and outside all the way to one tolerance before it.
-      const bool entry = !(value(std::min(1.0, r + d)) < 0) && (!(before > z0) || max_over(z0, std::max(before, z0)) < 0);
-      state[k] = !outside_at_z0 ? -1 : no_root ? (miss ? 0 : -1) : (entry ? 1 : -1);
-      root[k] = r;
+      const Mask2 entry = ~(value(min2(one, r + d)) < 0) & (~(before > lo) | (max_over(lo, max2(before, lo)) < 0));
+      const Mask2 decided = outside_at_z0 & ((no_root & miss) | (~no_root & entry));
+      // decided: 0 without a root (a certified miss), 1 with one (a hit); else -1.
+      const Mask2 st = (decided & (no_root + 1)) | ~decided;
+      state[k] = int(st[0]), root[k] = r[0];
+      if (k + 1 < n) state[k + 1] = int(st[1]), root[k + 1] = r[1];
     }
     c.point_evals += 4 * uint64_t(n), c.depth_steps += 2 * uint64_t(n);
     finish_batch<kQuadricBlock>(x0, j, n, n, xs, ys, root, state, tape, c, s, [&](int k) { pixel(x0 + k, j, z0, tape, c, s); });
