@@ -57,6 +57,12 @@ constexpr int kEvenSteps = 2;
 // would find each pixel's own front (measured on the benchmark level set: 1x1 0.33 s, 2x2 0.22 s,
 // 4x4 0.25 s, 8x8 0.39 s).
 constexpr int kQuadricBlock = 8;
+// Bars at most this wide over one opaque concave quadric go straight to rows of pixels solved
+// together (lone_concave_row): a row's certificates are branch free, two pixels at a time, so wider
+// rows cost little more per pixel than narrow ones, and each level of bars skipped saves its bar
+// tests and fronts. Measured on the benchmark sphere, Z and N, one thread (instructions a render):
+// 8: 206.8M, 16: 189.0M, 32: 183.8M. A tile is 32 wide.
+constexpr int kConcaveRowBlock = 32;
 // Expression leaves in bars at most this wide skip the column test that would prune their tape:
 // what it still removes there is small (the 1000-sphere formula: 48 instructions at 4-pixel bars,
 // 45 at 2) and the test itself is not (gyroid bar tests 1.09 -> 1.03 a pixel).
@@ -206,13 +212,14 @@ class BarCaster {
       Tape& pruned = size >= kParallelSize ? local : scratch.pool[depth];
       if (simplify(tape, scratch.ranges, pruned)) t = &pruned;
     }
-    if ((size <= kQuadricBlock && quadric_union(*t)) || (size <= kGridBlock && lone_grid(*t)) ||
+    if ((size <= kConcaveRowBlock && lone_concave(*t)) || (size <= kQuadricBlock && quadric_union(*t)) ||
+        (size <= kGridBlock && lone_grid(*t)) ||
         ((size <= kPolynomialBlock || (size <= kEyeBlock && eye_polynomial(*t))) && lone_polynomial(*t))) {
       // Pixels over quadrics solve their own rays exactly; below this size the slab tests that
       // would narrow their start cost more than they save.
       if (lone_polynomial(*t) && lone_polynomial_block(x0, x1, y0, y1, z0, *t, c, scratch)) return;
       for (int j = y0; j < y1; ++j) {
-        if (t->code.size() == 1 && t->code[0].op == Op::Quadric && lone_concave_row(x0, x1, j, z0, *t, c, scratch)) continue;
+        if (lone_concave(*t) && lone_concave_row(x0, x1, j, z0, *t, c, scratch)) continue;
         for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch);
       }
       return;
@@ -484,6 +491,13 @@ class BarCaster {
     return true;
   }
 
+  /// Whether a tape is one opaque concave quadric (a < 0 along every ray in M), which
+  /// lone_concave_row() solves a row at a time.
+  bool lone_concave(const Tape& t) const {
+    if (t.code.size() != 1 || t.code[0].op != Op::Quadric || !(ws_.quadric_in_m(t.code[0]).a22 < 0)) return false;
+    return !scene_.materials[size_t(ws_.leaf(int(t.code[0].leaf)).material)].may_be_translucent();
+  }
+
   enum class Solve { Root, None, Uncertain };
 
   /// First z in [z0, zmax] where the quadratic q becomes >= 0, in closed form, certified: the span
@@ -525,14 +539,15 @@ class BarCaster {
   /// ray), solved together: the restrictions are formed incrementally along the row, roots in
   /// closed form, and each certified without the general bound code, since a concave quadratic's
   /// maximum over a span is at an end or at its vertex. Pixels whose certificate fails, and rows that
-  /// are not of this kind, go to pixel(). Returns false when the row is not of this kind.
-  bool lone_concave_row(int x0, int x1, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
+  /// are not of this kind, go to pixel(). The tape is lone_concave(). Returns false when the row is
+  /// wider than kConcaveRowBlock.
+  /// (Not inlined: its arrays would swell the stack frame of every level of bar()'s recursion.)
+  [[gnu::noinline]] bool lone_concave_row(int x0, int x1, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
+    constexpr int kN = kConcaveRowBlock;
     const Quadric& q = ws_.quadric_in_m(tape.code[0]);
     const double a = q.a22;
-    if (!(a < 0) || x1 - x0 > kQuadricBlock) return false;
+    if (x1 - x0 > kN) return false;
     const double inv_2a = 0.5 / a;
-    const Material& m = scene_.materials[size_t(ws_.leaf(int(tape.code[0].leaf)).material)];
-    if (m.may_be_translucent()) return false;  // layers behind: the general path composites them
     const double y = view_.pixel_y(j), ay = std::fabs(y);
     // Along the ray: a z^2 + b z + k with b, k functions of x (y fixed for the row).
     const double by = 2 * (q.a12 * y + q.b2), ky = y * (q.a11 * y + 2 * q.b1) + q.k;
@@ -542,8 +557,8 @@ class BarCaster {
     const int n = x1 - x0;
     // First the arithmetic of every pixel, branch free so it runs two pixels at a time (the square
     // roots and divisions are most of it); then each pixel's certificate, which branches.
-    double B[kQuadricBlock], K[kQuadricBlock], E[kQuadricBlock], R[kQuadricBlock], D[kQuadricBlock], DISC[kQuadricBlock];
-    double xs[kQuadricBlock], ys[kQuadricBlock];
+    double B[kN], K[kN], E[kN], R[kN], D[kN], DISC[kN];
+    double xs[kN], ys[kN];
     for (int k = 0; k < n; ++k) {
       const double x = xs[k] = view_.pixel_x(x0 + k), ax = std::fabs(x);
       ys[k] = y;
@@ -561,8 +576,8 @@ class BarCaster {
       for (int k = 0; k < n; ++k) D[k] = d_ortho;
     else
       for (int k = 0; k < n; ++k) D[k] = tol_ / view_.distance_per_z(xs[k], y, R[k]);
-    double root[kQuadricBlock];
-    int state[kQuadricBlock];  // 1 hit, 0 certified miss, -1 uncertain
+    double root[kN];
+    int state[kN];  // 1 hit, 0 certified miss, -1 uncertain
     // Every pixel's certificate, evaluated in full without branching, two pixels at a time: four
     // point values, two of them the maxima over spans (depth steps). (Branching on each was slower:
     // benchmark sphere, one thread, 16.3 -> 15.7 ms when this went branch free.)
@@ -589,7 +604,7 @@ class BarCaster {
       if (k + 1 < n) state[k + 1] = int(st[1]), root[k + 1] = r[1];
     }
     c.point_evals += 4 * uint64_t(n), c.depth_steps += 2 * uint64_t(n);
-    finish_batch<kQuadricBlock>(x0, j, n, n, xs, ys, root, state, tape, c, s, [&](int k) { pixel(x0 + k, j, z0, tape, c, s); });
+    finish_batch<kN>(x0, j, n, n, xs, ys, root, state, tape, c, s, [&](int k) { pixel(x0 + k, j, z0, tape, c, s); });
     return true;
   }
 
