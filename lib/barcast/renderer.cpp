@@ -68,11 +68,15 @@ constexpr int kConcaveRowBlock = 32;
 // 45 at 2) and the test itself is not (gyroid bar tests 1.09 -> 1.03 a pixel).
 constexpr int kExprUnprunedBlock = 2;
 constexpr int kGridBlock = 2;
-// And so do 2x2 bars over one polynomial leaf: their slab tests cost more than the longer pixel
-// searches they spare, above all in perspective, where the polynomial in M has mixed terms (Z and
-// N, one thread: tanglecube 31.3 -> 30.9 ms, perspective tanglecube 64.5 -> 58.4 ms; 4x4 bars: 39.6
-// and 67.7 ms). Not freeforms: a 2x2 bar's test prunes their perturbations (figure9 128 -> 195 ms).
-constexpr int kPolynomialBlock = 2;
+// And so do 2x2 bars over one polynomial leaf in perspective, where the polynomial in M has mixed
+// terms: their slab tests cost more than the longer pixel searches they spare (Z and N, one thread:
+// perspective tanglecube 64.5 -> 58.4 ms; 4x4 bars: 67.7 ms, before it went along the eye rays).
+// Not freeforms: a 2x2 bar's test prunes their perturbations (figure9 128 -> 195 ms).
+constexpr int kPerspectivePolynomialBlock = 2;
+// In orthographic views 4x4 bars, whose pixels share their restrictions' depth parts and probes
+// (tanglecube, Z and N, one thread: 266.0M -> 251.4M instructions a render, simulated branch
+// mispredictions 1.11M -> 0.67M; bar tests 80k -> 22k; 8x8 bars: 358.1M).
+constexpr int kPolynomialBlock = 4;
 // In perspective, bars of up to 4x4 over a polynomial followed along the eye rays
 // (eye_polynomial_block), whose undecided pixels search on in t cheaply: their slab tests were
 // three quarters of the perspective tanglecube's bar tests (Z and N, one thread: 495.2M -> 414.7M
@@ -214,7 +218,7 @@ class BarCaster {
     }
     if ((size <= kConcaveRowBlock && lone_concave(*t)) || (size <= kQuadricBlock && quadric_union(*t)) ||
         (size <= kGridBlock && lone_grid(*t)) ||
-        ((size <= kPolynomialBlock || (size <= kEyeBlock && eye_polynomial(*t))) && lone_polynomial(*t))) {
+        (lone_polynomial(*t) && size <= polynomial_block(*t))) {
       // Pixels over quadrics solve their own rays exactly; below this size the slab tests that
       // would narrow their start cost more than they save.
       if (lone_polynomial(*t) && lone_polynomial_block(x0, x1, y0, y1, z0, *t, c, scratch)) return;
@@ -479,6 +483,10 @@ class BarCaster {
   static bool lone_polynomial(const Tape& t) { return t.code.size() == 1 && t.code[0].op == Op::Polynomial; }
   /// Whether a tape is one polynomial leaf followed along the rays from the eye (perspective).
   bool eye_polynomial(const Tape& t) const { return lone_polynomial(t) && ws_.polynomial_rays(t.code[0]); }
+  /// The widest bar over a lone polynomial leaf whose pixels are solved together.
+  int polynomial_block(const Tape& t) const {
+    return eye_polynomial(t) ? kEyeBlock : view_.perspective() ? kPerspectivePolynomialBlock : kPolynomialBlock;
+  }
 
   /// Whether a tape is one quadric, or a sign-only union of quadrics: then every ray's first hit is
   /// the nearest of its quadrics' first hits, each a quadratic solved in closed form.
@@ -637,8 +645,7 @@ class BarCaster {
     }
   }
 
-  /// The pixels of a bar over one opaque polynomial leaf (at most kPolynomialBlock wide, kEyeBlock
-  /// along eye rays), together:
+  /// The pixels of a bar over one opaque polynomial leaf (at most polynomial_block() wide), together:
   /// pixel()'s probing search (probe_entry()) with every pixel's five point values (z0 and its four
   /// probes) evaluated first, without branches, so the processor overlaps their Horner chains; then
   /// each pixel's bracket halved to the tolerance and certified by one bound, as probe_entry()
@@ -650,7 +657,7 @@ class BarCaster {
     constexpr int kN = kPolynomialBlock * kPolynomialBlock;
     const Instr& leaf = tape.code[0];
     const PolynomialRays* rays = ws_.polynomial_rays(leaf);
-    const int most = rays ? kEyeBlock : kPolynomialBlock;
+    const int most = polynomial_block(tape);
     if (leaf.value || x1 - x0 > most || y1 - y0 > most) return false;
     if (scene_.materials[size_t(ws_.leaf(int(leaf.leaf)).material)].may_be_translucent()) return false;
     if (rays) return eye_polynomial_block(x0, x1, y0, y1, z0, tape, c, s, *rays);
