@@ -795,7 +795,7 @@ class BarCaster {
     for (int k = 0; k < n; ++k) {
       if (state[k] == 1 || !(F[k][0] < 0)) continue;
       double tr = 0;
-      const int found = eye_search(P[k], T[k][0], along[k], c, tr);
+      const int found = eye_search(P[k], T[k][0], T[k][kProbes] - T[k][0], along[k], c, tr);
       if (found > 0) state[k] = 1, root[k] = depth_of(tr);
       else if (found == 0) state[k] = 0;
     }
@@ -805,14 +805,15 @@ class BarCaster {
   }
 
   /// The first point inside along one eye ray p(t) from t0 (p(t0) < 0), `along` its distance per
-  /// unit of t: slabs of one tolerance, stepped evenly then galloping through what bounds prove
-  /// outside and halved where they may not, as search() does in M. 1 with the root of the first
+  /// unit of t: slabs galloping through what bounds prove outside and halved where they may not, as
+  /// search() does in M, from a first slab of `first` (the probes' span, where they found no point
+  /// inside: the surface, if any, is most likely beyond it). 1 with the root of the first
   /// slab no longer than the tolerance whose far end is inside (everything before it proved
   /// outside) in `root`; 0 when all of [t0, 1] is proved outside; -1 when neither (both ends of a
   /// tolerance slab outside, or the step budget spent): the caller searches in M.
-  int eye_search(const Poly1& p, double t0, double along, Counters& c, double& root) const {
-    double t = t0, step = tol_ / along, maybe_end = t0;
-    int empty = 0;
+  int eye_search(const Poly1& p, double t0, double first, double along, Counters& c, double& root) const {
+    double t = t0, step = std::max(first, tol_ / along), maybe_end = t0;
+    int empty = kEvenSteps - 1;  // the first slab proved outside already doubles the step
     for (int budget = 256; t < 1 && budget > 0; --budget) {
       const double tb = std::min(1.0, t + step);
       if (!(tb > t)) return -1;
