@@ -61,7 +61,7 @@ constexpr int kQuadricBlock = 8;
 // together (lone_concave_row): a row's certificates are branch free, two pixels at a time, so wider
 // rows cost little more per pixel than narrow ones, and each level of bars skipped saves its bar
 // tests and fronts. Measured on the benchmark sphere, Z and N, one thread (instructions a render):
-// 8: 206.8M, 16: 189.0M, 32: 183.8M. A tile is 32 wide.
+// 8: 206.8M, 16: 189.0M, 32: 184.1M. A tile is 32 wide.
 constexpr int kConcaveRowBlock = 32;
 // Expression leaves in bars at most this wide skip the column test that would prune their tape:
 // what it still removes there is small (the 1000-sphere formula: 48 instructions at 4-pixel bars,
@@ -74,7 +74,7 @@ constexpr int kGridBlock = 2;
 // Not freeforms: a 2x2 bar's test prunes their perturbations (figure9 128 -> 195 ms).
 constexpr int kPerspectivePolynomialBlock = 2;
 // In orthographic views 4x4 bars, whose pixels share their restrictions' depth parts and probes
-// (tanglecube, Z and N, one thread: 266.0M -> 251.4M instructions a render, simulated branch
+// (tanglecube, Z and N, one thread: 266.0M -> 252.0M instructions a render, simulated branch
 // mispredictions 1.11M -> 0.67M; bar tests 80k -> 22k; 8x8 bars: 358.1M).
 constexpr int kPolynomialBlock = 4;
 // In perspective, bars of up to 4x4 over a polynomial followed along the eye rays
@@ -222,8 +222,9 @@ class BarCaster {
       // Pixels over quadrics solve their own rays exactly; below this size the slab tests that
       // would narrow their start cost more than they save.
       if (lone_polynomial(*t) && lone_polynomial_block(x0, x1, y0, y1, z0, *t, c, scratch)) return;
+      const bool concave = lone_concave(*t);
       for (int j = y0; j < y1; ++j) {
-        if (lone_concave(*t) && lone_concave_row(x0, x1, j, z0, *t, c, scratch)) continue;
+        if (concave && lone_concave_row(x0, x1, j, z0, *t, c, scratch)) continue;
         for (int i = x0; i < x1; ++i) pixel(i, j, z0, *t, c, scratch);
       }
       return;
@@ -546,9 +547,9 @@ class BarCaster {
   /// A row of pixels over one concave quadric (spheres, ellipsoids, cylinders: a < 0 along every
   /// ray), solved together: the restrictions are formed incrementally along the row, roots in
   /// closed form, and each certified without the general bound code, since a concave quadratic's
-  /// maximum over a span is at an end or at its vertex. Pixels whose certificate fails, and rows that
-  /// are not of this kind, go to pixel(). The tape is lone_concave(). Returns false when the row is
-  /// wider than kConcaveRowBlock.
+  /// maximum over a span is at an end or at its vertex. Pixels whose certificate fails go to
+  /// pixel(). The tape is lone_concave(). Returns false (nothing done) when the row is wider than
+  /// kConcaveRowBlock.
   /// (Not inlined: its arrays would swell the stack frame of every level of bar()'s recursion.)
   [[gnu::noinline]] bool lone_concave_row(int x0, int x1, int j, double z0, const Tape& tape, Counters& c, ThreadScratch& s) {
     constexpr int kN = kConcaveRowBlock;
@@ -564,7 +565,7 @@ class BarCaster {
     const double d_ortho = tol_ / view_.distance_per_z(0, 0, 0);
     const int n = x1 - x0;
     // First the arithmetic of every pixel, branch free so it runs two pixels at a time (the square
-    // roots and divisions are most of it); then each pixel's certificate, which branches.
+    // roots and divisions are most of it); then each pixel's certificate, also branch free.
     double B[kN], K[kN], E[kN], R[kN], D[kN], DISC[kN];
     double xs[kN], ys[kN];
     for (int k = 0; k < n; ++k) {
@@ -598,8 +599,7 @@ class BarCaster {
       // (a vertex an ulp off changes that maximum by far less than err).
       const Lanes2 vertex = -b * inv_2a;
       auto max_over = [&](Lanes2 from, Lanes2 to) { return value(min2(max2(vertex, from), to)) + err; };
-      const Lanes2 min_span = max2(abs2(r), splat2(0x1p-30)) * 0x1p-50;  // min_span(r) in each lane
-      const Lanes2 d = max2(load2(D + k), min_span), before = r - d;
+      const Lanes2 d = max2(load2(D + k), min_span(r)), before = r - d;
       const Mask2 outside_at_z0 = value(lo) + err < 0;  // else inside at z0, or too close to tell
       const Mask2 no_root = (load2(DISC + k) < 0) | (r < lo) | (r > one);
       const Mask2 miss = max_over(lo, one) < 0;
@@ -812,15 +812,16 @@ class BarCaster {
   /// outside) in `root`; 0 when all of [t0, 1] is proved outside; -1 when neither (both ends of a
   /// tolerance slab outside, or the step budget spent): the caller searches in M.
   int eye_search(const Poly1& p, double t0, double first, double along, Counters& c, double& root) const {
+    // (No even steps first, as search() takes: the probes were them. The first slab proved outside
+    // already doubles the step.)
     double t = t0, step = std::max(first, tol_ / along), maybe_end = t0;
-    int empty = kEvenSteps - 1;  // the first slab proved outside already doubles the step
     for (int budget = 256; t < 1 && budget > 0; --budget) {
       const double tb = std::min(1.0, t + step);
       if (!(tb > t)) return -1;
       ++c.depth_steps;
       if (p.bound(t, tb).negative()) {
         t = tb;
-        if (++empty >= kEvenSteps && t >= maybe_end) step *= 2;
+        if (t >= maybe_end) step *= 2;
         continue;
       }
       if (longer_than_tolerance_along(along, t, tb)) {
@@ -918,6 +919,8 @@ class BarCaster {
 
   /// Smallest depth span worth testing at z: a few ulps, below which M cannot resolve depth.
   static double min_span(double z) { return std::max(std::fabs(z), 0x1p-30) * 0x1p-50; }
+  /// min_span() in each lane.
+  static Lanes2 min_span(Lanes2 z) { return max2(abs2(z), splat2(0x1p-30)) * 0x1p-50; }
   /// The end of the slab of length `step` from z: at least min_span(z) long, and not past M's far plane.
   static double slab_end(double z, double step) { return std::min(1.0, z + std::max(step, min_span(z))); }
 
