@@ -124,18 +124,25 @@ TEST(Render, PerspectiveMatchesOrthographicOnTheAxis) {
   EXPECT_NEAR(fb.z[fb.index(16, 16)], 4.0, 1e-5);
 }
 
+// p = -K (z - r1)(z - r2)(z - r3)(z - r4): inside on a layer 0.4 tolerances thick at [r2, r1], then
+// a gap of 2 tolerances, then a thick slab (`kThinLayerFront` is r1).
+constexpr double kThinLayerFront = 0.3;
+json thin_layer_before_a_slab(double tol) {
+  const double r1 = kThinLayerFront, r2 = r1 - 0.4 * tol, r3 = r2 - 2 * tol, r4 = r3 - 0.4, K = 1e6;
+  const double e1 = r1 + r2 + r3 + r4, e2 = r1 * r2 + r1 * r3 + r1 * r4 + r2 * r3 + r2 * r4 + r3 * r4,
+               e3 = r1 * r2 * r3 + r1 * r2 * r4 + r1 * r3 * r4 + r2 * r3 * r4, e4 = r1 * r2 * r3 * r4;
+  return {{"type", "polynomial"},
+          {"terms", {{-K, 0, 0, 4}, {K * e1, 0, 0, 3}, {-K * e2, 0, 0, 2}, {K * e3, 0, 0, 1}, {-K * e4, 0, 0, 0}}}};
+}
+
 TEST(Render, ThinPolynomialLayerBeforeASlabIsNotSteppedOver) {
-  // p = -K (z - r1)(z - r2)(z - r3)(z - r4): inside on a layer 0.4 tolerances thick at [r2, r1], then
-  // a gap of 2 tolerances, then a thick slab. No term mixes z with x or y, so in an orthographic view
-  // every pixel's restriction differs in its constant only, and the bars over it decide their pixels
+  // thin_layer_before_a_slab(). No term mixes z with x or y, so in an orthographic view every
+  // pixel's restriction differs in its constant only, and the bars over it decide their pixels
   // together with shared probe values and shared certificates (lone_polynomial_block): probes a
   // tolerance apart and more step over the layer and land in the slab, and the certificate of the
   // span before them must find the layer. Several camera offsets move where the probes fall.
-  const double tol = 2.0 / 1024, r1 = 0.3, r2 = r1 - 0.4 * tol, r3 = r2 - 2 * tol, r4 = r3 - 0.4, K = 1e6;
-  const double e1 = r1 + r2 + r3 + r4, e2 = r1 * r2 + r1 * r3 + r1 * r4 + r2 * r3 + r2 * r4 + r3 * r4,
-               e3 = r1 * r2 * r3 + r1 * r2 * r4 + r1 * r3 * r4 + r2 * r3 * r4, e4 = r1 * r2 * r3 * r4;
-  const json layers = {{"type", "polynomial"},
-                       {"terms", {{-K, 0, 0, 4}, {K * e1, 0, 0, 3}, {-K * e2, 0, 0, 2}, {K * e3, 0, 0, 1}, {-K * e4, 0, 0, 0}}}};
+  const double tol = 2.0 / 1024, r1 = kThinLayerFront;
+  const json layers = thin_layer_before_a_slab(tol);
   int wrong = 0, checked = 0;
   for (int k = 0; k < 8; ++k) {
     const double d = k * tol / 8;
@@ -146,6 +153,27 @@ TEST(Render, ThinPolynomialLayerBeforeASlabIsNotSteppedOver) {
     for (float z : fb.z) wrong += !(std::fabs(z - expected) <= tol * (1 + 1e-6)), ++checked;
   }
   std::printf("thin polynomial layer: %d of %d pixels not at its front\n", wrong, checked);
+  EXPECT_EQ(wrong, 0);
+}
+
+TEST(Render, ThinPolynomialLayerBeforeASlabIsNotSteppedOverInPerspective) {
+  // The same layers seen in perspective: the polynomial is separable, so its bars follow the rays
+  // from the eye (eye_polynomial_block). Probes that step over the layer into the slab fail their
+  // certificate, and the eye search that takes those pixels on (eye_search, whose first slab spans
+  // the probes) must bound its way back to the layer rather than pass it. Several camera offsets
+  // move where the probes fall; every pixel's hit must lie on the layer's front plane.
+  const double tol = 2.0 / 1024;
+  const json layers = thin_layer_before_a_slab(tol);
+  int wrong = 0, checked = 0;
+  for (int k = 0; k < 8; ++k) {
+    const double d = k * tol / 8;
+    json camera = {{"position", {0, 0, 1 + d}}, {"look_at", {0, 0, d}}, {"fov", 30}, {"near", 0.2}, {"far", 3}};
+    json doc = {{"image", {{"width", 128}, {"height", 128}}}, {"tolerance", tol}, {"camera", camera}, {"objects", json::array({layers})}};
+    barcast::FrameBuffer fb = render(doc);
+    // Within the tolerance along the ray, so within it in z too.
+    for (size_t i = 0; i < fb.pz.size(); ++i) wrong += !(std::fabs(fb.pz[i] - kThinLayerFront) <= tol * (1 + 1e-6)), ++checked;
+  }
+  std::printf("thin polynomial layer in perspective: %d of %d pixels not at its front\n", wrong, checked);
   EXPECT_EQ(wrong, 0);
 }
 
