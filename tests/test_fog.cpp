@@ -69,6 +69,38 @@ TEST(DensityLine, PathIsTheExactIntegralOfTheTrilinearDensity) {
   }
 }
 
+TEST(DensityLine, CellsOnAnEmptyTilesUpperFacesSeeTheDensityBeyondThem) {
+  // An empty 8^3 tile at the origin whose cells on its upper faces reach into leaves holding one
+  // dense voxel each, just past each face: the walk may cross the tile with those cells only
+  // where every voxel they read is empty (GridBounds::cells_outside), which is not the case here.
+  auto g = openvdb::FloatGrid::create(0.0f);
+  g->tree().addTile(1, openvdb::Coord(0), 0.0f, true);
+  for (int a = 0; a < 3; ++a) {
+    openvdb::Coord c(3, 3, 3);
+    c[a] = 8;
+    g->tree().setValue(c, 1.0f);
+  }
+  ASSERT_TRUE(g->tree().isValueOn(openvdb::Coord(2, 5, 6)));
+  ASSERT_FALSE(g->tree().probeConstLeaf(openvdb::Coord(0)));  // still a tile
+  auto d = density(g);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0.01, 7.99);
+  int dense = 0;
+  for (int k = 0; k < 200; ++k) {
+    // Segments in the tile's cells, half of them ending in the top layer's cells next to a dense
+    // voxel (those with corners at 8 along one axis and 3 along the others).
+    glm::dvec3 a(u(rng), u(rng), u(rng)), b(u(rng), u(rng), u(rng));
+    if (k % 2) b = 2.0 + b / 4.0, b[k / 2 % 3] = 7 + (b[k / 2 % 3] - 2) / 2;
+    if (k % 4 == 1) std::swap(a, b);
+    const double len = glm::length(b - a);
+    const double exact = DensityLine(*d, a, (b - a) / len).path(0, len, 1e300);
+    const double sampled = sampled_path(*d, a, b, 20000);
+    EXPECT_NEAR(exact, sampled, 1e-3 * (1 + sampled)) << "segment " << k;
+    dense += sampled > 1e-3;
+  }
+  EXPECT_GT(dense, 30);  // the test reaches the faces' cells
+}
+
 TEST(ShadowCache, TransmittanceMatchesExactShadowMarches) {
   // vdb_render's default extinction (0.1 + 1.5 per voxel): a voxel of dense fog leaves 20% of the
   // light, so the lit shell the eye sees is about a voxel deep, where lookups are hardest.

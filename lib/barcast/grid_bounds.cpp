@@ -280,6 +280,11 @@ GridBounds::Block GridBounds::block_at(const Coord& c) const {
   return {Coord(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1)), dim, Interval(background()), nullptr, background(), nullptr, false};
 }
 
+bool GridBounds::cells_outside(const Block& b) const {
+  if (b.leaf) return !b.any_cell;
+  return b.range.negative() && range(CoordBBox(b.origin, b.origin.offsetBy(b.dim)), true).negative();
+}
+
 size_t GridBounds::memory_bytes() const {
   size_t bytes = sizeof(*this) + root_.capacity() * sizeof(RootEntry) + leaves_.capacity() * sizeof(LeafRange);
   for (const auto* level : {&top_, &mid_})

@@ -53,6 +53,10 @@ class GridBounds {
     bool any_cell;
   };
   Block block_at(const openvdb::Coord& c) const;
+  /// Whether every cell whose lowest corner is in block b is outside throughout: F < 0 at all the
+  /// voxels those cells' corners read, b's own and the layer beyond its upper faces. A leaf says so
+  /// by its cell masks (!any_cell); for a tile or other constant block it takes a range query.
+  bool cells_outside(const Block& b) const;
   /// F of the background: the value everywhere no node of the tree covers.
   double background() const { return f(background_); }
   /// Voxels covered by some root entry (child or tile); beyond them F is the background.
@@ -124,6 +128,17 @@ class BlockCache {
     if (!valid_[k] || !(origin_[k] == o)) origin_[k] = o, block_[k] = gb_.block_at(c), valid_[k] = true;
     return block_[k];
   }
+  /// cells_outside() of the block holding voxel c, remembered per block (the query is dearer than
+  /// the cells it lets a walk skip, so it pays only because neighbouring rays cross the same blocks).
+  bool cells_outside(const openvdb::Coord& c) {
+    const GridBounds::Block& b = at(c);
+    if (b.leaf) return !b.any_cell;
+    const openvdb::Coord& o = b.origin;
+    const size_t k = size_t((o.x() / b.dim) & 3) | size_t((o.y() / b.dim) & 3) << 2 | size_t((o.z() / b.dim) & 3) << 4;
+    Closed& e = closed_[k];
+    if (!(e.dim == b.dim && e.origin == o)) e.origin = o, e.dim = b.dim, e.outside = gb_.cells_outside(b);
+    return e.outside;
+  }
   /// F at voxel c.
   double value(const openvdb::Coord& c) {
     const GridBounds::Block& b = at(c);
@@ -137,6 +152,12 @@ class BlockCache {
   openvdb::Coord origin_[kSize];
   GridBounds::Block block_[kSize];
   bool valid_[kSize] = {};
+  struct Closed {
+    openvdb::Coord origin;
+    int dim = 0;  ///< 0: no entry
+    bool outside = false;
+  };
+  Closed closed_[64];  ///< direct-mapped by the block's position in units of its size, mod 4 per axis
 };
 
 
