@@ -70,35 +70,44 @@ TEST(DensityLine, PathIsTheExactIntegralOfTheTrilinearDensity) {
 }
 
 TEST(DensityLine, CellsOnAnEmptyTilesUpperFacesSeeTheDensityBeyondThem) {
-  // An empty 8^3 tile at the origin whose cells on its upper faces reach into leaves holding one
-  // dense voxel each, just past each face: the walk may cross the tile with those cells only
-  // where every voxel they read is empty (GridBounds::cells_outside), which is not the case here.
+  // Empty 8^3 tiles whose cells on their upper faces reach into leaves holding a dense voxel just
+  // past a face (the tile at the origin, one past each face) or past the far corner only (the
+  // tile at x = 32): a walk may cross a tile together with those cells only where every voxel they
+  // read is empty (GridBounds::Block::closed), which is not the case here.
   auto g = openvdb::FloatGrid::create(0.0f);
+  const openvdb::Coord corner_tile(32, 0, 0);
   g->tree().addTile(1, openvdb::Coord(0), 0.0f, true);
+  g->tree().addTile(1, corner_tile, 0.0f, true);
   for (int a = 0; a < 3; ++a) {
     openvdb::Coord c(3, 3, 3);
     c[a] = 8;
     g->tree().setValue(c, 1.0f);
   }
+  g->tree().setValue(corner_tile.offsetBy(8), 1.0f);
   ASSERT_TRUE(g->tree().isValueOn(openvdb::Coord(2, 5, 6)));
-  ASSERT_FALSE(g->tree().probeConstLeaf(openvdb::Coord(0)));  // still a tile
+  ASSERT_FALSE(g->tree().probeConstLeaf(openvdb::Coord(0)));  // still tiles
+  ASSERT_FALSE(g->tree().probeConstLeaf(corner_tile));
   auto d = density(g);
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(0.01, 7.99);
   int dense = 0;
-  for (int k = 0; k < 200; ++k) {
-    // Segments in the tile's cells, half of them ending in the top layer's cells next to a dense
-    // voxel (those with corners at 8 along one axis and 3 along the others).
+  for (int k = 0; k < 300; ++k) {
+    // Segments in a tile's cells, half of them ending in the top layer's cells next to a dense
+    // voxel: at the origin those with corners at 8 along one axis and 3 along the others, at the
+    // corner tile the last cell (7, 7, 7).
     glm::dvec3 a(u(rng), u(rng), u(rng)), b(u(rng), u(rng), u(rng));
-    if (k % 2) b = 2.0 + b / 4.0, b[k / 2 % 3] = 7 + (b[k / 2 % 3] - 2) / 2;
+    const bool at_corner = k % 3 == 2;
+    if (k % 2 && at_corner) b = 7.0 + b / 8.0;
+    if (k % 2 && !at_corner) b = 2.0 + b / 4.0, b[k / 2 % 3] = 7 + (b[k / 2 % 3] - 2) / 2;
     if (k % 4 == 1) std::swap(a, b);
+    if (at_corner) a.x += corner_tile.x(), b.x += corner_tile.x();
     const double len = glm::length(b - a);
     const double exact = DensityLine(*d, a, (b - a) / len).path(0, len, 1e300);
     const double sampled = sampled_path(*d, a, b, 20000);
     EXPECT_NEAR(exact, sampled, 1e-3 * (1 + sampled)) << "segment " << k;
     dense += sampled > 1e-3;
   }
-  EXPECT_GT(dense, 30);  // the test reaches the faces' cells
+  EXPECT_GT(dense, 60);  // the test reaches the faces' cells
 }
 
 TEST(ShadowCache, TransmittanceMatchesExactShadowMarches) {

@@ -120,7 +120,10 @@ GridBounds::GridBounds(const openvdb::FloatGrid& grid, double scale, double offs
       cell_masks(*leaf_nodes[i], acc, l);
     }
   });
-  tbb::parallel_for(size_t(0), mids.size(), [&](size_t m) { node_range<2>(mid_[m]); });
+  tbb::parallel_for(size_t(0), mids.size(), [&](size_t m) {
+    node_range<2>(mid_[m]);
+    closed_tiles(mid_[m]);
+  });
   tbb::parallel_for(size_t(0), tops.size(), [&](size_t t) { node_range<1>(top_[t]); });
   for (RootEntry& e : root_) {
     if (e.child >= 0) e.lo = top_[size_t(e.child)].lo, e.hi = top_[size_t(e.child)].hi;
@@ -141,6 +144,27 @@ GridBounds::GridBounds(const openvdb::FloatGrid& grid, double scale, double offs
   for (const Slots& t : top_) slots(t, MidT::DIM, TopT::LOG2DIM, std::integral_constant<int, 1>{});
   for (const RootEntry& e : root_)
     if (e.child < 0 && f_range(e.lo, e.hi).hi >= 0) inside_extent_.expand(e.box);
+}
+
+void GridBounds::closed_tiles(Slots& s) const {
+  constexpr int n = 1 << MidT::LOG2DIM;
+  auto slot = [](int i, int j, int k) { return size_t(i) << (2 * MidT::LOG2DIM) | size_t(j) << MidT::LOG2DIM | size_t(k); };
+  std::vector<bool> negative(s.child.size());
+  for (size_t m = 0; m < s.child.size(); ++m) {
+    float lo, hi;
+    slot_range<2>(s, m, lo, hi);
+    negative[m] = f_range(lo, hi).negative();
+  }
+  s.closed.assign((s.child.size() + 63) / 64, 0);
+  for (int i = 0; i + 1 < n; ++i)
+    for (int j = 0; j + 1 < n; ++j)
+      for (int k = 0; k + 1 < n; ++k) {
+        const size_t m = slot(i, j, k);
+        if (s.child[m] >= 0) continue;
+        bool all = true;
+        for (int e = 0; e < 8 && all; ++e) all = negative[slot(i + (e >> 2), j + ((e >> 1) & 1), k + (e & 1))];
+        if (all) s.closed[m >> 6] |= uint64_t(1) << (m & 63);
+      }
 }
 
 void GridBounds::cell_masks(const LeafT& leaf, openvdb::FloatGrid::ConstUnsafeAccessor& acc, LeafRange& l) const {
@@ -270,7 +294,7 @@ GridBounds::Block GridBounds::block_at(const Coord& c) const {
     const Coord origin(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1));
     if (lc < 0) {
       const float v = tile_value<2>(mid, k);
-      return {origin, dim, f_range(v, v), nullptr, f(v), nullptr, false};
+      return {origin, dim, f_range(v, v), nullptr, f(v), nullptr, false, bool(mid.closed[k >> 6] >> (k & 63) & 1)};
     }
     const LeafRange& l = leaves_[size_t(lc)];
     if (l.lo == l.hi) return {origin, dim, f_range(l.lo, l.hi), nullptr, f(l.lo), nullptr, false};
@@ -280,16 +304,11 @@ GridBounds::Block GridBounds::block_at(const Coord& c) const {
   return {Coord(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1)), dim, Interval(background()), nullptr, background(), nullptr, false};
 }
 
-bool GridBounds::cells_outside(const Block& b) const {
-  if (b.leaf) return !b.any_cell;
-  return b.range.negative() && range(CoordBBox(b.origin, b.origin.offsetBy(b.dim)), true).negative();
-}
-
 size_t GridBounds::memory_bytes() const {
   size_t bytes = sizeof(*this) + root_.capacity() * sizeof(RootEntry) + leaves_.capacity() * sizeof(LeafRange);
   for (const auto* level : {&top_, &mid_})
     for (const Slots& s : *level)
-      bytes += sizeof(Slots) + s.child.capacity() * sizeof(int32_t);
+      bytes += sizeof(Slots) + s.child.capacity() * sizeof(int32_t) + s.closed.capacity() * sizeof(uint64_t);
   return bytes;
 }
 

@@ -51,12 +51,14 @@ class GridBounds {
     /// voxels), whether any of its 8 corners has F >= 0; a cell without it is outside throughout.
     const uint64_t* cells;
     bool any_cell;
+    /// Every cell whose lowest corner is in the block is outside throughout: F < 0 at all the
+    /// voxels those cells read, the block's own and the layer beyond its upper faces. Leaf nodes:
+    /// !any_cell. Tiles of the lowest internal level: their slot and the 7 slots beyond its upper
+    /// faces in the same node are all negative (a tile on the node's upper faces is not marked).
+    /// Other blocks: false (their interior cells are still crossed at once).
+    bool closed = false;
   };
   Block block_at(const openvdb::Coord& c) const;
-  /// Whether every cell whose lowest corner is in block b is outside throughout: F < 0 at all the
-  /// voxels those cells' corners read, b's own and the layer beyond its upper faces. A leaf says so
-  /// by its cell masks (!any_cell); for a tile or other constant block it takes a range query.
-  bool cells_outside(const Block& b) const;
   /// F of the background: the value everywhere no node of the tree covers.
   double background() const { return f(background_); }
   /// Voxels covered by some root entry (child or tile); beyond them F is the background.
@@ -76,6 +78,7 @@ class GridBounds {
     float lo, hi;
     std::vector<int32_t> child;
     const void* table = nullptr;  ///< the OpenVDB node's NodeUnion table (TopT or MidT by level)
+    std::vector<uint64_t> closed;  ///< lowest internal level: per slot, Block::closed of its tile
   };
   struct LeafRange {
     const LeafT* node;
@@ -89,6 +92,8 @@ class GridBounds {
     int32_t child;  ///< index into top_, -1 for a tile
   };
   double f(double v) const { return scale_ * v + offset_; }
+  /// Slots::closed of a node of the lowest internal level, from its slots' ranges.
+  void closed_tiles(Slots& s) const;
   void cell_masks(const LeafT& leaf, openvdb::FloatGrid::ConstUnsafeAccessor& acc, LeafRange& l) const;
   Interval f_range(float lo, float hi) const;
   /// True when the F range of raw values [lo, hi] has both signs.
@@ -128,17 +133,6 @@ class BlockCache {
     if (!valid_[k] || !(origin_[k] == o)) origin_[k] = o, block_[k] = gb_.block_at(c), valid_[k] = true;
     return block_[k];
   }
-  /// cells_outside() of the block holding voxel c, remembered per block (the query is dearer than
-  /// the cells it lets a walk skip, so it pays only because neighbouring rays cross the same blocks).
-  bool cells_outside(const openvdb::Coord& c) {
-    const GridBounds::Block& b = at(c);
-    if (b.leaf) return !b.any_cell;
-    const openvdb::Coord& o = b.origin;
-    const size_t k = size_t((o.x() / b.dim) & 3) | size_t((o.y() / b.dim) & 3) << 2 | size_t((o.z() / b.dim) & 3) << 4;
-    Closed& e = closed_[k];
-    if (!(e.dim == b.dim && e.origin == o)) e.origin = o, e.dim = b.dim, e.outside = gb_.cells_outside(b);
-    return e.outside;
-  }
   /// F at voxel c.
   double value(const openvdb::Coord& c) {
     const GridBounds::Block& b = at(c);
@@ -152,12 +146,6 @@ class BlockCache {
   openvdb::Coord origin_[kSize];
   GridBounds::Block block_[kSize];
   bool valid_[kSize] = {};
-  struct Closed {
-    openvdb::Coord origin;
-    int dim = 0;  ///< 0: no entry
-    bool outside = false;
-  };
-  Closed closed_[64];  ///< direct-mapped by the block's position in units of its size, mod 4 per axis
 };
 
 

@@ -115,11 +115,10 @@ void GridRay::walk(double z0, double z1, Visit&& visit, BlockCache* shared) cons
     // with all its corners in it is outside: cross them all at once.
     const GridBounds::Block& b = blocks.at(cell);
     // A leaf node's cells all outside (its masks see the neighbours' voxels too), or a tile's. A
-    // tile's cells on its upper faces read its neighbours: when those are outside too
-    // (cells_outside), the tile is crossed with them; else its interior cells are, and the others
-    // one by one.
+    // tile's cells on its upper faces read its neighbours: when those are outside too (closed),
+    // the tile is crossed with them; else its interior cells are, and the others one by one.
     const bool outside = b.leaf ? !b.any_cell : b.range.negative();
-    const bool closed = b.leaf || (outside && blocks.cells_outside(cell));
+    const bool closed = b.leaf || b.closed;
     const Coord t1 = b.origin.offsetBy(closed ? b.dim - 1 : b.dim - 2);
     const bool interior = cell.x() <= t1.x() && cell.y() <= t1.y() && cell.z() <= t1.z();
     if (interior && (outside || !b.leaf)) {
