@@ -156,9 +156,15 @@ double ShadowCache::path(const glm::dvec3& p, Accessor& a) const {
     const int offs[8] = {0, 1, dy, dy + 1, dx, dx + 1, dx + dy, dx + dy + 1};
     for (int k = 0; k < 8; ++k) v[k] = d[offs[k]];
   } else {
+    // Across brick faces: the corners past a face share its neighbour, so each brick the eight
+    // fall in (two or four, usually) is looked up once.
+    const int cross = ((c.x() & mc) == mc) << 2 | ((c.y() & mc) == mc) << 1 | int((c.z() & ml) == ml);
+    const float* bricks[8] = {};
     for (int k = 0; k < 8; ++k) {
       const Coord q = c.offsetBy(k >> 2, (k >> 1) & 1, k & 1), o = origin_of(q);
-      v[k] = brick(o, a)[offset(q, o)];
+      const float*& b = bricks[k & cross];
+      if (!b) b = brick(o, a);
+      v[k] = b[offset(q, o)];
     }
   }
   return std::max(0.0, trilinear(v, t));  // the extensions before entries go below 0
