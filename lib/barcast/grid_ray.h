@@ -153,7 +153,18 @@ void GridRay::walk(double z0, double z1, Visit&& visit, BlockCache* shared) cons
       const size_t offs[8] = {0, dz, dy, dy + dz, dx, dx + dz, dx + dy, dx + dy + dz};
       for (int k = 0; k < 8; ++k) v[k] = g_->f(data[local + offs[k]]);
     } else {
-      for (int k = 0; k < 8; ++k) v[k] = blocks.value(cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1));
+      // Across block faces: the corners past a face share its neighbour, so each block the eight
+      // fall in (two or four, usually) is looked up once. (A neighbour lies across an 8-voxel
+      // boundary, in another slot of the cache than `b`: the lookups keep it.)
+      const Coord top = b.origin.offsetBy(b.dim - 1);
+      const int cross = (cell.x() >= top.x()) << 2 | (cell.y() >= top.y()) << 1 | int(cell.z() >= top.z());
+      const GridBounds::Block* in[8] = {&b};
+      for (int k = 0; k < 8; ++k) {
+        const Coord q = cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1);
+        const GridBounds::Block*& n = in[k & cross];
+        if (!n) n = &blocks.at(q);
+        v[k] = n->leaf ? g_->f(n->leaf->buffer().data()[GridBounds::LeafT::coordToOffset(q)]) : n->tile;
+      }
     }
     if (maybe && *std::max_element(v, v + 8) >= 0 && visit(z, std::min(ze, z1), cell, static_cast<const double*>(v))) return;
     if (std::isinf(ze)) return;
