@@ -168,27 +168,29 @@ void GridBounds::closed_tiles(Slots& s) const {
 }
 
 void GridBounds::cell_masks(const LeafT& leaf, openvdb::FloatGrid::ConstUnsafeAccessor& acc, LeafRange& l) const {
-  // Which of the 9^3 voxels the leaf's cells read (its own and one layer of neighbours) are inside.
+  // Which of the 9^3 voxels the leaf's cells read (its own and one layer of neighbours) are inside,
+  // as one 9-bit row along z per (x, y); a cell's corners are two neighbouring bits of four rows.
   constexpr int N = LeafT::DIM + 1;
-  bool in[N][N][N];
+  uint32_t in[N][N];
   const float* v = leaf.buffer().data();
   const Coord o = leaf.origin();
   for (int x = 0; x < N; ++x)
-    for (int y = 0; y < N; ++y)
+    for (int y = 0; y < N; ++y) {
+      uint32_t row = 0;
+      const bool own = x < int(LeafT::DIM) && y < int(LeafT::DIM);
       for (int z = 0; z < N; ++z) {
-        const bool own = x < int(LeafT::DIM) && y < int(LeafT::DIM) && z < int(LeafT::DIM);
-        const double value = own ? v[(x << 6) | (y << 3) | z] : acc.getValue(o.offsetBy(x, y, z));
-        in[x][y][z] = f(value) >= 0;
+        const double value = own && z < int(LeafT::DIM) ? v[(x << 6) | (y << 3) | z] : acc.getValue(o.offsetBy(x, y, z));
+        row |= uint32_t(f(value) >= 0) << z;
       }
+      in[x][y] = row | row >> 1;  // bit z: voxel z or z + 1 inside
+    }
   l.any_cell = false;
   for (int x = 0; x < int(LeafT::DIM); ++x) {
     l.cells[x] = 0;
-    for (int y = 0; y < int(LeafT::DIM); ++y)
-      for (int z = 0; z < int(LeafT::DIM); ++z) {
-        bool any = false;
-        for (int k = 0; k < 8; ++k) any |= in[x + (k >> 2)][y + ((k >> 1) & 1)][z + (k & 1)];
-        if (any) l.cells[x] |= uint64_t(1) << ((y << 3) | z);
-      }
+    for (int y = 0; y < int(LeafT::DIM); ++y) {
+      const uint32_t any = (in[x][y] | in[x][y + 1] | in[x + 1][y] | in[x + 1][y + 1]) & 0xff;
+      l.cells[x] |= uint64_t(any) << (y << 3);
+    }
     l.any_cell |= l.cells[x] != 0;
   }
 }
