@@ -52,10 +52,11 @@ class GridBounds {
     const uint64_t* cells;
     bool any_cell;
     /// Every cell whose lowest corner is in the block is outside throughout: F < 0 at all the
-    /// voxels those cells read, the block's own and the layer beyond its upper faces. Leaf nodes:
-    /// !any_cell. Tiles of the lowest internal level: their slot and the 7 slots beyond its upper
-    /// faces in the same node are all negative (a tile on the node's upper faces is not marked).
-    /// Other blocks: false (their interior cells are still crossed at once).
+    /// voxels those cells read, the block's own and the layer beyond its upper faces. Set for tiles
+    /// of the lowest internal level whose slot and the 7 slots beyond its upper faces in the same
+    /// node are all negative (a tile on the node's upper faces is not marked); false for every
+    /// other block, leaf nodes included (they say it by !any_cell), whose interior cells are still
+    /// crossed at once.
     bool closed = false;
   };
   Block block_at(const openvdb::Coord& c) const;
@@ -133,9 +134,8 @@ class BlockCache {
     if (!valid_[k] || !(origin_[k] == o)) origin_[k] = o, block_[k] = gb_.block_at(c), valid_[k] = true;
     return block_[k];
   }
-  /// F at voxel c.
-  double value(const openvdb::Coord& c) {
-    const GridBounds::Block& b = at(c);
+  /// F at voxel c of block b (one that holds c).
+  double value(const GridBounds::Block& b, const openvdb::Coord& c) const {
     if (!b.leaf) return b.tile;
     return gb_.scale() * double(b.leaf->buffer().data()[GridBounds::LeafT::coordToOffset(c)]) + gb_.offset();
   }

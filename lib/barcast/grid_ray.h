@@ -163,7 +163,7 @@ void GridRay::walk(double z0, double z1, Visit&& visit, BlockCache* shared) cons
         const Coord q = cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1);
         const GridBounds::Block*& n = in[k & cross];
         if (!n) n = &blocks.at(q);
-        v[k] = n->leaf ? g_->f(n->leaf->buffer().data()[GridBounds::LeafT::coordToOffset(q)]) : n->tile;
+        v[k] = blocks.value(*n, q);
       }
     }
     if (maybe && *std::max_element(v, v + 8) >= 0 && visit(z, std::min(ze, z1), cell, static_cast<const double*>(v))) return;
