@@ -63,6 +63,7 @@ ex::FirstHit first_hit(const std::vector<ExactLeaf>& leaves, const std::array<do
 struct Report {
   int hits = 0, misses = 0, grazing = 0;
   double max_error = 0;
+  uint64_t unreachable = 0;  ///< RenderStats::unreachable_tolerance
 };
 
 /// Renders `doc` and checks the pixels where `(i + j) % stride == 0`.
@@ -117,6 +118,7 @@ Report check_scene(const json& doc, const std::vector<ExactLeaf>& leaves, int st
   std::printf("hits %d, misses %d, grazing %d, max |Z error| %.3g (tolerance %.3g), unreachable %llu\n", rep.hits,
               rep.misses, rep.grazing, rep.max_error, tol, (unsigned long long)st.unreachable_tolerance);
   EXPECT_LE(rep.grazing, (rep.hits + rep.misses) / 100 + 4);
+  rep.unreachable = st.unreachable_tolerance;
   return rep;
 }
 
@@ -268,4 +270,55 @@ TEST(DepthStress, UnreachableToleranceIsReported) {
   barcast::render(scene, {}, &st);
   EXPECT_GT(st.hit_pixels, 50u);
   EXPECT_GT(st.unreachable_tolerance, 0u);
+}
+
+TEST(DepthStress, BigSphereAtFineTolerance) {
+  // A sphere of radius 8192.5 centred 8192 behind the view's middle depth: its front cap crosses
+  // every ray near M's depth 0.5 while the far root is 16000 away (the near root's closed form must
+  // not cancel), its coefficients are near 1e8 (their rounding allowance near 1e-6, against values
+  // of 1.6e-9 one tolerance from the surface), and every hit is certified (the tolerance is below
+  // 2^-20 of the view depth). Every coefficient is dyadic, so the rays' quadratics are exact.
+  // Measured: within 1.1e-16 of the exact roots, none counted as unreachable.
+  const double c = 8192, r = 8192.5;
+  json doc = {{"image", {{"width", 64}, {"height", 64}}}, {"tolerance", 1e-13}, {"camera", ortho_camera()},
+              {"objects", json::array({{{"type", "sphere"}, {"center", {0, 0, -c}}, {"radius", r}}})}};
+  Report rep = check_scene(doc, {{sphere(0, 0, -c, r), 2 * r}});
+  EXPECT_EQ(rep.hits, 64 * 64);
+  EXPECT_EQ(rep.unreachable, 0u);
+}
+
+TEST(DepthStress, NearlyTangentRaysAreCertifiedOrReported) {
+  // A sphere whose silhouette passes 1e-12 inside the centres of a few pixels of a 60-pixel image
+  // (whose centres are not dyadic, so forming the rays' quadratics rounds): there the rounding of
+  // the discriminant moves the root by about 1e-11, beyond the tolerance of 1e-12. Such a pixel may
+  // not pass for one within tolerance: each is within it of the exact root, or counted in
+  // unreachable_tolerance; and only the few grazing pixels are counted.
+  const double x = -1 + 45.5 / 30, y = -1 + 29.5 / 30;  // near the centres of pixel (45, 30) and its mirror images
+  const double r = std::sqrt(x * x + y * y + 1e-12);
+  json doc = {{"image", {{"width", 60}, {"height", 60}}}, {"tolerance", 1e-12}, {"camera", ortho_camera()},
+              {"objects", json::array({{{"type", "sphere"}, {"radius", r}}})}};
+  barcast::Scene scene = barcast::parse_scene(doc, "test");
+  barcast::RenderOptions opt;
+  opt.double_depth = true;
+  barcast::RenderStats st;
+  barcast::FrameBuffer fb = barcast::render(scene, opt, &st);
+  barcast::View view(scene.camera, scene.width, scene.height);
+  const ex::QuadricCoeffs q = sphere(0, 0, 0, r);
+  int beyond = 0, hits = 0;
+  for (int j = 0; j < scene.height; ++j)
+    for (int i = 0; i < scene.width; ++i) {
+      glm::dvec3 og, dg;
+      view.pixel_ray(i, j, og, dg);
+      ex::FirstHit h = ex::first_nonnegative(ex::quadric_along_ray(q, {og.x, og.y, og.z}, {dg.x, dg.y, dg.z}), Gmpq(0), Gmpq(2));
+      const double z = fb.depth[fb.index(i, j)];
+      ASSERT_EQ(std::isfinite(z), h.hit) << "pixel " << i << "," << j;
+      if (!h.hit) continue;
+      ++hits;
+      if (std::fabs(z - h.t) > 1e-12 * (1 + 1e-9)) ++beyond;
+    }
+  std::printf("hits %d, beyond tolerance %d, unreachable %llu\n", hits, beyond, (unsigned long long)st.unreachable_tolerance);
+  EXPECT_GT(hits, 700);
+  EXPECT_GT(beyond, 0);  // the rays this test is about exist
+  EXPECT_LE(uint64_t(beyond), st.unreachable_tolerance);
+  EXPECT_LE(st.unreachable_tolerance, 64u);
 }

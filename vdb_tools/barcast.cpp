@@ -243,8 +243,9 @@ int run_render(RenderArgs a) {
   barcast::write_image(fb, a.output, io);
   if (st.unreachable_tolerance && !a.quiet)
     std::cerr << "barcast: warning: " << st.unreachable_tolerance
-              << " pixels could not reach the tolerance " << st.tolerance
-              << ": the depth resolution of the view there is coarser (raise near or lower far)\n";
+              << " pixels could not be certified within the tolerance " << st.tolerance
+              << ": the view's depth resolution there is coarser (raise near or lower far), or rounding decides"
+                 " where rays graze a surface (a coarser tolerance)\n";
   if (!a.stats.empty()) {
     nlohmann::json tape_lengths = nlohmann::json::object();
     for (auto [size, length] : st.tape_length_by_bar_size) tape_lengths[std::to_string(size)] = length;

@@ -93,6 +93,12 @@ constexpr int kProbes = 4;
 constexpr int kDepthCells = 4096;
 // Depth steps one pixel may take before its bounds are judged useless (see pixel()).
 constexpr int kPixelStepBudget = 4096;
+// Below this tolerance (as a share of the view's depth, far - near) every hit is certified against
+// rounding (see certified_hit()). Rounding F by dF moves a simple root by dF / |F'| and a double one
+// (a ray grazing the silhouette) by sqrt(2 dF / |F''|): at unit scale and double precision about
+// 1e-8, far below any coarser tolerance, but not below a tolerance of 1e-12 (test
+// DepthStress.NearlyTangentRaysAreCertifiedOrReported).
+constexpr double kCertifyBelow = 0x1p-20;
 
 class BarCaster {
  public:
@@ -310,6 +316,7 @@ class BarCaster {
       if (!restricted) ws_.restrict_to_ray(tape, x, y, p), restricted = true;
       return p;
     };
+    const uint64_t unreachable_before = c.unreachable;  // the search's own count for this pixel
     RayHit h;
     if (lone_grid(tape)) {
       ++c.depth_steps;
@@ -320,6 +327,7 @@ class BarCaster {
     }
     if (!h.found) return;
     ++c.hit_pixels;
+    if (certify_ && c.unreachable == unreachable_before && !certified_hit(program(), x, y, h.z)) ++c.unreachable;
     Surface first = shade(x, y, h, tape, s);
     if (fb_.a.empty()) return write(i, j, first, s);  // without colour, only the first surface matters
     glm::dvec3 colour = first.alpha * first.colour;
@@ -341,6 +349,24 @@ class BarCaster {
   /// side can start without finding the surface it stands on.
   double step_past(double x, double y, double z) const {
     return std::min(1.0, z + std::max(tol_ / view_.distance_per_z(x, y, z), 2 * min_span(z)));
+  }
+
+  /// Whether the hit at depth z on the ray (x, y) is certainly within the tolerance of the exact first
+  /// point inside. Every search proves the ray outside up to the start of its last bracket, which is
+  /// within the tolerance before z, but takes the bracket's far end to be inside on a point value:
+  /// where rounding decides the sign of that value (a ray grazing the silhouette, at a tolerance
+  /// near the precision of F), the exact root may lie further on. A bound at one tolerance past z
+  /// that is nonnegative rules that out; a hit without one is counted as unreachable_tolerance.
+  bool certified_hit(const PixelProgram& p, double x, double y, double z) const {
+    double zc;
+    if (view_.perspective()) {
+      const double len = view_.ray_length(x, y);
+      zc = view_.z_at_distance_on(len, view_.distance_on(len, z) + tol_);
+    } else {
+      zc = z + tol_ / view_.distance_per_z(x, y, z);
+    }
+    zc = std::min(1.0, zc);
+    return p.bound(zc, zc).nonnegative();
   }
 
   /// The subdivision search along one ray from z0: the first point inside, or with `exit` the first
@@ -603,8 +629,10 @@ class BarCaster {
       const Mask2 outside_at_z0 = value(lo) + err < 0;  // else inside at z0, or too close to tell
       const Mask2 no_root = (load2(DISC + k) < 0) | (r < lo) | (r > one);
       const Mask2 miss = max_over(lo, one) < 0;
-      // Inside one tolerance past the root, and outside all the way to one tolerance before it.
-      const Mask2 entry = ~(value(min2(one, r + d)) < 0) & (~(before > lo) | (max_over(lo, max2(before, lo)) < 0));
+      // Inside one tolerance past the root (by more than the rounding err, as the outside tests are:
+      // on a grazing ray the rounded quadratic's root can be off by more than the tolerance), and
+      // outside all the way to one tolerance before it.
+      const Mask2 entry = ~(value(min2(one, r + d)) - err < 0) & (~(before > lo) | (max_over(lo, max2(before, lo)) < 0));
       const Mask2 decided = outside_at_z0 & ((no_root & miss) | (~no_root & entry));
       // decided: 0 without a root (a certified miss), 1 with one (a hit); else -1.
       const Mask2 st = (decided & (no_root + 1)) | ~decided;
@@ -633,6 +661,12 @@ class BarCaster {
     for (int k = 0; k < n; ++k)
       if (state[k] == 1) hx[hits] = x[k], hy[hits] = y[k], hz[hits] = root[k], ++hits;
     hit_geometries<N>(hx, hy, hz, hits, tape, leaf, sf, to_eye);
+    if (certify_) {
+      for (int h = 0; h < hits; ++h) {
+        ws_.restrict_to_ray(tape, hx[h], hy[h], s.pixel);
+        if (!certified_hit(s.pixel, hx[h], hy[h], hz[h])) ++c.unreachable;
+      }
+    }
     for (int k = 0, h = 0; k < n; ++k) {
       if (state[k] != 1) {
         if (state[k] < 0) undecided(k);
@@ -1165,6 +1199,8 @@ class BarCaster {
   int depth_cells_leaf_ = -1;  ///< the leaf they belong to
   /// Only Z is asked for (and double depth): a hit needs no shading.
   const bool depth_only_ = fb_.r.empty() && fb_.nx.empty() && fb_.px.empty() && fb_.id.empty();
+  /// The tolerance is fine enough for rounding to defeat it: hits are certified (certified_hit()).
+  const bool certify_ = tol_ < kCertifyBelow * (view_.camera().far - view_.camera().near);
   /// Whether a hit's colour, alpha or id is written anywhere: light_hit() is skipped otherwise (Z and
   /// N, what the peers' heightmaps make, need only the geometry), and leaves those members unset.
   const bool lit_ = !fb_.r.empty() || !fb_.id.empty();

@@ -40,7 +40,7 @@ struct RenderStats {
   uint64_t tape_instructions = 0;  ///< sum of the tape lengths of all bar tests
   std::map<int, double> tape_length_by_bar_size;  ///< mean tape length of the bar tests at each bar size
   std::map<int, uint64_t> bar_tests_by_bar_size;  ///< bar tests at each bar size
-  uint64_t unreachable_tolerance = 0;     ///< pixels whose depth resolution in M is coarser than the tolerance
+  uint64_t unreachable_tolerance = 0;     ///< pixels whose depth is not certified within the tolerance (see docs/method.md)
   uint64_t grid_bar_tests = 0;             ///< bar tests that read a grid's tree
   uint64_t grid_bar_tests_above_leaf = 0;  ///< ... and were decided without reading leaf voxels
   uint64_t height_bar_tests = 0;             ///< bar tests that bounded a height grid
