@@ -625,7 +625,9 @@ class BarCaster {
       // (a vertex an ulp off changes that maximum by far less than err).
       const Lanes2 vertex = -b * inv_2a;
       auto max_over = [&](Lanes2 from, Lanes2 to) { return value(min2(max2(vertex, from), to)) + err; };
-      const Lanes2 d = max2(load2(D + k), min_span(r)), before = r - d;
+      // (A tolerance finer than M resolves at r, below min_span(r), cannot pass: r + d and r - d are
+      // within an ulp or two of r, where the value is within err of 0. The search then says so.)
+      const Lanes2 d = load2(D + k), before = r - d;
       const Mask2 outside_at_z0 = value(lo) + err < 0;  // else inside at z0, or too close to tell
       const Mask2 no_root = (load2(DISC + k) < 0) | (r < lo) | (r > one);
       const Mask2 miss = max_over(lo, one) < 0;
@@ -640,8 +642,24 @@ class BarCaster {
       if (k + 1 < n) state[k + 1] = int(st[1]), root[k + 1] = r[1];
     }
     c.point_evals += 4 * uint64_t(n), c.depth_steps += 2 * uint64_t(n);
+    // A hit here is certified within the tolerance d: its root plus d is inside, and everything from
+    // z0 to the root minus d outside, both by more than the rounding allowance err.
     finish_batch<kN>(x0, j, n, n, xs, ys, root, state, tape, c, s, [&](int k) { pixel(x0 + k, j, z0, tape, c, s); });
     return true;
+  }
+
+  /// How many of a batch's n pixels (rays (x[k], y[k]) on a one-leaf tape) are hits (state 1) at
+  /// depth z[k] that certified_hit() fails. (For the polynomial blocks, whose entries are point
+  /// values; the concave row certifies its own.)
+  [[gnu::noinline]] int uncertified(const double* x, const double* y, const double* z, const int* state, int n,
+                                    const Tape& tape, ThreadScratch& s) const {
+    int fails = 0;
+    for (int k = 0; k < n; ++k) {
+      if (state[k] != 1) continue;
+      ws_.restrict_to_ray(tape, x[k], y[k], s.pixel);
+      fails += !certified_hit(s.pixel, x[k], y[k], z[k]);
+    }
+    return fails;
   }
 
   /// The end of a batch of pixels solved together (a quadric row, a polynomial block): the hits'
@@ -661,12 +679,6 @@ class BarCaster {
     for (int k = 0; k < n; ++k)
       if (state[k] == 1) hx[hits] = x[k], hy[hits] = y[k], hz[hits] = root[k], ++hits;
     hit_geometries<N>(hx, hy, hz, hits, tape, leaf, sf, to_eye);
-    if (certify_) {
-      for (int h = 0; h < hits; ++h) {
-        ws_.restrict_to_ray(tape, hx[h], hy[h], s.pixel);
-        if (!certified_hit(s.pixel, hx[h], hy[h], hz[h])) ++c.unreachable;
-      }
-    }
     for (int k = 0, h = 0; k < n; ++k) {
       if (state[k] != 1) {
         if (state[k] < 0) undecided(k);
@@ -771,6 +783,8 @@ class BarCaster {
       state[k] = entry_from_probes(Z[k], F[k], P[k], longer, certify, c, root[k]) ? 1 : -1;
     }
     const bool cells = shared && depth_cells_leaf_ == int(leaf.leaf);
+    if (certify_) [[unlikely]]
+      c.unreachable += uncertified(X, Y, root, state, n, tape, s);
     finish_batch<kN>(x0, y0, w, n, X, Y, root, state, tape, c, s, [&](int k) {
       // Undecided: its search from z0 would repeat the probes, which failed. With g's depth cells
       // it starts at the first cell after z0 that may hold the surface (probing afresh from there),
@@ -833,6 +847,8 @@ class BarCaster {
       if (found > 0) state[k] = 1, root[k] = depth_of(tr);
       else if (found == 0) state[k] = 0;
     }
+    if (certify_) [[unlikely]]
+      c.unreachable += uncertified(X, Y, root, state, n, tape, s);
     finish_batch<kN>(x0, y0, w, n, X, Y, root, state, tape, c, s,
                      [&](int k) { pixel(x0 + k % w, y0 + k / w, z0, tape, c, s, /*probe=*/false); });
     return true;
