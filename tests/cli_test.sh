@@ -56,6 +56,13 @@ check "no temporary files left behind" '[ -z "$(ls -A "$dir" | grep tmp)" ]'
 "$BARCAST" render "$DATA/scenes/sphere.json" -o "$dir/s.exr" --threads -3 2> /dev/null; rc=$?
 check "negative --threads is refused" '[ $rc -ne 0 ]'
 
+# A sphere whose silhouette passes 1e-12 inside a few pixel centres, at tolerance 1e-12: rounding
+# decides those grazing rays, so their depths cannot be certified; the command says so and counts them.
+r=$(/usr/bin/python3 -c 'x = -1 + 45.5 / 30; y = -1 + 29.5 / 30; print("%.17g" % (x * x + y * y + 1e-12) ** 0.5)')
+printf '{"image": {"width": 60, "height": 60}, "tolerance": 1e-12, "camera": {"type": "orthographic", "position": [0, 0, 1], "look_at": [0, 0, 0], "height": 2, "near": 0, "far": 2}, "objects": [{"type": "sphere", "radius": %s}]}' "$r" > "$dir/graze.json"
+"$BARCAST" render "$dir/graze.json" -o "$dir/graze.exr" --stats "$dir/graze_stats.json" 2> "$dir/err.txt"; rc=$?
+check "grazing rays at a fine tolerance: a warning, a count, exit 0" '[ $rc -eq 0 ] && [ -s "$dir/graze.exr" ] && grep -q "could not be certified within the tolerance" "$dir/err.txt" && /usr/bin/python3 -c "import json, sys; sys.exit(0 if 0 < json.load(open(sys.argv[1]))[\"unreachable_tolerance_pixels\"] <= 64 else 1)" "$dir/graze_stats.json"'
+
 # barcast info: a .vdb file's grids from metadata; bad files exit 2 naming the file.
 /usr/bin/python3 - "$dir/grids.vdb" <<'PY'
 import sys, pyopenvdb as vdb
