@@ -358,15 +358,17 @@ class BarCaster {
   /// near the precision of F), the exact root may lie further on. A bound at one tolerance past z
   /// that is nonnegative rules that out; a hit without one is counted as unreachable_tolerance.
   bool certified_hit(const PixelProgram& p, double x, double y, double z) const {
-    double zc;
-    if (view_.perspective()) {
-      const double len = view_.ray_length(x, y);
-      zc = view_.z_at_distance_on(len, view_.distance_on(len, z) + tol_);
-    } else {
-      zc = z + tol_ / view_.distance_per_z(x, y, z);
-    }
-    zc = std::min(1.0, zc);
+    const double len = view_.perspective() ? view_.ray_length(x, y) : 1;
+    const double zc = std::min(1.0, z + tolerance_span(len, x, y, z));
     return p.bound(zc, zc).nonnegative();
+  }
+
+  /// The depth span from z that covers the tolerance in distance along the ray (x, y), whose
+  /// ray_length() is `len` (in perspective by inverting the depth map: the derivative at z would
+  /// overshoot, since distance is convex in z, and every final slab would then be halved once more).
+  double tolerance_span(double len, double x, double y, double z) const {
+    if (!view_.perspective()) return tol_ / view_.distance_per_z(x, y, z);
+    return view_.z_at_distance_on(len, view_.distance_on(len, z) + tol_) - z;
   }
 
   /// The subdivision search along one ray from z0: the first point inside, or with `exit` the first
@@ -380,14 +382,8 @@ class BarCaster {
     bool column_untested = true;  // as in front(): tested only once the first slabs are empty
     bool unreachable = false;     // the tolerance is finer than M's depth resolution here
     double z = z0;
-    // The depth span from z that covers the tolerance in distance along the ray: in perspective by
-    // inverting the depth map (the derivative at z would overshoot, since distance is convex in z,
-    // and every final slab would then be halved once more).
     const double len = view_.perspective() ? view_.ray_length(x, y) : 1;  // once per ray, not per step
-    auto tolerance_step = [&](double z) {
-      if (!view_.perspective()) return tol_ / view_.distance_per_z(x, y, z);
-      return view_.z_at_distance_on(len, view_.distance_on(len, z) + tol_) - z;
-    };
+    auto tolerance_step = [&](double z) { return tolerance_span(len, x, y, z); };
     double step = tolerance_step(z);
     double maybe_end = z;  // as in front(): no doubling until the last maybe slab is proved empty
     int empty = 0;  // empty slabs so far: the first kEvenSteps are stepped evenly, as in front()
