@@ -60,9 +60,10 @@ struct Timing {
 /// One warm-up render, then up to `runs` timed ones into one reused frame buffer; stops early (at
 /// least one timed run, no warm-up) once `budget_s` seconds have gone, for renders that take minutes.
 Timing time_render(const barcast::Scene& scene, int threads, int runs, barcast::Aovs aovs, double budget_s,
-                   bool double_depth = false) {
+                   bool double_depth = false, bool lower_expressions = true) {
   barcast::RenderOptions opt;
   opt.threads = threads;
+  opt.lower_expressions = lower_expressions;
   opt.aovs = aovs;
   opt.double_depth = double_depth;
   Timing t;
@@ -368,40 +369,58 @@ int main(int argc, char** argv) {
       const size_t tape_len = ex::parse(formula, {}, "spheres").size();
       // These timed renders also write the double-precision depth (one more channel), compared below:
       // the formula's render takes minutes, so it is not repeated for the depth.
+      // The formula twice: as the renderer takes it (lowered to a union of 1000 quadrics when the
+      // scene is loaded, expr_lower.h) and through the expression evaluators with tape pruning alone.
       Timing to = time_render(objects, threads, runs, {}, budget, true);
       Timing te = time_render(expression, threads, runs, {}, budget, true);
-      const std::vector<double>&zo = to.depth, &ze = te.depth;
-      double max_dz = 0;
-      uint64_t mask_diff = 0, both = 0;
-      for (size_t k = 0; k < zo.size(); ++k) {
-        bool ho = std::isfinite(zo[k]), he = std::isfinite(ze[k]);
-        if (ho != he) { ++mask_diff; continue; }
-        if (ho) ++both, max_dz = std::max(max_dz, std::fabs(zo[k] - ze[k]));
-      }
-      const double ratio = te.median / to.median;
+      Timing tp = time_render(expression, threads, runs, {}, budget, true, /*lower_expressions=*/false);
+      struct ZDiff {
+        double max = 0;
+        uint64_t mask = 0, both = 0;
+      };
+      auto z_diff = [&](const std::vector<double>& ze) {
+        ZDiff d;
+        for (size_t k = 0; k < to.depth.size(); ++k) {
+          bool ho = std::isfinite(to.depth[k]), he = std::isfinite(ze[k]);
+          if (ho != he) { ++d.mask; continue; }
+          if (ho) ++d.both, d.max = std::max(d.max, std::fabs(to.depth[k] - ze[k]));
+        }
+        return d;
+      };
+      const ZDiff de = z_diff(te.depth), dp = z_diff(tp.depth);
+      const double ratio = te.median / to.median, ratio_pruned = tp.median / to.median;
       std::printf("\n(b) spheres1000.json's %zu spheres, %dx%d, all AOVs shaded: one formula (%zu characters, tape of %zu "
-                  "instructions, parsed in %.3f s) against %zu sphere objects\n",
+                  "instructions, parsed and lowered in %.3f s) against %zu sphere objects\n",
                   spheres.size(), res, res, formula.size(), tape_len, parse_s, spheres.size());
       std::printf("  | | median ms | min ms | runs | bar tests/px | depth steps/px | point evals/px | mean tape length |\n"
                   "  |---|---:|---:|---:|---:|---:|---:|---:|\n");
-      for (const auto* t : {&to, &te}) {
+      for (const auto* t : {&to, &te, &tp}) {
         const auto& s = t->stats;
         const double px = double(s.pixels);
-        std::printf("  | %s | %.1f | %.1f | %zu | %.3f | %.2f | %.2f | %.1f |\n", t == &to ? "sphere objects" : "one formula",
+        std::printf("  | %s | %.1f | %.1f | %zu | %.3f | %.2f | %.2f | %.1f |\n",
+                    t == &to ? "sphere objects" : t == &te ? "one formula (lowered)" : "one formula, tape pruning only",
                     t->median, t->min, t->ms.size(), s.bar_tests / px, s.depth_steps / px, s.point_evals / px,
                     s.mean_tape_length());
       }
-      std::printf("  formula / objects: %.1fx (target <= 2x: %s)\n", ratio, ratio <= 2 ? "met" : "NOT met");
-      std::printf("  formula's mean tape length by bar size:");
+      std::printf("  formula / objects: %.2fx (target <= 2x: %s); with tape pruning only (lowering off): %.1fx\n", ratio,
+                  ratio <= 2 ? "met" : "NOT met", ratio_pruned);
+      std::printf("  formula's mean tape length by bar size, lowered:");
       for (auto [size, len] : te.stats.tape_length_by_bar_size) std::printf(" %d:%.1f", size, len);
-      std::printf("\n  objects' mean tape length by bar size:");
+      std::printf("\n  pruning only:");
+      for (auto [size, len] : tp.stats.tape_length_by_bar_size) std::printf(" %d:%.1f", size, len);
+      std::printf("\n  objects':");
       for (auto [size, len] : to.stats.tape_length_by_bar_size) std::printf(" %d:%.1f", size, len);
-      std::printf("\n  Z: %llu px hit by both, max |Z_formula - Z_objects| %.3g (tolerance %.3g); %llu px hit by one only\n",
-                  (unsigned long long)both, max_dz, objects.tolerance, (unsigned long long)mask_diff);
+      std::printf("\n  Z against the objects' (tolerance %.3g): lowered %llu px hit by both, max |dZ| %.3g, %llu px hit by one "
+                  "only; pruning only %llu, %.3g, %llu\n",
+                  objects.tolerance, (unsigned long long)de.both, de.max, (unsigned long long)de.mask,
+                  (unsigned long long)dp.both, dp.max, (unsigned long long)dp.mask);
       out["spheres1000"] = {{"spheres", spheres.size()}, {"formula_characters", formula.size()},
                             {"formula_tape_instructions", tape_len}, {"parse_seconds", parse_s},
-                            {"objects", to_json(to)}, {"formula", to_json(te)}, {"ratio", ratio},
-                            {"max_z_difference", max_dz}, {"pixels_hit_by_one_only", mask_diff}, {"target_ratio", 2}};
+                            {"objects", to_json(to)}, {"formula", to_json(te)}, {"formula_pruning_only", to_json(tp)},
+                            {"ratio", ratio}, {"ratio_pruning_only", ratio_pruned},
+                            {"max_z_difference", de.max}, {"pixels_hit_by_one_only", de.mask},
+                            {"max_z_difference_pruning_only", dp.max}, {"pixels_hit_by_one_only_pruning_only", dp.mask},
+                            {"target_ratio", 2}};
     }
 
     {

@@ -6,6 +6,7 @@ add_library(barcast
   barcast/contour_texture.cpp
   barcast/density_line.cpp
   barcast/expr_eval.cpp
+  barcast/expr_lower.cpp
   barcast/expr_parse.cpp
   barcast/expr_tape.cpp
   barcast/expr_vm.cpp

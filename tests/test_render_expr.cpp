@@ -63,11 +63,14 @@ struct Rendered {
   bool hit(size_t k) const { return std::isfinite(fb.depth[k]); }
 };
 
-Rendered render(const json& doc, int threads = 2) {
+/// Off by default: these tests are of the expression evaluators, and a sphere formula would
+/// otherwise render as a quadric (expr_lower.h); the lowering tests turn it on.
+Rendered render(const json& doc, int threads = 2, bool lower_expressions = false) {
   Rendered r;
   r.scene = barcast::parse_scene(doc, "test");
   barcast::RenderOptions o;
   o.threads = threads;
+  o.lower_expressions = lower_expressions;
   o.double_depth = true;
   r.fb = barcast::render(r.scene, o, &r.stats);
   return r;
@@ -679,7 +682,9 @@ TEST(RenderExpr, ThousandSphereFormulaIsPrunedAndMatchesSphereObjects) {
   }
   formula += ")";
   const int n = 256;
-  Rendered e = render(scene(ortho(), n, n, json::array({{{"type", "expression"}, {"formula", formula}}})));
+  const json formula_scene = scene(ortho(), n, n, json::array({{{"type", "expression"}, {"formula", formula}}}));
+  // Pruning alone: the formula through the expression evaluators (lowering off).
+  Rendered e = render(formula_scene);
   Rendered q = render(scene(ortho(), n, n, objects));
   const size_t full = ex::parse(formula, {}, "spheres").size();
   const auto& by_size = e.stats.tape_length_by_bar_size;
@@ -694,12 +699,23 @@ TEST(RenderExpr, ThousandSphereFormulaIsPrunedAndMatchesSphereObjects) {
   EXPECT_LE(bottom * 10, top);
   EXPECT_LT(bottom, 100.0);
 
-  SphereComparison c = compare_spheres(e, q, spheres, kTol);
-  print("1000 spheres, formula vs objects", c);
-  EXPECT_GT(c.hits, n * n / 4);
-  EXPECT_EQ(c.mask_mismatch, 0);
-  EXPECT_EQ(c.z_bad, 0);
-  EXPECT_EQ(c.normal_bad, 0);
+  auto expect_exact = [&](const Rendered& r, const char* label) {
+    SphereComparison c = compare_spheres(r, q, spheres, kTol);
+    print(label, c);
+    EXPECT_GT(c.hits, n * n / 4) << label;
+    EXPECT_EQ(c.mask_mismatch, 0) << label;
+    EXPECT_EQ(c.z_bad, 0) << label;
+    EXPECT_EQ(c.normal_bad, 0) << label;
+  };
+  expect_exact(e, "1000 spheres, formula vs objects");
+
+  // Lowered (the default): the formula is a union of 1000 quadrics, tested and pruned per bar like
+  // the objects (the same tape lengths at every bar size), and as exact.
+  Rendered l = render(formula_scene, 2, true);
+  EXPECT_EQ(l.stats.tape_length_by_bar_size, q.stats.tape_length_by_bar_size);
+  EXPECT_LE(l.stats.bar_tests, q.stats.bar_tests + q.stats.bar_tests / 10);
+  EXPECT_LT(l.stats.bar_tests * 5, e.stats.bar_tests);
+  expect_exact(l, "1000 spheres, lowered formula vs objects");
 }
 
 // ------------------------------------------------------------------------------ scene errors ---
@@ -754,4 +770,38 @@ TEST(RenderExpr, SceneErrors) {
         << e.what();
   }
   std::remove(path.c_str());
+}
+
+// ------------------------------------------------------------------------------- lowering ---
+
+TEST(RenderExpr, OnlyExpressionsWhoseSignAloneMattersAreLowered) {
+  // A sphere formula blended with a sphere object: the blend reads the formula's values, which the
+  // lowered quadric (r^2 - |x|^2 for r - |x|) does not have, so it must render as the formula.
+  json ball = {{"type", "sphere"}, {"center", {0.35, 0, 0}}, {"radius", 0.4}};
+  json formula = sphere_expr(0.5);
+  formula["transform"] = {{"translate", {-0.3, 0, 0}}};
+  const json blend = scene(ortho(), 64, 64, json::array({{{"type", "blend_union"}, {"children", {formula, ball}},
+                                                           {"a0", 0.3}, {"a1", 0.5}, {"a2", 0.5}}}));
+  Rendered on = render(blend, 2, true), off = render(blend, 2, false);
+  ASSERT_EQ(on.fb.depth.size(), off.fb.depth.size());
+  int hits = 0;
+  for (size_t k = 0; k < on.fb.depth.size(); ++k) {
+    EXPECT_TRUE(same_bits(on.fb.depth[k], off.fb.depth[k])) << k;
+    hits += on.hit(k);
+  }
+  EXPECT_GT(hits, 500);
+  EXPECT_EQ(on.stats.depth_steps, off.stats.depth_steps);
+  // In a plain union the same formula is lowered: a quadric's bar tests and closed-form rays (no
+  // interval steps along them), at the same depths within the tolerance.
+  const json plain = scene(ortho(), 64, 64, json::array({{{"type", "union"}, {"children", {formula, ball}}}}));
+  Rendered lo = render(plain, 2, true), ex = render(plain, 2, false);
+  EXPECT_LT(lo.stats.depth_steps, ex.stats.depth_steps);
+  int both = 0;
+  for (size_t k = 0; k < lo.fb.depth.size(); ++k) {
+    ASSERT_EQ(lo.hit(k), ex.hit(k)) << k;
+    if (!lo.hit(k)) continue;
+    EXPECT_NEAR(lo.fb.depth[k], ex.fb.depth[k], 2 * kTol) << k;
+    ++both;
+  }
+  EXPECT_GT(both, 500);
 }

@@ -2,6 +2,7 @@
 
 #include <memory>
 
+#include "expr_lower.h"
 #include "expr_tape.h"
 #include "expr_vm.h"
 
@@ -27,6 +28,7 @@ Scene expression_file_scene(const std::string& path, int width, int height) {
   n.material = 0;
   n.id = 1;
   n.where = path;
+  expr::lower(n);
   s.root.kind = NodeKind::Union;
   s.root.children.push_back(std::move(n));
   return s;

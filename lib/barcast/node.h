@@ -37,6 +37,16 @@ enum class NodeKind {
   Displace,       ///< first child (true value) plus a0 times the second, an expression (a displacement texture)
 };
 
+struct Node;
+
+/// What expr::lowered() made of an Expression node's tape (expr_lower.h), asked once where the node
+/// is made (expr::lower), so frames do not lower it again. `tried` false: not asked; then the
+/// renderer asks per frame.
+struct LoweredExpression {
+  bool tried = false;
+  std::shared_ptr<const Node> tree;  ///< null: the tape is not lowerable
+};
+
 struct Node {
   NodeKind kind = NodeKind::Union;
   Quadric quadric;
@@ -45,6 +55,7 @@ struct Node {
   std::shared_ptr<const GridObject> grid;
   std::shared_ptr<const HeightGrid> height_grid;
   std::shared_ptr<const expr::Tape> expression;
+  LoweredExpression lowered;  ///< Expression: its tape as quadric and polynomial CSG, if it is one
   std::vector<Node> children;
   double alpha = 0, a0 = 0, a1 = 1, a2 = 1;  ///< R-function parameter; blend a0, a1, a2
   glm::dmat4 to_parent{1.0};  ///< affine map of this node's frame into its parent's

@@ -1234,7 +1234,7 @@ void render(const Scene& scene, const RenderOptions& opt, FrameBuffer& fb, Rende
   // A scene of fog only has no surfaces to cast.
   const bool surfaces = !(scene.root.kind == NodeKind::Union && scene.root.children.empty());
   std::optional<WorkScene> ws;
-  if (surfaces) ws.emplace(scene.root, view);
+  if (surfaces) ws.emplace(scene.root, view, opt.lower_expressions);
   // Textures open their files before the frame starts: a missing one fails the render up front.
   std::optional<TextureShader> textures;
   if (surfaces && !scene.textures.empty()) textures.emplace(scene, view);

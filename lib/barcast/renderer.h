@@ -28,6 +28,10 @@ struct RenderOptions {
   /// Called now and then from a worker thread with the fraction of pixels decided so far.
   std::function<void(double)> progress;
   VolumeQuality volume_quality;  ///< fog integration beyond each volume's own settings
+  /// Render expressions whose sign alone matters and that are min/max over polynomial terms through
+  /// the quadric and polynomial solvers (expr_lower.h); false: always through the expression
+  /// evaluators (what the benchmark compares).
+  bool lower_expressions = true;
 };
 
 struct RenderStats {

@@ -16,6 +16,7 @@
 
 #include "error.h"
 #include "expression_density.h"
+#include "expr_lower.h"
 #include "expr_parse.h"
 #include "expr_tape.h"
 #include "expr_vm.h"
@@ -504,6 +505,7 @@ struct Parser {
       common(v, n, {"formula", "define", "file", "inside"});
       n.kind = NodeKind::Expression;
       n.expression = std::make_shared<const expr::Tape>(expression_of(v));
+      expr::lower(n);
     } else if (type == "polynomial") {
       common(v, n, {"terms", "inside"});
       Value ts = v["terms"];

@@ -7,6 +7,7 @@
 #include <glm/matrix.hpp>
 
 #include "expr_eval.h"
+#include "expr_lower.h"
 #include "expr_tape.h"
 
 namespace barcast {
@@ -91,7 +92,8 @@ Interval ray_axis(double a, double b, double c, double d, double za, double zb) 
 }
 }  // namespace
 
-WorkScene::WorkScene(const Node& root, const View& view) : view_(view), m_to_world_(view.m_to_world()) {
+WorkScene::WorkScene(const Node& root, const View& view, bool lower_expressions)
+    : view_(view), lower_expressions_(lower_expressions), m_to_world_(view.m_to_world()) {
   for (int c = 0; c < 4; ++c) w_[c] = m_to_world_[c][3];
   projective_ = !(w_[0] == 0 && w_[1] == 0 && w_[2] == 0 && w_[3] == 1);
   compile(root, glm::dmat4(1.0), 0, 0, false);
@@ -244,12 +246,22 @@ uint32_t WorkScene::compile(const Node& n, const glm::dmat4& parent_to_world, in
     return acc;
   };
   switch (n.kind) {
+    case NodeKind::Expression:
+      // Where only its sign matters, a formula of min/max over polynomial terms renders through the
+      // quadric and polynomial solvers (expr_lower.h). The tree takes the node's place: its frame,
+      // material and id; its leaves inherit them.
+      if (!value && lower_expressions_ && n.expression) {
+        std::optional<Node> made;  // a node made without expr::lower(): lowered for this frame
+        const Node* tree = n.lowered.tree.get();
+        if (!n.lowered.tried && (made = expr::lowered(*n.expression))) tree = &*made;
+        if (tree) return compile(*tree, to_world, material, id, value);
+      }
+      return add_leaf(n, to_world, material, id, value);
     case NodeKind::Quadric:
     case NodeKind::Polynomial:
     case NodeKind::Freeform:
     case NodeKind::Grid:
     case NodeKind::HeightGrid:
-    case NodeKind::Expression:
       return add_leaf(n, to_world, material, id, value);
     case NodeKind::Union:
       return nary(Op::Max, false);

@@ -100,7 +100,9 @@ class PixelProgram {
 
 class WorkScene {
  public:
-  WorkScene(const Node& root, const View& view);
+  /// With `lower_expressions`, expression leaves whose sign alone matters and that expr::lowered()
+  /// turns into quadric and polynomial CSG are compiled as that tree (see expr_lower.h).
+  WorkScene(const Node& root, const View& view, bool lower_expressions = true);
 
   const Tape& tape() const { return tape_; }
   const Leaf& leaf(int i) const { return leaves_[i]; }
@@ -159,6 +161,7 @@ class WorkScene {
   uint32_t add_leaf(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
 
   View view_;
+  bool lower_expressions_ = true;
   Tape tape_;
   std::vector<Leaf> leaves_;
   std::vector<Quadric> quadric_m_, quadric_local_, quadric_world_;
