@@ -167,12 +167,23 @@ TEST(ExprLower, SpheresFarFromTheOriginStayExact) {
   EXPECT_EQ(c, want);
 }
 
-TEST(ExprLower, DagsThatWouldGrowAreNotLowered) {
+TEST(ExprLower, DagsThatWouldGrowAndDeepNestingAreNotLowered) {
   // Every level uses the one below twice: lowered as a tree it would have 2^40 leaves.
   ex::Builder b;
   uint32_t s = b.sub(b.x(), b.constant(0.5));
   for (int i = 0; i < 40; ++i) s = b.op(ex::Opcode::Max, s, b.neg(b.op(ex::Opcode::Min, s, b.neg(s))));
   EXPECT_FALSE(ex::lowered(b.finish(s)));
+  // Alternating min and max nest the lowering's recursion: 100 levels are lowered, 1000 (what a
+  // .vm file may hold) are refused rather than risk the stack.
+  auto alternating = [](int levels) {
+    ex::Builder c;
+    uint32_t r = c.sub(c.x(), c.constant(0.5));
+    for (int i = 0; i < levels; ++i)
+      r = c.op(i % 2 ? ex::Opcode::Max : ex::Opcode::Min, r, c.sub(c.y(), c.constant(0.001 * i)));
+    return c.finish(r);
+  };
+  EXPECT_TRUE(ex::lowered(alternating(100)));
+  EXPECT_FALSE(ex::lowered(alternating(1000)));
 }
 
 TEST(ExprLower, VmFilesAreLoweredWhenLoaded) {

@@ -89,12 +89,24 @@ struct TermForm {
   double offset;
 };
 
+/// A term is a few dozen instructions; one of more than this is not lowered.
+constexpr size_t kMaxTermInstructions = 1024;
+/// Alternations of min and max deeper than this are not lowered.
+constexpr int kMaxNesting = 256;
+
 class Lowering {
  public:
   explicit Lowering(const Tape& t) : t_(t) {}
 
   /// The tree whose inside set is {F_slot >= 0}, or with `negate` {F_slot <= 0}.
   std::optional<Node> csg(uint32_t slot, bool negate) {
+    // Alternating min and max nest the recursion; a .vm file may nest them without limit.
+    struct Depth {
+      int& d;
+      explicit Depth(int& v) : d(++v) {}
+      ~Depth() { --d; }
+    } depth(depth_);
+    if (depth_ > kMaxNesting) return std::nullopt;
     const Instr& ins = t_.code[slot];
     if (ins.op == Opcode::Neg) return csg(ins.a, !negate);
     if (ins.op == Opcode::Max || ins.op == Opcode::Min) {
@@ -155,22 +167,28 @@ class Lowering {
   }
 
   /// Non-negative at every point by its structure: squares, sums and products of such, constants >= 0.
-  bool sum_of_squares(uint32_t slot) const {
-    const Instr& ins = t_.code[slot];
-    switch (ins.op) {
-      case Opcode::Square: return true;
-      case Opcode::Const: return ins.value >= 0;
-      case Opcode::Add:
-      case Opcode::Mul: return sum_of_squares(ins.a) && sum_of_squares(ins.b);
-      default: return false;
+  bool sum_of_squares(uint32_t root) const {
+    std::vector<uint32_t> stack{root};  // a long sum is a deep chain of additions
+    while (!stack.empty()) {
+      const Instr& ins = t_.code[stack.back()];
+      stack.pop_back();
+      switch (ins.op) {
+        case Opcode::Square: break;
+        case Opcode::Const:
+          if (!(ins.value >= 0)) return false;
+          break;
+        case Opcode::Add:
+        case Opcode::Mul: stack.push_back(ins.a), stack.push_back(ins.b); break;
+        default: return false;
+      }
+      if (stack.size() > kMaxTermInstructions) return false;
     }
+    return true;
   }
 
   /// The polynomial of `root` in the coordinates u = X - shift, if it is one within the limits.
   std::optional<Terms> polynomial(uint32_t root, const glm::dvec3& shift) {
-    // The instructions `root` depends on, in tape order (operands before their users). A term is a
-    // few dozen instructions; one past kMaxTermInstructions is not lowered.
-    constexpr size_t kMaxTermInstructions = 1024;
+    // The instructions `root` depends on, in tape order (operands before their users).
     order_.assign(1, root);
     for (size_t n = 0; n < order_.size(); ++n) {
       const Instr& ins = t_.code[order_[n]];
@@ -273,6 +291,7 @@ class Lowering {
 
   const Tape& t_;
   size_t leaves_ = 0;
+  int depth_ = 0;
   std::vector<uint32_t> order_;  // polynomial()'s scratch
   std::vector<Terms> values_;
 };
@@ -288,7 +307,15 @@ void lower(Node& n) {
   n.lowered.tried = true;
   n.lowered.tree = nullptr;
   if (n.kind != NodeKind::Expression || !n.expression) return;
-  if (std::optional<Node> tree = lowered(*n.expression)) n.lowered.tree = std::make_shared<const Node>(std::move(*tree));
+  std::optional<Node> tree = lowered(*n.expression);
+  if (!tree) return;
+  // Messages about the tree's nodes name the expression.
+  auto name = [&](auto&& self, Node& m) -> void {
+    m.where = n.where;
+    for (Node& c : m.children) self(self, c);
+  };
+  name(name, *tree);
+  n.lowered.tree = std::make_shared<const Node>(std::move(*tree));
 }
 
 }  // namespace barcast::expr
