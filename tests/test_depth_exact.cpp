@@ -287,16 +287,23 @@ TEST(DepthStress, BigSphereAtFineTolerance) {
   EXPECT_EQ(rep.unreachable, 0u);
 }
 
-TEST(DepthStress, NearlyTangentRaysAreCertifiedOrReported) {
-  // A sphere whose silhouette passes 1e-12 inside the centres of a few pixels of a 60-pixel image
-  // (whose centres are not dyadic, so forming the rays' quadratics rounds): there the rounding of
-  // the discriminant moves the root by about 1e-11, beyond the tolerance of 1e-12. Such a pixel may
-  // not pass for one within tolerance: each is within it of the exact root, or counted in
-  // unreachable_tolerance; and only the few grazing pixels are counted.
+/// A sphere whose silhouette passes 1e-12 inside the centres of a few pixels of a 60-pixel image
+/// (whose centres are not dyadic, so forming the rays' equations rounds): there the rounding of
+/// the discriminant moves the root by about 1e-11, beyond the tolerance of 1e-12. Such a pixel may
+/// not pass for one within tolerance: each is within it of the exact root, or counted in
+/// unreachable_tolerance; and only the few grazing pixels are counted. As a sphere object (the
+/// concave quadric rows) and as a quartic (the polynomial search, which spends its step budget on
+/// the grazing rays: it used to finish with a coarse march that missed their 2e-6 chords).
+void expect_tangent_rays_certified_or_reported(bool polynomial) {
   const double x = -1 + 45.5 / 30, y = -1 + 29.5 / 30;  // near the centres of pixel (45, 30) and its mirror images
   const double r = std::sqrt(x * x + y * y + 1e-12);
+  // (r^2 - |X|^2)(r^2 + |X|^2) = r^4 - |X|^4: the same ball, as a quartic.
+  const json quartic = {{"type", "polynomial"},
+                        {"terms", {{r * r * r * r, 0, 0, 0}, {-1, 4, 0, 0}, {-1, 0, 4, 0}, {-1, 0, 0, 4}, {-2, 2, 2, 0},
+                                   {-2, 2, 0, 2}, {-2, 0, 2, 2}}}};
+  const json object = polynomial ? quartic : json{{"type", "sphere"}, {"radius", r}};
   json doc = {{"image", {{"width", 60}, {"height", 60}}}, {"tolerance", 1e-12}, {"camera", ortho_camera()},
-              {"objects", json::array({{{"type", "sphere"}, {"radius", r}}})}};
+              {"objects", json::array({object})}};
   barcast::Scene scene = barcast::parse_scene(doc, "test");
   barcast::RenderOptions opt;
   opt.double_depth = true;
@@ -316,9 +323,13 @@ TEST(DepthStress, NearlyTangentRaysAreCertifiedOrReported) {
       ++hits;
       if (std::fabs(z - h.t) > 1e-12 * (1 + 1e-9)) ++beyond;
     }
-  std::printf("hits %d, beyond tolerance %d, unreachable %llu\n", hits, beyond, (unsigned long long)st.unreachable_tolerance);
+  std::printf("%s: hits %d, beyond tolerance %d, unreachable %llu\n", polynomial ? "polynomial" : "sphere", hits, beyond,
+              (unsigned long long)st.unreachable_tolerance);
   EXPECT_GT(hits, 700);
   EXPECT_GT(beyond, 0);  // the rays this test is about exist
   EXPECT_LE(uint64_t(beyond), st.unreachable_tolerance);
   EXPECT_LE(st.unreachable_tolerance, 64u);
 }
+
+TEST(DepthStress, NearlyTangentRaysAreCertifiedOrReported) { expect_tangent_rays_certified_or_reported(false); }
+TEST(DepthStress, NearlyTangentRaysOfAPolynomialAreCertifiedOrReported) { expect_tangent_rays_certified_or_reported(true); }

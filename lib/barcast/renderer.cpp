@@ -366,10 +366,11 @@ class BarCaster {
   /// The depth span from z that covers the tolerance in distance along the ray (x, y), whose
   /// ray_length() is `len` (in perspective by inverting the depth map: the derivative at z would
   /// overshoot, since distance is convex in z, and every final slab would then be halved once more).
-  double tolerance_span(double len, double x, double y, double z) const {
-    if (!view_.perspective()) return tol_ / view_.distance_per_z(x, y, z);
-    return view_.z_at_distance_on(len, view_.distance_on(len, z) + tol_) - z;
+  double tolerance_span(double len, double x, double y, double z, double tol) const {
+    if (!view_.perspective()) return tol / view_.distance_per_z(x, y, z);
+    return view_.z_at_distance_on(len, view_.distance_on(len, z) + tol) - z;
   }
+  double tolerance_span(double len, double x, double y, double z) const { return tolerance_span(len, x, y, z, tol_); }
 
   /// The subdivision search along one ray from z0: the first point inside, or with `exit` the first
   /// point outside (the program negated).
@@ -383,19 +384,28 @@ class BarCaster {
     bool unreachable = false;     // the tolerance is finer than M's depth resolution here
     double z = z0;
     const double len = view_.perspective() ? view_.ray_length(x, y) : 1;  // once per ray, not per step
-    auto tolerance_step = [&](double z) { return tolerance_span(len, x, y, z); };
+    double tol = tol_;  // coarsened when the step budget is spent (below)
+    auto tolerance_step = [&](double z) { return tolerance_span(len, x, y, z, tol); };
     double step = tolerance_step(z);
     double maybe_end = z;  // as in front(): no doubling until the last maybe slab is proved empty
     int empty = 0;  // empty slabs so far: the first kEvenSteps are stepped evenly, as in front()
     h = RayHit{};
     if (probe && probe_entry(p, z0, len, step, h, c)) return;
+    int coarsened = 0;  // how many times the budget was spent
     for (int budget = kPixelStepBudget; z < 1; --budget) {
       if (budget == 0) {
-        // The bounds cannot decide here (M's depth resolution is far coarser than the tolerance,
-        // which makes every slab "maybe"): finish with a point march and say so.
-        c.unreachable += 1;
-        h.found = march(tape, z, x, y, exit, h.z, c, s);
-        return;
+        // The bounds cannot decide here at this tolerance: say so. Where M's depth resolution is far
+        // coarser than the tolerance (slabs that could not be halved), or after four coarsenings,
+        // finish with a point march in world space. Otherwise (near a grazing entry, F's rounding
+        // is larger than its change over thousands of tolerance slabs) search on from z, everything
+        // before it proved outside, at a tolerance 1024 times coarser, so that the hit is still the
+        // first one within that: a point march would step over thin features.
+        if (coarsened == 0) c.unreachable += 1;
+        if (unreachable || ++coarsened > 4) {
+          h.found = march(tape, z, x, y, exit, h.z, c, s);
+          return;
+        }
+        tol *= 1024, budget = kPixelStepBudget, step = tolerance_step(z), maybe_end = z, empty = 0;
       }
       double zb = slab_end(z, step);
       Interval r = p.bound(z, zb);
@@ -411,7 +421,7 @@ class BarCaster {
         if (z >= maybe_end) step *= 2;
         continue;
       }
-      if (longer_than_tolerance(len, z, zb)) {
+      if (longer_than_tolerance(len, z, zb, tol)) {
         if (zb - z > 2 * min_span(z)) {
           step = 0.5 * (zb - z);
           maybe_end = zb;
@@ -429,14 +439,14 @@ class BarCaster {
           h.z = refine(p, z, zb, fb, c);
           h.found = true;
         } else {
-          h.found = just_beyond(p, z, zb, fb, len, tolerance_step(zb), h.z, c) || thin_feature(p, z, zb, 6, h.z, c);
+          h.found = just_beyond(p, z, zb, fb, len, tolerance_step(zb), tol, h.z, c) || thin_feature(p, z, zb, 6, h.z, c);
         }
       }
       if (h.found) break;
       z = zb;
       step = tolerance_step(z);
     }
-    c.unreachable += unreachable;
+    c.unreachable += unreachable && coarsened == 0;  // (counted once a pixel)
   }
 
   /// The parent bar's front is usually within a few tolerances of the surface, so point values at
@@ -987,10 +997,10 @@ class BarCaster {
   /// [z, zr - tol] is left to prove empty, the slab's end away from the surface, where one bound
   /// usually does. Otherwise (outside at zc, or that span not proved empty) false: the caller
   /// searches the slab for a thin feature as before.
-  bool just_beyond(const PixelProgram& p, double z, double zb, double fb, double len, double step, double& zi,
-                   Counters& c) const {
+  bool just_beyond(const PixelProgram& p, double z, double zb, double fb, double len, double step, double tol,
+                   double& zi, Counters& c) const {
     const double zc = slab_end(zb, step);
-    if (!(zc > zb) || longer_than_tolerance(len, zb, zc)) return false;
+    if (!(zc > zb) || longer_than_tolerance(len, zb, zc, tol)) return false;
     const double fc = p.value(zc);
     ++c.point_evals;
     if (!(fc >= 0)) return false;
@@ -998,8 +1008,8 @@ class BarCaster {
     // The depth one tolerance before zr, moved a few ulps later so that rounding tends to widen the
     // span proved; what rounding is left (ulps of the depth map's terms) is of the order of the
     // 2^-40 slack longer_than_tolerance allows.
-    double zcut = view_.perspective() ? view_.z_at_distance_on(len, view_.distance_on(len, zr) - tol_)
-                                      : zr - tol_ / view_.distance_per_z(0, 0, zr);
+    double zcut = view_.perspective() ? view_.z_at_distance_on(len, view_.distance_on(len, zr) - tol)
+                                      : zr - tol / view_.distance_per_z(0, 0, zr);
     zcut += 4 * min_span(zcut);
     if (zcut > z) {
       ++c.depth_steps;
@@ -1011,9 +1021,10 @@ class BarCaster {
 
   /// Whether [za, zb] on the ray whose ray_length() is `len` is longer than the tolerance in distance
   /// (with a relative slack of 2^-40 for the rounding of the two distances and of the step).
-  bool longer_than_tolerance(double len, double za, double zb) const {
-    return view_.distance_on(len, zb) - view_.distance_on(len, za) > tol_ * (1 + 0x1p-40);
+  bool longer_than_tolerance(double len, double za, double zb, double tol) const {
+    return view_.distance_on(len, zb) - view_.distance_on(len, za) > tol * (1 + 0x1p-40);
   }
+  bool longer_than_tolerance(double len, double za, double zb) const { return longer_than_tolerance(len, za, zb, tol_); }
   /// The same along an eye ray in t, whose distance is `along` per unit of t (the same slack).
   bool longer_than_tolerance_along(double along, double ta, double tb) const {
     return along * (tb - ta) > tol_ * (1 + 0x1p-40);
