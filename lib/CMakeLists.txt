@@ -105,3 +105,8 @@ target_link_libraries(barcast_convert
   PRIVATE CGAL::CGAL OpenImageIO::OpenImageIO ZLIB::ZLIB)
 target_compile_options(barcast_convert PRIVATE -Wall -Wextra)
 install(TARGETS barcast_convert EXPORT barcastTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+
+# The build tree is a package too: find_package(barcast) with barcast_DIR=<build>/lib uses the
+# libraries where they were built (and the headers where they are), without installing.
+export(EXPORT barcastTargets NAMESPACE barcast:: FILE ${CMAKE_CURRENT_BINARY_DIR}/barcastTargets.cmake)
+configure_file(${PROJECT_SOURCE_DIR}/cmake/BarcastDependencies.cmake ${CMAKE_CURRENT_BINARY_DIR}/BarcastDependencies.cmake COPYONLY)

@@ -71,7 +71,7 @@ add_test(NAME cli_end_to_end
   COMMAND ${CMAKE_COMMAND} -E env BARCAST=$<TARGET_FILE:barcast_cli> DATA=${PROJECT_SOURCE_DIR}/data
           bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh)
 
-# The installed package works for a consumer: find_package(barcast) and a render.
+# The package works for a consumer, installed and from the build tree: find_package(barcast) and a render.
 add_test(NAME package_config
   COMMAND ${CMAKE_COMMAND} -E env BUILD_DIR=${PROJECT_BINARY_DIR} SOURCE_DIR=${PROJECT_SOURCE_DIR}
           bash ${CMAKE_CURRENT_SOURCE_DIR}/package_test.sh)

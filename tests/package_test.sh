@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs the build tree into a scratch prefix and builds a consumer with find_package(barcast).
+# Builds a consumer with find_package(barcast) twice: against the build tree installed into a
+# scratch prefix, and against the build tree itself (barcast_DIR=<build>/lib, no install).
 set -euo pipefail
 prefix=$(mktemp -d)
 trap 'rm -rf "$prefix"' EXIT
@@ -8,3 +9,7 @@ cmake -S "$SOURCE_DIR/tests/package" -B "$prefix/build" -G Ninja -DCMAKE_PREFIX_
   -DCMAKE_BUILD_TYPE=Release > /dev/null
 cmake --build "$prefix/build" > /dev/null
 "$prefix/build/consumer"
+cmake -S "$SOURCE_DIR/tests/package" -B "$prefix/build-tree" -G Ninja -Dbarcast_DIR="$BUILD_DIR/lib" \
+  -DCMAKE_BUILD_TYPE=Release > /dev/null
+cmake --build "$prefix/build-tree" > /dev/null
+"$prefix/build-tree/consumer"

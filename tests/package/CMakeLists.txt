@@ -1,4 +1,4 @@
-# A consumer of the installed library: find_package(barcast) and render a scene.
+# A consumer of the library (installed, or its build tree): find_package(barcast) and render a scene.
 cmake_minimum_required(VERSION 3.25)
 project(barcast_consumer LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 20)
