@@ -301,6 +301,18 @@ TEST(BarTestExact, DepthCellsNeverSkipTheExactFirstRoot) {
       const double z = g.uniform(-1, 1), c0 = g.uniform(-1, 1) * scale * (q % 2 ? 1e-3 : 1);
       if (!(p.eval(z) + c0 < 0)) continue;  // the cells are asked from outside points only
       const double zs = cells.first_maybe(z, c0, 0);
+      // The same answer as asking every cell from z's on (first_maybe skips groups of cells).
+      double scan = INFINITY;
+      const double width = 2.0 / 4096;
+      for (int i = std::clamp(int((z + 1) / width), 0, 4095); i < 4096; ++i) {
+        const double a = -1 + i * width, b = i == 4095 ? 1 : -1 + (i + 1) * width;
+        if (b <= z && i < 4095) continue;
+        if (!(barcast::round_up(p.bound(a, b).hi + c0) < 0)) {
+          scan = std::max(a, z);
+          break;
+        }
+      }
+      ASSERT_EQ(zs, scan) << "case " << n << "." << q;
       std::vector<Gmpq> exact;
       for (int e = 0; e <= 4; ++e) exact.push_back(Gmpq(p.c[e]) + (e == 0 ? Gmpq(c0) : Gmpq(0)));
       const ex::FirstHit h = ex::first_nonnegative(exact, Gmpq(z), Gmpq(1));
