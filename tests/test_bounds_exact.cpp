@@ -209,6 +209,62 @@ TEST(BarTestExact, PolynomialBoundsEncloseExactSamples) {
   }
 }
 
+/// A random polynomial that is a sum of univariate ones of the given degree (each axis's top term
+/// present, the others with probability 0.7), coefficients of sizes 1e-3 to 1e3.
+std::vector<barcast::Monomial> random_separable_terms(Generator& g, int degree) {
+  std::vector<barcast::Monomial> terms = {{g.uniform(-1, 1) * g.log_uniform(-3, 3), 0, 0, 0}};
+  for (int v = 0; v < 3; ++v)
+    for (int e = 1; e <= degree; ++e)
+      if (e == degree || g.uniform(0, 1) < 0.7)
+        terms.push_back({g.uniform(-1, 1) * g.log_uniform(-3, 3), v == 0 ? e : 0, v == 1 ? e : 0, v == 2 ? e : 0});
+  return terms;
+}
+
+TEST(BarTestExact, SeparableRestrictionsAlongZHaveTheExactCoefficientsWithinTheirError) {
+  // A separable polynomial's restriction to the line (x, y) = const (what orthographic views
+  // solve, Polynomial::along_z): its coefficients' distance from the exact ones (CGAL) is within the
+  // coefficient_error it reports, whose rounding magnitude is each axis's own, sum |a_e| |x|^e; and
+  // along_z_grid() gives every pixel of a block the same restriction bit for bit.
+  Generator g;
+  int checked = 0;
+  for (int n = 0; n < 2000; ++n) {
+    const int degree = 2 + n % 5;
+    const std::vector<barcast::Monomial> terms = random_separable_terms(g, degree);
+    const barcast::Polynomial p = barcast::Polynomial::from_terms(terms);
+    ASSERT_TRUE(p.separable());
+    // A 4x3 block of lines, at unit scale or far out (|x| up to 1e3), x and y of different sizes.
+    const double sx = g.log_uniform(-1, 3), sy = g.log_uniform(-1, 3);
+    double xs[4], ys[3];
+    for (double& x : xs) x = g.uniform(-1, 1) * sx;
+    for (double& y : ys) y = g.uniform(-1, 1) * sy;
+    barcast::Poly1 grid[12];
+    p.along_z_grid(xs, 4, ys, 3, grid);
+    for (int k = 0; k < 12; ++k, ++checked) {
+      const double x = xs[k % 4], y = ys[k / 4];
+      barcast::Poly1 r;
+      p.along_z(x, y, r);
+      ASSERT_EQ(r.degree, degree);
+      ASSERT_EQ(grid[k].degree, degree);
+      for (int e = 0; e <= degree; ++e) ASSERT_EQ(grid[k].c[size_t(e)], r.c[size_t(e)]) << "case " << n << "." << k;
+      ASSERT_EQ(grid[k].coefficient_error, r.coefficient_error) << "case " << n << "." << k;
+      std::vector<Gmpq> exact(size_t(degree) + 1, Gmpq(0));
+      for (const auto& t : terms) {
+        Gmpq term(t.coef);
+        for (int a = 0; a < t.i; ++a) term *= Gmpq(x);
+        for (int a = 0; a < t.j; ++a) term *= Gmpq(y);
+        exact[size_t(t.k)] += term;
+      }
+      Gmpq total_error(0);
+      for (int m = 0; m <= degree; ++m) {
+        Gmpq d = Gmpq(r.c[size_t(m)]) - exact[size_t(m)];
+        total_error += d < 0 ? -d : d;
+      }
+      ASSERT_LE(total_error, Gmpq(r.coefficient_error)) << "case " << n << "." << k;
+    }
+  }
+  EXPECT_EQ(checked, 2000 * 12);
+}
+
 TEST(BarTestExact, PolynomialRaysFromAnEyeHaveTheExactRestrictionWithinTheirError) {
   // The perspective polynomial blocks' restriction t -> p(e + t D): every coefficient, composed in
   // exact rationals from the same doubles, within the error the restriction reports, and the bound
@@ -216,12 +272,8 @@ TEST(BarTestExact, PolynomialRaysFromAnEyeHaveTheExactRestrictionWithinTheirErro
   Generator g;
   int checked = 0;
   for (int n = 0; n < 2000; ++n) {
-    std::vector<barcast::Monomial> terms = {{g.uniform(-1, 1) * g.log_uniform(-3, 3), 0, 0, 0}};
     const int degree = 2 + n % 5;
-    for (int v = 0; v < 3; ++v)
-      for (int e = 1; e <= degree; ++e)
-        if (e == degree || g.uniform(0, 1) < 0.7)
-          terms.push_back({g.uniform(-1, 1) * g.log_uniform(-3, 3), v == 0 ? e : 0, v == 1 ? e : 0, v == 2 ? e : 0});
+    const std::vector<barcast::Monomial> terms = random_separable_terms(g, degree);
     const barcast::Polynomial p = barcast::Polynomial::from_terms(terms);
     ASSERT_TRUE(p.separable());
     // Eyes near and far from the surface's frame (a camera at distance 4 to 1e3), directions that

@@ -265,13 +265,21 @@ Interval Polynomial::bound(const Box3& box) const {
   return widen({lo, hi}, mag * ops * 0x1p-51);
 }
 
-void Polynomial::along_z_separable(double x, double y, double vx, double vy, Poly1& p) const {
+namespace {
+/// sum |a_e| |x|^e: what the rounding of a's Horner chain at x is proportional to.
+double magnitude(const Poly1& a, double x) {
+  double m = 0;
+  const double ax = std::fabs(x);
+  for (int e = a.degree; e >= 0; --e) m = m * ax + std::fabs(a.c[e]);
+  return m;
+}
+}  // namespace
+
+void Polynomial::along_z_separable(double vx, double mx, double vy, double my, Poly1& p) const {
   p.degree = degree_;  // (only the meaningful coefficients copied: the whole Poly1 is 25)
   for (int e = 0; e <= degree_; ++e) p.c[e] = axis_[2].c[e];
   p.c[0] += vx + vy;
-  double mag = 0, ax = std::fabs(x), ay = std::fabs(y);
-  for (int e = degree_; e >= 0; --e) mag = mag * std::max(ax, ay) + std::fabs(axis_[0].c[e]) + std::fabs(axis_[1].c[e]);
-  p.coefficient_error = (mag + std::fabs(axis_[2].c[0])) * (2.0 * degree_ + 4) * 0x1p-52;
+  p.coefficient_error = (mx + my + std::fabs(axis_[2].c[0])) * (2.0 * degree_ + 4) * 0x1p-52;
 }
 
 void Polynomial::along_z_grid(const double* xs, int w, const double* ys, int h, Poly1* out) const {
@@ -280,15 +288,16 @@ void Polynomial::along_z_grid(const double* xs, int w, const double* ys, int h, 
       for (int i = 0; i < w; ++i) along_z(xs[i], ys[j], out[j * w + i]);
     return;
   }
-  double vx[8], vy[8];
-  for (int i = 0; i < w; ++i) vx[i] = axis_[0].eval(xs[i]);
-  for (int j = 0; j < h; ++j) vy[j] = axis_[1].eval(ys[j]);
+  double vx[8], vy[8], mx[8], my[8];
+  for (int i = 0; i < w; ++i) vx[i] = axis_[0].eval(xs[i]), mx[i] = magnitude(axis_[0], xs[i]);
+  for (int j = 0; j < h; ++j) vy[j] = axis_[1].eval(ys[j]), my[j] = magnitude(axis_[1], ys[j]);
   for (int j = 0; j < h; ++j)
-    for (int i = 0; i < w; ++i) along_z_separable(xs[i], ys[j], vx[i], vy[j], out[j * w + i]);
+    for (int i = 0; i < w; ++i) along_z_separable(vx[i], mx[i], vy[j], my[j], out[j * w + i]);
 }
 
 void Polynomial::along_z(double x, double y, Poly1& p) const {
-  if (separable_) return along_z_separable(x, y, axis_[0].eval(x), axis_[1].eval(y), p);
+  if (separable_)
+    return along_z_separable(axis_[0].eval(x), magnitude(axis_[0], x), axis_[1].eval(y), magnitude(axis_[1], y), p);
   p.degree = degree_;
   double px[kMaxDegree + 1], py[kMaxDegree + 1];
   px[0] = py[0] = 1;

@@ -59,8 +59,10 @@ class Polynomial {
  private:
   int index(int i, int j, int k) const { return i + n_ * (j + n_ * k); }
   void prepare();
-  /// along_z() of a separable polynomial, given its x and y parts at (x, y).
-  void along_z_separable(double x, double y, double vx, double vy, Poly1& out) const;
+  /// along_z() of a separable polynomial, given its x and y parts at (x, y), vx and vy, and the
+  /// magnitudes their rounding is proportional to, mx and my (sum |a_e| |x|^e, for each part;
+  /// each a column's or a row's, in along_z_grid()).
+  void along_z_separable(double vx, double mx, double vy, double my, Poly1& out) const;
   static Polynomial product(const Polynomial& a, const Polynomial& b);
   void add_scaled(const Polynomial& other, double s);
 
