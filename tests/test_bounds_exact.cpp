@@ -14,6 +14,7 @@
 #include "barcast/polynomial.h"
 #include "barcast/polynomial_rays.h"
 #include "barcast/quadric.h"
+#include "barcast/rising_root.h"
 #include "exact_reference.h"
 
 namespace ex = barcast::exact;
@@ -381,6 +382,47 @@ TEST(BarTestExact, DepthCellsNeverSkipTheExactFirstRoot) {
   std::printf("depth cells: %d queries, %d skipped ahead, %d certified without a root\n", queries, skipped, none);
   EXPECT_GT(skipped, queries / 10);  // they do skip (else the test proves nothing)
   EXPECT_GT(none, queries / 20);
+}
+
+TEST(BarTestExact, RisingRootIsTheExactFirstRootOfItsSpan) {
+  // rising_root() settles a span [t, tb] by point values only where a bound proves p' > 0 there:
+  // the exact first root of p in the span (CGAL) is then in its final bracket [a, b], never before
+  // a (the span to a is outside) nor past b. Random quartics K (t - r1)...(t - r4) with roots in
+  // [0, 1], half with three roots close together (enter, leave, enter again within a span, where
+  // halving by point values alone could take a later root), spans of all sizes from outside points.
+  Generator g;
+  int found = 0, asked = 0;
+  for (int n = 0; n < 3000; ++n) {
+    barcast::Poly1 p;
+    p.degree = 4;
+    double r[4], K = (g.uniform(0, 1) < 0.5 ? -1 : 1) * g.log_uniform(-2, 3);
+    for (double& x : r) x = g.uniform(0, 1);
+    if (n % 2) r[1] = r[0] + g.log_uniform(-3, -1), r[2] = r[1] + g.log_uniform(-3, -1);
+    double c[5] = {1, 0, 0, 0, 0};
+    for (double x : r)
+      for (int e = 4; e >= 0; --e) c[e] = (e > 0 ? c[e - 1] : 0) - x * c[e];
+    for (int e = 0; e <= 4; ++e) p.c[size_t(e)] = K * c[e];
+    const double tol = g.log_uniform(-9, -3);
+    // Spans around one of the roots (most of them), or anywhere.
+    const double around = r[size_t(n / 2 % 4)];
+    const double t = n % 3 ? std::max(0.0, around - g.log_uniform(-5, -1)) : g.uniform(0, 1);
+    const double tb = std::min(1.0, n % 3 ? around + g.log_uniform(-5, -1) : t + g.log_uniform(-4, 0));
+    if (!(p.eval(t) < 0) || !(tb > t)) continue;
+    ++asked;
+    const barcast::RisingRoot rr = barcast::rising_root(p, t, tb, [&](double a, double b) { return b - a > tol; });
+    if (!rr.found) continue;
+    ++found;
+    std::vector<Gmpq> exact;
+    for (int e = 0; e <= 4; ++e) exact.push_back(Gmpq(p.c[size_t(e)]));
+    const ex::FirstHit h = ex::first_nonnegative(exact, Gmpq(t), Gmpq(tb));
+    ASSERT_TRUE(h.hit) << "case " << n << ": a root in [" << rr.a << ", " << rr.b << "] but none exactly";
+    ASSERT_GE(h.t, rr.a) << "case " << n << ": the exact first root is before the bracket";
+    ASSERT_LE(h.t, rr.b) << "case " << n << ": the exact first root is past the bracket";
+    ASSERT_LE(rr.b - rr.a, tol);
+    ASSERT_TRUE(rr.root >= rr.a && rr.root <= rr.b);
+  }
+  std::printf("rising_root: %d spans asked, %d settled\n", asked, found);
+  EXPECT_GT(found, asked / 10);  // it does settle spans (else the test proves nothing)
 }
 
 TEST(BarTestExact, FreeformBoundsEncloseExactSamples) {

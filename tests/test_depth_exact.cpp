@@ -187,6 +187,31 @@ TEST(DepthExact, TanglecubePerspectiveSampled) {
   EXPECT_GT(r.hits, 1000);
 }
 
+TEST(DepthExact, ThinLayerAboveAThickOneInPerspective) {
+  // F = S (z - 0.32)(0.3 - z)(z + 0.2)(z + 0.9) - k (x^4 + y^4): a layer 0.02 thick at z = 0.31
+  // above one 0.7 thick, seen from above in perspective (the searches along the eye's rays, and
+  // rising_root() in them): every ray's first root is the thin layer's where it has one, within
+  // the tolerance of the exact one. (rising_root()'s own test is the one that fails when it takes
+  // a root without proving p rises.)
+  const double S = 100, k = 0.01;
+  // (z - 0.32)(0.3 - z)(z + 0.2)(z + 0.9) = -(z^4 + a3 z^3 + a2 z^2 + a1 z + a0), expanded exactly
+  // enough: the exact reference uses these same double coefficients.
+  const double r[4] = {0.32, 0.3, -0.2, -0.9};
+  double c[5] = {1, 0, 0, 0, 0};  // prod (z - r_i), lowest degree first
+  for (double x : r)
+    for (int e = 4; e >= 0; --e) c[e] = (e > 0 ? c[e - 1] : 0) - x * c[e];
+  json terms = json::array({{-k, 4, 0, 0}, {-k, 0, 4, 0}});
+  for (int e = 0; e <= 4; ++e) terms.push_back({-S * c[e], 0, 0, e});
+  json cam = {{"type", "perspective"}, {"position", {0.2, 0.1, 3}}, {"look_at", {0, 0, 0}}, {"fov", 40}, {"near", 1}, {"far", 5}};
+  json doc = {{"image", {{"width", 96}, {"height", 96}}}, {"tolerance", 1e-4}, {"camera", cam},
+              {"objects", json::array({{{"type", "polynomial"}, {"terms", terms}}})}};
+  std::vector<ex::Term> t;
+  for (auto& v : terms) t.push_back({v[0].get<double>(), v[1].get<int>(), v[2].get<int>(), v[3].get<int>()});
+  // |grad F| over the view: |dF/dz| <= S * 4 * 1.5^3, the lateral part below 4 k 2^3.
+  Report rep = check_scene(doc, {{t, std::sqrt(2.0) * (S * 4 * 3.375 + 4 * k * 8)}});
+  EXPECT_GT(rep.hits, 4000);
+}
+
 TEST(DepthExact, FreeformAlongSampledRays) {
   // Sphere r = 0.5 with two bumps and a dent; supports are spheres of radius 0.25 and 0.375.
   json base = {{"type", "sphere"}, {"radius", 0.5}};

@@ -18,6 +18,7 @@
 #include "lanes2.h"
 #include "depth_cells.h"
 #include "pixel_footprint.h"
+#include "rising_root.h"
 #include "shading.h"
 #include "work_scene.h"
 
@@ -881,6 +882,13 @@ class BarCaster {
         continue;
       }
       if (longer_than_tolerance_along(along, t, tb)) {
+        // Where p rises across the slab, point values settle it (rising_root.h).
+        const RisingRoot r = rising_root(p, t, tb, [&](double u, double v) { return longer_than_tolerance_along(along, u, v); });
+        c.point_evals += uint64_t(r.point_values), c.depth_steps += uint64_t(r.bounds);
+        if (r.found) {
+          root = r.root;
+          return 1;
+        }
         step = 0.5 * (tb - t), maybe_end = tb;
         continue;
       }
