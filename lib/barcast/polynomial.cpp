@@ -275,7 +275,8 @@ double magnitude(const Poly1& a, double x) {
 }
 }  // namespace
 
-void Polynomial::along_z_separable(double vx, double mx, double vy, double my, Poly1& p) const {
+// (Inlined into its callers: as a call it cost about a tenth of an orthographic block's restrictions.)
+[[gnu::always_inline]] inline void Polynomial::along_z_separable(double vx, double mx, double vy, double my, Poly1& p) const {
   p.degree = degree_;  // (only the meaningful coefficients copied: the whole Poly1 is 25)
   for (int e = 0; e <= degree_; ++e) p.c[e] = axis_[2].c[e];
   p.c[0] += vx + vy;

@@ -669,6 +669,14 @@ class BarCaster {
     return fails;
   }
 
+  /// The ray of each pixel of a w x h block from (i0, j0), row by row, into x[k], y[k] (k = j w + i).
+  void block_pixel_centres(int i0, int w, int j0, int h, double* x, double* y) const {
+    for (int j = 0, k = 0; j < h; ++j) {
+      const double yj = view_.pixel_y(j0 + j);
+      for (int i = 0; i < w; ++i, ++k) x[k] = view_.pixel_x(i0 + i), y[k] = yj;
+    }
+  }
+
   /// The end of a batch of pixels solved together (a quadric row, a polynomial block): the hits'
   /// geometry stage by stage over the batch's hits (so that their square roots and divisions
   /// overlap), then each pixel in order: a hit (state 1) lit and written, an undecided one (state
@@ -723,21 +731,24 @@ class BarCaster {
     // Stage by stage over the pixels (short loops of independent work: in perspective each pixel's
     // step is a chain of a square root and three divisions).
     double step[kN];
-    for (int k = 0; k < n; ++k) X[k] = view_.pixel_x(x0 + k % w), Y[k] = view_.pixel_y(y0 + k / w);
+    block_pixel_centres(x0, w, y0, y1 - y0, X, Y);
     for (int k = 0; k < n; ++k) len[k] = persp ? view_.ray_length(X[k], Y[k]) : 1;
     // In perspective z_at_distance_on(len, distance_on(len, z0) + tol) - z0, in closed form: with
     // u = (f + n) - z0 (f - n) and L = 2 f n len, tol u^2 / ((f - n) (L + tol u)), one division.
     const double nr = view_.camera().near, fr = view_.camera().far, u0 = (fr + nr) - z0 * (fr - nr);
     for (int k = 0; k < n; ++k)
       step[k] = persp ? tol_ * u0 * u0 / ((fr - nr) * (2 * fr * nr * len[k] + tol_ * u0)) : ortho_step;
-    // The probes' depths, spaced as in probe_entry() (two even steps, then doubling).
-    for (int k = 0; k < n; ++k) {
+    // The probes' depths, spaced as in probe_entry() (two even steps, then doubling); orthographic
+    // views step alike for every pixel: the first pixel's, copied.
+    for (int k = 0; k < (persp ? n : 1); ++k) {
       Z[k][0] = z0;
       for (int j = 1; j <= kProbes; ++j) {
         Z[k][j] = slab_end(Z[k][j - 1], step[k]);
         if (j > 1) step[k] *= 2;
       }
     }
+    if (!persp)
+      for (int k = 1; k < n; ++k) std::copy(Z[0], Z[0] + kProbes + 1, Z[k]);
     double rows[kPolynomialBlock];
     for (int j = 0; j < y1 - y0; ++j) rows[j] = view_.pixel_y(y0 + j);
     poly.along_z_grid(X, w, rows, y1 - y0, P);  // X[0, w) are the columns' x
@@ -819,7 +830,7 @@ class BarCaster {
     auto depth_of = [&](double t) { return std::clamp(((fr + nr) - 2 * nr / t) / (fr - nr), z0, 1.0); };
     Poly1 P[kN];
     double X[kN], Y[kN], along[kN], T[kN][kProbes + 1], F[kN][kProbes + 1];  // along: distance per unit of t
-    for (int k = 0; k < n; ++k) X[k] = view_.pixel_x(x0 + k % w), Y[k] = view_.pixel_y(y0 + k / w);
+    block_pixel_centres(x0, w, y0, y1 - y0, X, Y);
     for (int k = 0; k < n; ++k) along[k] = view_.ray_length(X[k], Y[k]) * fr;
     for (int k = 0; k < n; ++k) rays.along(ws_.polynomial_ray_direction(leaf, X[k], Y[k]), P[k]);
     // The probes, spaced as in probe_entry() (two even steps, then doubling) from one tolerance step.
