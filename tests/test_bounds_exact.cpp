@@ -16,6 +16,7 @@
 #include "barcast/quadric.h"
 #include "barcast/rising_root.h"
 #include "exact_reference.h"
+#include "quartic_from_roots.h"
 
 namespace ex = barcast::exact;
 using barcast::Box3;
@@ -210,6 +211,16 @@ TEST(BarTestExact, PolynomialBoundsEncloseExactSamples) {
   }
 }
 
+/// sum_m |r_m - exact_m| over r's coefficients, exactly: what r.coefficient_error must bound.
+Gmpq coefficient_distance(const barcast::Poly1& r, const std::vector<Gmpq>& exact) {
+  Gmpq total(0);
+  for (int m = 0; m <= r.degree; ++m) {
+    const Gmpq d = Gmpq(r.c[size_t(m)]) - exact[size_t(m)];
+    total += d < 0 ? -d : d;
+  }
+  return total;
+}
+
 /// A random polynomial that is a sum of univariate ones of the given degree (each axis's top term
 /// present, the others with probability 0.7), coefficients of sizes 1e-3 to 1e3.
 std::vector<barcast::Monomial> random_separable_terms(Generator& g, int degree) {
@@ -255,12 +266,7 @@ TEST(BarTestExact, SeparableRestrictionsAlongZHaveTheExactCoefficientsWithinThei
         for (int a = 0; a < t.j; ++a) term *= Gmpq(y);
         exact[size_t(t.k)] += term;
       }
-      Gmpq total_error(0);
-      for (int m = 0; m <= degree; ++m) {
-        Gmpq d = Gmpq(r.c[size_t(m)]) - exact[size_t(m)];
-        total_error += d < 0 ? -d : d;
-      }
-      ASSERT_LE(total_error, Gmpq(r.coefficient_error)) << "case " << n << "." << k;
+      ASSERT_LE(coefficient_distance(r, exact), Gmpq(r.coefficient_error)) << "case " << n << "." << k;
     }
   }
   EXPECT_EQ(checked, 2000 * 12);
@@ -303,12 +309,7 @@ TEST(BarTestExact, PolynomialRaysFromAnEyeHaveTheExactRestrictionWithinTheirErro
         binom = binom * Gmpq(e - m) / Gmpq(m + 1);
       }
     }
-    Gmpq total_error(0);
-    for (int m = 0; m <= degree; ++m) {
-      Gmpq d = Gmpq(r.c[size_t(m)]) - exact[size_t(m)];
-      total_error += d < 0 ? -d : d;
-    }
-    ASSERT_LE(total_error, Gmpq(r.coefficient_error)) << "case " << n;
+    ASSERT_LE(coefficient_distance(r, exact), Gmpq(r.coefficient_error)) << "case " << n;
     // Bounds over a span of t in (0, 1] enclose exact values of p along the ray there.
     const double ta = g.uniform(0, 1), tb = std::min(1.0, ta + g.log_uniform(-4, 0));
     const Interval b = r.bound(ta, tb);
@@ -342,10 +343,8 @@ TEST(BarTestExact, DepthCellsNeverSkipTheExactFirstRoot) {
       // K (z - r1)(z - r2)(z - r3)(z - r4), expanded in double; the exact check uses these doubles.
       double r[4], K = (g.uniform(0, 1) < 0.5 ? -1 : 1) * g.log_uniform(-2, 3);
       for (double& x : r) x = g.uniform(-1.2, 1.2);
-      double c[5] = {1, 0, 0, 0, 0};
-      for (double x : r)
-        for (int e = 4; e >= 0; --e) c[e] = (e > 0 ? c[e - 1] : 0) - x * c[e];
-      for (int e = 0; e <= 4; ++e) p.c[e] = K * c[e];
+      const std::array<double, 5> c = barcast::testing::quartic_from_roots(r);
+      for (int e = 0; e <= 4; ++e) p.c[e] = K * c[size_t(e)];
     }
     const barcast::DepthCells cells(p, -1, 1, 4096);
     double scale = 0;
@@ -398,10 +397,8 @@ TEST(BarTestExact, RisingRootIsTheExactFirstRootOfItsSpan) {
     double r[4], K = (g.uniform(0, 1) < 0.5 ? -1 : 1) * g.log_uniform(-2, 3);
     for (double& x : r) x = g.uniform(0, 1);
     if (n % 2) r[1] = r[0] + g.log_uniform(-3, -1), r[2] = r[1] + g.log_uniform(-3, -1);
-    double c[5] = {1, 0, 0, 0, 0};
-    for (double x : r)
-      for (int e = 4; e >= 0; --e) c[e] = (e > 0 ? c[e - 1] : 0) - x * c[e];
-    for (int e = 0; e <= 4; ++e) p.c[size_t(e)] = K * c[e];
+    const std::array<double, 5> c = barcast::testing::quartic_from_roots(r);
+    for (int e = 0; e <= 4; ++e) p.c[size_t(e)] = K * c[size_t(e)];
     const double tol = g.log_uniform(-9, -3);
     // Spans around one of the roots (most of them), or anywhere.
     const double around = r[size_t(n / 2 % 4)];

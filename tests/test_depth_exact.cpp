@@ -17,6 +17,7 @@
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
 #include "exact_reference.h"
+#include "quartic_from_roots.h"
 
 namespace ex = barcast::exact;
 using CGAL::Gmpq;
@@ -197,11 +198,9 @@ TEST(DepthExact, ThinLayerAboveAThickOneInPerspective) {
   // (z - 0.32)(0.3 - z)(z + 0.2)(z + 0.9) = -(z^4 + a3 z^3 + a2 z^2 + a1 z + a0), expanded exactly
   // enough: the exact reference uses these same double coefficients.
   const double r[4] = {0.32, 0.3, -0.2, -0.9};
-  double c[5] = {1, 0, 0, 0, 0};  // prod (z - r_i), lowest degree first
-  for (double x : r)
-    for (int e = 4; e >= 0; --e) c[e] = (e > 0 ? c[e - 1] : 0) - x * c[e];
+  const std::array<double, 5> c = barcast::testing::quartic_from_roots(r);
   json terms = json::array({{-k, 4, 0, 0}, {-k, 0, 4, 0}});
-  for (int e = 0; e <= 4; ++e) terms.push_back({-S * c[e], 0, 0, e});
+  for (int e = 0; e <= 4; ++e) terms.push_back({-S * c[size_t(e)], 0, 0, e});
   json cam = {{"type", "perspective"}, {"position", {0.2, 0.1, 3}}, {"look_at", {0, 0, 0}}, {"fov", 40}, {"near", 1}, {"far", 5}};
   json doc = {{"image", {{"width", 96}, {"height", 96}}}, {"tolerance", 1e-4}, {"camera", cam},
               {"objects", json::array({{{"type", "polynomial"}, {"terms", terms}}})}};

@@ -23,6 +23,13 @@ struct Poly1 {
     for (int i = degree - 1; i >= 0; --i) v = v * t + c[i];
     return v;
   }
+  /// sum |c_i| |t|^i: what the rounding of eval(t)'s Horner chain is proportional to.
+  double magnitude(double t) const {
+    const double at = std::fabs(t);
+    double m = 0;
+    for (int i = degree; i >= 0; --i) m = m * at + std::fabs(c[i]);
+    return m;
+  }
   /// The derivative polynomial (degree 0 and zero for a constant).
   Poly1 derivative() const {
     Poly1 d;

@@ -265,16 +265,6 @@ Interval Polynomial::bound(const Box3& box) const {
   return widen({lo, hi}, mag * ops * 0x1p-51);
 }
 
-namespace {
-/// sum |a_e| |x|^e: what the rounding of a's Horner chain at x is proportional to.
-double magnitude(const Poly1& a, double x) {
-  double m = 0;
-  const double ax = std::fabs(x);
-  for (int e = a.degree; e >= 0; --e) m = m * ax + std::fabs(a.c[e]);
-  return m;
-}
-}  // namespace
-
 // (Inlined into its callers: as a call it cost about a tenth of an orthographic block's restrictions.)
 [[gnu::always_inline]] inline void Polynomial::along_z_separable(double vx, double mx, double vy, double my, Poly1& p) const {
   p.degree = degree_;  // (only the meaningful coefficients copied: the whole Poly1 is 25)
@@ -290,15 +280,15 @@ void Polynomial::along_z_grid(const double* xs, int w, const double* ys, int h, 
     return;
   }
   double vx[8], vy[8], mx[8], my[8];
-  for (int i = 0; i < w; ++i) vx[i] = axis_[0].eval(xs[i]), mx[i] = magnitude(axis_[0], xs[i]);
-  for (int j = 0; j < h; ++j) vy[j] = axis_[1].eval(ys[j]), my[j] = magnitude(axis_[1], ys[j]);
+  for (int i = 0; i < w; ++i) vx[i] = axis_[0].eval(xs[i]), mx[i] = axis_[0].magnitude(xs[i]);
+  for (int j = 0; j < h; ++j) vy[j] = axis_[1].eval(ys[j]), my[j] = axis_[1].magnitude(ys[j]);
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i) along_z_separable(vx[i], mx[i], vy[j], my[j], out[j * w + i]);
 }
 
 void Polynomial::along_z(double x, double y, Poly1& p) const {
   if (separable_)
-    return along_z_separable(axis_[0].eval(x), magnitude(axis_[0], x), axis_[1].eval(y), magnitude(axis_[1], y), p);
+    return along_z_separable(axis_[0].eval(x), axis_[0].magnitude(x), axis_[1].eval(y), axis_[1].magnitude(y), p);
   p.degree = degree_;
   double px[kMaxDegree + 1], py[kMaxDegree + 1];
   px[0] = py[0] = 1;

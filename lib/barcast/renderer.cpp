@@ -16,6 +16,7 @@
 
 #include "frame_tile.h"
 #include "lanes2.h"
+#include "bracket.h"
 #include "depth_cells.h"
 #include "pixel_footprint.h"
 #include "rising_root.h"
@@ -491,17 +492,6 @@ class BarCaster {
   template <class Value>
   bool halve_to_tolerance(double len, double& za, double& zb, double& fa, double& fb, Value value) const {
     return halve_while(za, zb, fa, fb, value, [&](double a, double b) { return longer_than_tolerance(len, a, b); });
-  }
-  /// halve_to_tolerance() for any parameter of the ray: halves while `longer(za, zb)`.
-  template <class Value, class Longer>
-  static bool halve_while(double& za, double& zb, double& fa, double& fb, Value value, Longer longer) {
-    while (longer(za, zb)) {
-      const double zm = 0.5 * (za + zb);
-      if (!(zm > za && zm < zb)) return false;
-      const double fm = value(zm);
-      (fm >= 0 ? zb : za) = zm, (fm >= 0 ? fb : fa) = fm;
-    }
-    return true;
   }
 
   /// Whether a tape reads a grid or a height grid: no probing there, where the trees and pyramids
@@ -1047,12 +1037,6 @@ class BarCaster {
   /// The same along an eye ray in t, whose distance is `along` per unit of t (the same slack).
   bool longer_than_tolerance_along(double along, double ta, double tb) const {
     return along * (tb - ta) > tol_ * (1 + 0x1p-40);
-  }
-
-  /// The false-position point of [za, zb] with value(za) = fa < 0 <= fb = value(zb), kept inside.
-  static double false_position(double za, double zb, double fa, double fb) {
-    const double zr = za - fa * (zb - za) / (fb - fa);
-    return zr > za && zr < zb ? zr : 0.5 * (za + zb);
   }
 
   /// A feature thinner than the tolerance inside [za, zb], whose end points are both outside: search

@@ -9,6 +9,7 @@
 /// rises from a value below 0 and is still below 0 there, by more than the rounding of its value.
 #include <cmath>
 
+#include "bracket.h"
 #include "poly1.h"
 
 namespace barcast {
@@ -42,20 +43,15 @@ RisingRoot rising_root(const Poly1& p, double t, double tb, Longer longer) {
   double a = t, b = tb, fa = p.eval(t);
   ++r.point_values;
   if (!(fa < 0)) return r;
-  while (longer(a, b)) {
-    const double m = 0.5 * (a + b);
-    if (!(m > a && m < b)) return r;
-    const double fm = p.eval(m);
+  auto value = [&](double u) {
     ++r.point_values;
-    (fm >= 0 ? b : a) = m, (fm >= 0 ? fb : fa) = fm;
-  }
+    return p.eval(u);
+  };
+  if (!halve_while(a, b, fa, fb, value, longer)) return r;
   // p(a) < 0 for the exact p too: by more than its Horner chain's rounding (at most 2 degree ulps
   // of sum |c_i| |a|^i, counted twice) and its coefficients' error.
-  double magnitude = 0;
-  for (int i = p.degree; i >= 0; --i) magnitude = magnitude * std::fabs(a) + std::fabs(p.c[size_t(i)]);
-  if (a > t && !(fa + (4.0 * p.degree + 4) * 0x1p-53 * magnitude + p.coefficient_error < 0)) return r;
-  const double zr = a - fa * (b - a) / (fb - fa);
-  r.found = true, r.a = a, r.b = b, r.root = zr > a && zr < b ? zr : 0.5 * (a + b);
+  if (a > t && !(fa + (4.0 * p.degree + 4) * 0x1p-53 * p.magnitude(a) + p.coefficient_error < 0)) return r;
+  r.found = true, r.a = a, r.b = b, r.root = false_position(a, b, fa, fb);
   return r;
 }
 
