@@ -357,3 +357,56 @@ void expect_tangent_rays_certified_or_reported(bool polynomial) {
 
 TEST(DepthStress, NearlyTangentRaysAreCertifiedOrReported) { expect_tangent_rays_certified_or_reported(false); }
 TEST(DepthStress, NearlyTangentRaysOfAPolynomialAreCertifiedOrReported) { expect_tangent_rays_certified_or_reported(true); }
+
+TEST(DepthStress, NearlyTangentEyeRaysOfASeparablePolynomialAreCertifiedOrReported) {
+  // The perspective counterpart of the two tests above, on the polynomial path that searches along
+  // the eye's rays (PolynomialRays: x^4 and z^4 are separable): the prism x^4 + z^4 <= r^4, infinite
+  // in y, seen from (0, 0, 4), with r chosen so that the rays of pixel column 45 (and, by symmetry,
+  // column 14) pass 1e-12 in r^4 inside its silhouette. Every row of those columns grazes, with a
+  // chord near 1e-6 long: one tolerance past its root the quartic is below its own rounding, so no
+  // such hit can be certified. Each hit must be within the tolerance of the exact root or counted in
+  // unreachable_tolerance, and no grazing pixel may be missed. Measured: 1920 hits, the 120 grazing
+  // ones all beyond the tolerance and all counted.
+  const json cam = {{"type", "perspective"}, {"position", {0, 0, 4}}, {"look_at", {0, 0, 0}}, {"up", {0, 1, 0}},
+                    {"fov", 28}, {"near", 2}, {"far", 6}};
+  json doc = {{"image", {{"width", 60}, {"height", 60}}}, {"tolerance", 1e-12}, {"camera", cam},
+              {"objects", json::array({{{"type", "sphere"}, {"radius", 1}}})}};
+  // The tangency, in long double: along the ray X = o + t d, x^4 + z^4 is least where x^3 dx = -z^3 dz.
+  barcast::Scene probe = barcast::parse_scene(doc, "test");  // (for its view: the sphere is replaced)
+  barcast::View probe_view(probe.camera, probe.width, probe.height);
+  glm::dvec3 og, dg;
+  probe_view.pixel_ray(45, 0, og, dg);
+  const long double k = -std::cbrt((long double)dg.z / dg.x);  // x = k z at the tangency
+  const long double t = (k * og.z - og.x) / ((long double)dg.x - k * dg.z);
+  const long double xt = og.x + t * dg.x, zt = og.z + t * dg.z;
+  const double r4 = double(xt * xt * xt * xt + zt * zt * zt * zt + 1e-12L);
+  doc["objects"][0] = json({{"type", "polynomial"}, {"terms", {{r4, 0, 0, 0}, {-1, 4, 0, 0}, {-1, 0, 0, 4}}}});
+  barcast::Scene scene = barcast::parse_scene(doc, "test");
+  barcast::RenderOptions opt;
+  opt.double_depth = true;
+  barcast::RenderStats st;
+  barcast::FrameBuffer fb = barcast::render(scene, opt, &st);
+  barcast::View view(scene.camera, scene.width, scene.height);
+  const std::vector<ex::Term> terms = {{r4, 0, 0, 0}, {-1, 4, 0, 0}, {-1, 0, 0, 4}};
+  int beyond = 0, hits = 0, grazing_hits = 0;
+  for (int j = 0; j < scene.height; ++j)
+    for (int i = 0; i < scene.width; ++i) {
+      view.pixel_ray(i, j, og, dg);
+      const double c = -dg.z;  // the view looks down -z
+      ex::FirstHit h = ex::first_nonnegative(ex::polynomial_along_ray(terms, {og.x, og.y, og.z}, {dg.x, dg.y, dg.z}),
+                                             Gmpq(scene.camera.near / c), Gmpq(scene.camera.far / c));
+      const double z = fb.depth[fb.index(i, j)];
+      ASSERT_EQ(std::isfinite(z), h.hit) << "pixel " << i << "," << j;
+      if (!h.hit) continue;
+      ++hits;
+      grazing_hits += i == 14 || i == 45;
+      if (std::fabs(z - h.t) > 1e-12 * (1 + 1e-9)) ++beyond;
+    }
+  std::printf("hits %d (%d in the grazing columns), beyond tolerance %d, unreachable %llu\n", hits, grazing_hits, beyond,
+              (unsigned long long)st.unreachable_tolerance);
+  EXPECT_EQ(grazing_hits, 2 * 60);  // the rays this test is about exist, and every one is hit
+  EXPECT_GT(hits, 30 * 60);
+  EXPECT_GT(beyond, 0);
+  EXPECT_LE(uint64_t(beyond), st.unreachable_tolerance);
+  EXPECT_LE(st.unreachable_tolerance, uint64_t(2 * 60 + 16));
+}
