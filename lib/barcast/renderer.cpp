@@ -90,6 +90,16 @@ constexpr double kOpaque = 0.999;
 // Point values a pixel's search takes, one, two, four and eight tolerance steps on, before it
 // bounds anything (probe_entry()).
 constexpr int kProbes = 4;
+// The same probes (two even steps, then doubling) of a polynomial block's pixels, orthographic
+// (kBlockProbes) and along the eye rays (kEyeProbes): there they cost less than in a pixel's search
+// (a block's point values are batched; an orthographic block's are its shared g plus each pixel's
+// constant), so probing further spares more pixels a search than it costs. Measured on the
+// benchmark tanglecube, shaded, one thread, instructions a render (orthographic / perspective, both
+// counts alike): 4: 314.6M / 474.6M; 5: 293.0M / 459.9M; 6: 288.1M / 460.9M; 7: 288.1M / 468.2M;
+// 8: 291.5M / 474.0M. (Pixel searches probing six times: figure9 -2.4%, the showcase +0.04%, the
+// gyroid +0.3%: kProbes stays.)
+constexpr int kBlockProbes = 6;
+constexpr int kEyeProbes = 5;
 // Depth cells of a scene that is one polynomial a(x, y) + g(z) in an orthographic view (DepthCells):
 // about four to a tolerance step at the benchmark's 1024 depth levels.
 constexpr int kDepthCells = 4096;
@@ -149,9 +159,9 @@ class BarCaster {
       int leaf = -1;
       double z0 = 0;
       Poly1 g;
-      double value[kProbes + 1];
-      Interval bound[kProbes + 1];
-      bool bounded[kProbes + 1];
+      double value[kBlockProbes + 1];
+      Interval bound[kBlockProbes + 1];
+      bool bounded[kBlockProbes + 1];
     } shared;
   };
   struct Worker {
@@ -697,8 +707,8 @@ class BarCaster {
   }
 
   /// The pixels of a bar over one opaque polynomial leaf (at most polynomial_block() wide), together:
-  /// pixel()'s probing search (probe_entry()) with every pixel's five point values (z0 and its four
-  /// probes) evaluated first, without branches, so the processor overlaps their Horner chains; then
+  /// pixel()'s probing search (probe_entry()), but with kBlockProbes probes, every pixel's point values
+  /// at z0 and its probes evaluated first, without branches, so the processor overlaps their Horner chains; then
   /// each pixel's bracket halved to the tolerance and certified by one bound, as probe_entry()
   /// would; then the hits' geometry. Pixels the probes leave undecided go to pixel(), which
   /// searches them from z0 as before. False when the bar is not of this kind.
@@ -717,7 +727,7 @@ class BarCaster {
     const bool persp = view_.perspective();
     const double ortho_step = tol_ / view_.distance_per_z(0, 0, z0);
     Poly1 P[kN];
-    double X[kN], Y[kN], len[kN], Z[kN][kProbes + 1], F[kN][kProbes + 1];
+    double X[kN], Y[kN], len[kN], Z[kN][kBlockProbes + 1], F[kN][kBlockProbes + 1];
     // Stage by stage over the pixels (short loops of independent work: in perspective each pixel's
     // step is a chain of a square root and three divisions).
     double step[kN];
@@ -732,13 +742,13 @@ class BarCaster {
     // views step alike for every pixel: the first pixel's, copied.
     for (int k = 0; k < (persp ? n : 1); ++k) {
       Z[k][0] = z0;
-      for (int j = 1; j <= kProbes; ++j) {
+      for (int j = 1; j <= kBlockProbes; ++j) {
         Z[k][j] = slab_end(Z[k][j - 1], step[k]);
         if (j > 1) step[k] *= 2;
       }
     }
     if (!persp)
-      for (int k = 1; k < n; ++k) std::copy(Z[0], Z[0] + kProbes + 1, Z[k]);
+      for (int k = 1; k < n; ++k) std::copy(Z[0], Z[0] + kBlockProbes + 1, Z[k]);
     double rows[kPolynomialBlock];
     for (int j = 0; j < y1 - y0; ++j) rows[j] = view_.pixel_y(y0 + j);
     poly.along_z_grid(X, w, rows, y1 - y0, P);  // X[0, w) are the columns' x
@@ -755,18 +765,18 @@ class BarCaster {
         g = P[0];
         g.c[0] = 0, g.coefficient_error = 0;
         double* v = sp.value;
-        for (int j = 0; j <= kProbes; ++j) v[j] = g.c[g.degree];
+        for (int j = 0; j <= kBlockProbes; ++j) v[j] = g.c[g.degree];
         for (int e = g.degree - 1; e >= 1; --e)
-          for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * Z[0][j] + g.c[e];
-        for (int j = 0; j <= kProbes; ++j) v[j] = g.degree > 0 ? v[j] * Z[0][j] : 0;
+          for (int j = 0; j <= kBlockProbes; ++j) v[j] = v[j] * Z[0][j] + g.c[e];
+        for (int j = 0; j <= kBlockProbes; ++j) v[j] = g.degree > 0 ? v[j] * Z[0][j] : 0;
         for (bool& b : sp.bounded) b = false;
-        c.point_evals += kProbes + 1;
+        c.point_evals += kBlockProbes + 1;
       }
       for (int k = 0; k < n; ++k)
-        for (int j = 0; j <= kProbes; ++j) F[k][j] = sp.value[j] + P[k].c[0];
+        for (int j = 0; j <= kBlockProbes; ++j) F[k][j] = sp.value[j] + P[k].c[0];
     } else {
-      for (int k = 0; k < n; ++k) probe_values(P[k], Z[k], F[k]);
-      c.point_evals += uint64_t(n) * (kProbes + 1);
+      for (int k = 0; k < n; ++k) probe_values<kBlockProbes>(P[k], Z[k], F[k]);
+      c.point_evals += uint64_t(n) * (kBlockProbes + 1);
     }
     // Whether [z0, za] is outside for pixel k: up to its last outside probe j, or further where
     // halving moved za on (then by its own bound).
@@ -788,7 +798,7 @@ class BarCaster {
     for (int k = 0; k < n; ++k) {
       auto longer = [&](double a, double b) { return longer_than_tolerance(len[k], a, b); };
       auto certify = [&](int j, double za) { return certified(k, j, za); };
-      state[k] = entry_from_probes(Z[k], F[k], P[k], longer, certify, c, root[k]) ? 1 : -1;
+      state[k] = entry_from_probes<kBlockProbes>(Z[k], F[k], P[k], longer, certify, c, root[k]) ? 1 : -1;
     }
     const bool cells = shared && depth_cells_leaf_ == int(leaf.leaf);
     if (certify_) [[unlikely]]
@@ -819,7 +829,7 @@ class BarCaster {
     // A hit's t back to M's depth (the inverse of distance_on(1, z) / far), kept in [z0, 1].
     auto depth_of = [&](double t) { return std::clamp(((fr + nr) - 2 * nr / t) / (fr - nr), z0, 1.0); };
     Poly1 P[kN];
-    double X[kN], Y[kN], along[kN], T[kN][kProbes + 1], F[kN][kProbes + 1];  // along: distance per unit of t
+    double X[kN], Y[kN], along[kN], T[kN][kEyeProbes + 1], F[kN][kEyeProbes + 1];  // along: distance per unit of t
     block_pixel_centres(x0, w, y0, y1 - y0, X, Y);
     for (int k = 0; k < n; ++k) along[k] = view_.ray_length(X[k], Y[k]) * fr;
     for (int k = 0; k < n; ++k) rays.along(ws_.polynomial_ray_direction(leaf, X[k], Y[k]), P[k]);
@@ -827,13 +837,13 @@ class BarCaster {
     for (int k = 0; k < n; ++k) {
       double step = tol_ / along[k];
       T[k][0] = t0;
-      for (int j = 1; j <= kProbes; ++j) {
+      for (int j = 1; j <= kEyeProbes; ++j) {
         T[k][j] = std::min(1.0, T[k][j - 1] + step);
         if (j > 1) step *= 2;
       }
     }
-    for (int k = 0; k < n; ++k) probe_values(P[k], T[k], F[k]);
-    c.point_evals += uint64_t(n) * (kProbes + 1);
+    for (int k = 0; k < n; ++k) probe_values<kEyeProbes>(P[k], T[k], F[k]);
+    c.point_evals += uint64_t(n) * (kEyeProbes + 1);
     double root[kN] = {};  // (set for every hit; zeroed so the compiler can see it)
     int state[kN];         // 1 hit, -1 undecided
     for (int k = 0; k < n; ++k) {
@@ -843,7 +853,7 @@ class BarCaster {
         return P[k].bound(t0, ta).negative();
       };
       double tr = 0;
-      state[k] = entry_from_probes(T[k], F[k], P[k], longer, certify, c, tr) ? 1 : -1;
+      state[k] = entry_from_probes<kEyeProbes>(T[k], F[k], P[k], longer, certify, c, tr) ? 1 : -1;
       if (state[k] == 1) root[k] = depth_of(tr);
     }
     // Undecided pixels search on in t from t0 (not in M, where each would restrict its ray again);
@@ -851,7 +861,7 @@ class BarCaster {
     for (int k = 0; k < n; ++k) {
       if (state[k] == 1 || !(F[k][0] < 0)) continue;
       double tr = 0;
-      const int found = eye_search(P[k], T[k][0], T[k][kProbes] - T[k][0], along[k], c, tr);
+      const int found = eye_search(P[k], T[k][0], T[k][kEyeProbes] - T[k][0], along[k], c, tr);
       if (found > 0) state[k] = 1, root[k] = depth_of(tr);
       else if (found == 0) state[k] = 0;
     }
@@ -906,25 +916,26 @@ class BarCaster {
   }
 
   /// The values of p at a block pixel's probe depths `at` into `f`, as one interleaved Horner chain.
+  template <int Probes>
   static void probe_values(const Poly1& p, const double* at, double* f) {
-    double v[kProbes + 1];
-    for (int j = 0; j <= kProbes; ++j) v[j] = p.c[p.degree];
+    double v[Probes + 1];
+    for (int j = 0; j <= Probes; ++j) v[j] = p.c[p.degree];
     for (int e = p.degree - 1; e >= 0; --e)
-      for (int j = 0; j <= kProbes; ++j) v[j] = v[j] * at[j] + p.c[e];
-    for (int j = 0; j <= kProbes; ++j) f[j] = v[j];
+      for (int j = 0; j <= Probes; ++j) v[j] = v[j] * at[j] + p.c[e];
+    for (int j = 0; j <= Probes; ++j) f[j] = v[j];
   }
 
   /// A block pixel's entry from its probes (depths `at` from the start at[0], p's values `f` there),
   /// as probe_entry() finds it: the first probe inside, its bracket halved while `longer`, the span
   /// from the start to the bracket's outside end za certified by `certified(j, za)` (j the last
   /// outside probe), then the false-position root into `root`. False: undecided.
-  template <class Longer, class Certified>
+  template <int Probes, class Longer, class Certified>
   bool entry_from_probes(const double* at, const double* f, const Poly1& p, Longer longer, Certified certified, Counters& c,
                          double& root) const {
     if (!(f[0] < 0)) return false;
     int j = 1;
-    while (j <= kProbes && !(f[j] >= 0 && at[j] > at[j - 1])) ++j;
-    if (j > kProbes) return false;
+    while (j <= Probes && !(f[j] >= 0 && at[j] > at[j - 1])) ++j;
+    if (j > Probes) return false;
     double za = at[j - 1], zb = at[j], fa = f[j - 1], fb = f[j];
     auto value = [&](double z) {
       ++c.point_evals;
