@@ -1041,7 +1041,10 @@ class BarCaster {
 
   /// Whether [za, zb] on the ray whose ray_length() is `len` is longer than the tolerance in distance
   /// (with a relative slack of 2^-40 for the rounding of the two distances and of the step).
+  /// (Orthographic distance is linear in depth: one product, without the two distances' cancellation;
+  /// it is called at every halving of a bracket.)
   bool longer_than_tolerance(double len, double za, double zb, double tol) const {
+    if (!view_.perspective()) return (zb - za) * ortho_distance_per_z_ > tol * (1 + 0x1p-40);
     return view_.distance_on(len, zb) - view_.distance_on(len, za) > tol * (1 + 0x1p-40);
   }
   bool longer_than_tolerance(double len, double za, double zb) const { return longer_than_tolerance(len, za, zb, tol_); }
@@ -1238,6 +1241,8 @@ class BarCaster {
   const bool depth_only_ = fb_.r.empty() && fb_.nx.empty() && fb_.px.empty() && fb_.id.empty();
   /// The tolerance is fine enough for rounding to defeat it: hits are certified (certified_hit()).
   const bool certify_ = tol_ < kCertifyBelow * (view_.camera().far - view_.camera().near);
+  /// Distance per unit of depth in M when the view is orthographic (then the same everywhere).
+  const double ortho_distance_per_z_ = (view_.camera().far - view_.camera().near) / 2;
   /// Whether a hit's colour, alpha or id is written anywhere: light_hit() is skipped otherwise (Z and
   /// N, what the peers' heightmaps make, need only the geometry), and leaves those members unset.
   const bool lit_ = !fb_.r.empty() || !fb_.id.empty();
