@@ -162,6 +162,12 @@ class BarCaster {
       double value[kBlockProbes + 1];
       Interval bound[kBlockProbes + 1];
       bool bounded[kBlockProbes + 1];
+      /// g's bounds over [z0, za] for brackets' outside ends za that halving moved off the probes:
+      /// the halving points are the same for every pixel of the bar whose bracket halves alike.
+      static constexpr int kHalved = 16;
+      double halved_at[kHalved];
+      Interval halved_bound[kHalved];
+      int halved = 0;
     } shared;
   };
   struct Worker {
@@ -770,6 +776,7 @@ class BarCaster {
           for (int j = 0; j <= kBlockProbes; ++j) v[j] = v[j] * Z[0][j] + g.c[e];
         for (int j = 0; j <= kBlockProbes; ++j) v[j] = g.degree > 0 ? v[j] * Z[0][j] : 0;
         for (bool& b : sp.bounded) b = false;
+        sp.halved = 0;
         c.point_evals += kBlockProbes + 1;
       }
       for (int k = 0; k < n; ++k)
@@ -781,17 +788,32 @@ class BarCaster {
     // Whether [z0, za] is outside for pixel k: up to its last outside probe j, or further where
     // halving moved za on (then by its own bound).
     auto certified = [&](int k, int j, double za) {
-      if (!shared || za != Z[k][j]) {
+      if (!shared) {
         ++c.depth_steps;
         return P[k].bound(z0, za).negative();
       }
-      if (!sp.bounded[j]) {
-        ++c.depth_steps;
-        sp.bound[j] = sp.g.bound(z0, za), sp.bounded[j] = true;
+      // g's bound over [z0, za]: at a probe, once a bar; where halving moved za, once for each
+      // halving point the bar's pixels reach (up to kHalved of them; past that, each time).
+      const Interval* gb = nullptr;
+      Interval fresh;
+      if (za == Z[k][j]) {
+        if (!sp.bounded[j]) {
+          ++c.depth_steps;
+          sp.bound[j] = sp.g.bound(z0, za), sp.bounded[j] = true;
+        }
+        gb = &sp.bound[j];
+      } else {
+        for (int h = 0; h < sp.halved && !gb; ++h)
+          if (sp.halved_at[h] == za) gb = &sp.halved_bound[h];
+        if (!gb) {
+          ++c.depth_steps;
+          fresh = sp.g.bound(z0, za), gb = &fresh;
+          if (sp.halved < sp.kHalved) sp.halved_at[sp.halved] = za, sp.halved_bound[sp.halved++] = fresh;
+        }
       }
       // p = g + c0 exactly (the same coefficients): its bound is g's shifted by c0, rounded up, plus
       // the error of this pixel's coefficients.
-      return round_up(sp.bound[j].hi + P[k].c[0]) + P[k].coefficient_error < 0;
+      return round_up(gb->hi + P[k].c[0]) + P[k].coefficient_error < 0;
     };
     double root[kN] = {};  // (set for every hit; zeroed so the compiler can see it)
     int state[kN];         // 1 hit, -1 undecided
