@@ -786,7 +786,8 @@ class BarCaster {
       c.point_evals += uint64_t(n) * (kBlockProbes + 1);
     }
     // Whether [z0, za] is outside for pixel k: up to its last outside probe j, or further where
-    // halving moved za on (then by its own bound).
+    // halving moved za on (in an orthographic view of p = a(x, y) + g(z), by g's bound over [z0, za]
+    // either way, shared by the bar's pixels that reach the same za; else by the pixel's own bound).
     auto certified = [&](int k, int j, double za) {
       if (!shared) {
         ++c.depth_steps;
