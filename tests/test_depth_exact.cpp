@@ -410,3 +410,65 @@ TEST(DepthStress, NearlyTangentEyeRaysOfASeparablePolynomialAreCertifiedOrReport
   EXPECT_LE(uint64_t(beyond), st.unreachable_tolerance);
   EXPECT_LE(st.unreachable_tolerance, uint64_t(2 * 60 + 16));
 }
+
+TEST(DepthExact, ThinLayerBehindANeighboursShallowerEntryInOneBar) {
+  // p = a(x) + g(z), a(x) = -s (x - x6): a thin layer (0.4 tolerances) 2 tolerances before a thick
+  // slab, as g, tilted by a ramp in x so that within each orthographic 4x4 bar over columns 4..7
+  // the pixels differ: in column 6 (a = 0) the thin layer is the first inside; in columns 4 and 5
+  // (a > 0) the entry is 3 and 1.5 tolerances nearer; in column 7 (a < 0) the layer is gone and
+  // the slab is first. The bar's pixels share g's probe values and certificates; a certificate of
+  // column 6's span must be g's bound over that pixel's own span (which holds the layer), not one
+  // made for a neighbour's shallower bracket end (which stops short of it). Every pixel within the
+  // tolerance of CGAL's exact first root; several camera offsets move where the probes fall.
+  const double tol = 2.0 / 64, w = 64;  // one tolerance step per pixel width, as the benchmark's 2/1024 at 1024
+  const double r1 = 0.3, r2 = r1 - 0.4 * tol, r3 = r2 - 2 * tol, r4 = r3 - 0.4, K = 1e3;
+  const double roots[4] = {r1, r2, r3, r4};
+  const std::array<double, 5> q = barcast::testing::quartic_from_roots(roots);
+  auto camera = [](double d) {
+    return json{{"type", "orthographic"}, {"position", {0, 0, 1 + d}}, {"look_at", {0, 0, d}}, {"height", 2}, {"near", 0}, {"far", 2}};
+  };
+  json doc = {{"image", {{"width", int(w)}, {"height", 16}}}, {"tolerance", tol}, {"camera", camera(0)},
+              {"objects", json::array({{{"type", "sphere"}, {"radius", 1}}})}};  // (for its view: replaced below)
+  glm::dvec3 o6, o7, dg;
+  {
+    barcast::Scene probe = barcast::parse_scene(doc, "test");
+    barcast::View view(probe.camera, probe.width, probe.height);
+    view.pixel_ray(6, 0, o6, dg);
+    view.pixel_ray(7, 0, o7, dg);
+  }
+  const double x6 = o6.x, pixel = o7.x - o6.x;  // column 6's x, and a column's width
+  const double slope = K * (r1 - r2) * (r1 - r3) * (r1 - r4);  // |g'| at r1
+  const double s = 3 * tol * slope / (2 * pixel);  // column 4 (two columns left) enters 3 tolerances early
+  std::vector<ex::Term> terms = {{-s, 1, 0, 0}};
+  for (int e = 0; e <= 4; ++e) terms.push_back({-K * q[size_t(e)] + (e == 0 ? s * x6 : 0), 0, 0, e});
+  json jterms = json::array();
+  for (const ex::Term& t : terms) jterms.push_back({t.coef, t.i, t.j, t.k});
+  doc["objects"][0] = json({{"type", "polynomial"}, {"terms", jterms}});
+  int wrong = 0, checked = 0, layer_hits = 0;
+  for (int k = 0; k < 8; ++k) {
+    const double d = k * tol / 8;
+    doc["camera"] = camera(d);
+    barcast::Scene scene = barcast::parse_scene(doc, "test");
+    barcast::RenderOptions opt;
+    opt.double_depth = true;
+    barcast::FrameBuffer fb = barcast::render(scene, opt);
+    barcast::View view(scene.camera, scene.width, scene.height);
+    for (int j = 0; j < scene.height; ++j)
+      for (int i = 0; i < scene.width; ++i) {
+        glm::dvec3 og, dg;
+        view.pixel_ray(i, j, og, dg);
+        ex::FirstHit h = ex::first_nonnegative(ex::polynomial_along_ray(terms, {og.x, og.y, og.z}, {dg.x, dg.y, dg.z}), Gmpq(0), Gmpq(2));
+        const double z = fb.depth[fb.index(i, j)];
+        ++checked;
+        if (!h.hit) {
+          wrong += std::isfinite(z);
+          continue;
+        }
+        layer_hits += i == 6 && std::fabs(h.t - (1 + d - r1)) < tol;
+        wrong += !(std::fabs(z - h.t) <= tol * (1 + 1e-9));
+      }
+  }
+  std::printf("thin layer behind a neighbour's entry: %d of %d pixels wrong, %d layer pixels\n", wrong, checked, layer_hits);
+  EXPECT_EQ(layer_hits, 8 * 16);  // column 6 sees the layer, in every row and view
+  EXPECT_EQ(wrong, 0);
+}
