@@ -236,7 +236,8 @@ TEST(BarTestExact, SeparableRestrictionsAlongZHaveTheExactCoefficientsWithinThei
   // A separable polynomial's restriction to the line (x, y) = const (what orthographic views
   // solve, Polynomial::along_z): its coefficients' distance from the exact ones (CGAL) is within the
   // coefficient_error it reports, whose rounding magnitude is each axis's own, sum |a_e| |x|^e; and
-  // along_z_grid() gives every pixel of a block the same restriction bit for bit.
+  // along_z_grid() gives every pixel of a block the same restriction bit for bit (and
+  // along_z_grid_constants() the same constants and errors).
   Generator g;
   int checked = 0;
   for (int n = 0; n < 2000; ++n) {
@@ -251,7 +252,11 @@ TEST(BarTestExact, SeparableRestrictionsAlongZHaveTheExactCoefficientsWithinThei
     for (double& y : ys) y = g.uniform(-1, 1) * sy;
     barcast::Poly1 grid[12];
     p.along_z_grid(xs, 4, ys, 3, grid);
+    double c0[12], err[12];  // along_z_grid_constants(): the constants and errors alone, the same
+    p.along_z_grid_constants(xs, 4, ys, 3, c0, err);
     for (int k = 0; k < 12; ++k, ++checked) {
+      ASSERT_EQ(c0[k], grid[k].c[0]) << "case " << n << "." << k;
+      ASSERT_EQ(err[k], grid[k].coefficient_error) << "case " << n << "." << k;
       const double x = xs[k % 4], y = ys[k / 4];
       barcast::Poly1 r;
       p.along_z(x, y, r);

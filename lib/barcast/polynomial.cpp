@@ -286,6 +286,20 @@ void Polynomial::along_z_grid(const double* xs, int w, const double* ys, int h, 
     for (int i = 0; i < w; ++i) along_z_separable(vx[i], mx[i], vy[j], my[j], out[j * w + i]);
 }
 
+void Polynomial::along_z_grid_constants(const double* xs, int w, const double* ys, int h, double* c0, double* err) const {
+  // along_z_separable()'s constant and error, and nothing else.
+  const double g0 = axis_[2].c[0], scale = (2.0 * degree_ + 4) * 0x1p-52;
+  double vx[8], vy[8], mx[8], my[8];
+  for (int i = 0; i < w; ++i) vx[i] = axis_[0].eval(xs[i]), mx[i] = axis_[0].magnitude(xs[i]);
+  for (int j = 0; j < h; ++j) vy[j] = axis_[1].eval(ys[j]), my[j] = axis_[1].magnitude(ys[j]);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      double c = g0;
+      c += vx[i] + vy[j];
+      c0[j * w + i] = c, err[j * w + i] = (mx[i] + my[j] + std::fabs(g0)) * scale;
+    }
+}
+
 void Polynomial::along_z(double x, double y, Poly1& p) const {
   if (separable_)
     return along_z_separable(axis_[0].eval(x), axis_[0].magnitude(x), axis_[1].eval(y), axis_[1].magnitude(y), p);

@@ -55,6 +55,10 @@ class Polynomial {
   /// along_z() for the w x h rays (xs[i], ys[j]) into out[j * w + i] (w, h <= 8), the same values;
   /// a separable polynomial evaluates its x part once per column and its y part once per row.
   void along_z_grid(const double* xs, int w, const double* ys, int h, Poly1* out) const;
+  /// Of a separable polynomial, only what along_z_grid() gives each ray of its own: the constant
+  /// coefficient into c0[j * w + i] and coefficient_error into err[j * w + i] (the other
+  /// coefficients are the same for every ray), the same values.
+  void along_z_grid_constants(const double* xs, int w, const double* ys, int h, double* c0, double* err) const;
 
  private:
   int index(int i, int j, int k) const { return i + n_ * (j + n_ * k); }

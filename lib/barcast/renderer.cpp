@@ -757,17 +757,26 @@ class BarCaster {
       for (int k = 1; k < n; ++k) std::copy(Z[0], Z[0] + kBlockProbes + 1, Z[k]);
     double rows[kPolynomialBlock];
     for (int j = 0; j < y1 - y0; ++j) rows[j] = view_.pixel_y(y0 + j);
-    poly.along_z_grid(X, w, rows, y1 - y0, P);  // X[0, w) are the columns' x
     // In an orthographic view of p = a(x, y) + g(z) every pixel of the bar has the same probe depths
     // and the same restriction but for its constant: the Horner chains of g are the bar's, and each
     // pixel adds its constant last (as its own chain would: bit for bit the same values); the
-    // certificates' bounds of g are the bar's too, one per probe span asked for.
+    // certificates' bounds of g are the bar's too, one per probe span asked for. A separable p
+    // forms only each pixel's constant and its error (C0, E); else the whole restrictions (P).
     const bool shared = !persp && poly.depth_separate();
+    const bool constants_only = shared && poly.separable();
+    double C0[kN], E[kN];
+    if (constants_only) {
+      poly.along_z_grid_constants(X, w, rows, y1 - y0, C0, E);  // X[0, w) are the columns' x
+    } else {
+      poly.along_z_grid(X, w, rows, y1 - y0, P);
+      for (int k = 0; k < n; ++k) C0[k] = P[k].c[0], E[k] = P[k].coefficient_error;
+    }
     ThreadScratch::SharedProbes& sp = s.shared;
     if (shared) {
       if (sp.leaf != int(leaf.leaf) || sp.z0 != z0) {
         sp.leaf = int(leaf.leaf), sp.z0 = z0;
         Poly1& g = sp.g;
+        if (constants_only) poly.along_z(X[0], rows[0], P[0]);
         g = P[0];
         g.c[0] = 0, g.coefficient_error = 0;
         double* v = sp.value;
@@ -780,7 +789,7 @@ class BarCaster {
         c.point_evals += kBlockProbes + 1;
       }
       for (int k = 0; k < n; ++k)
-        for (int j = 0; j <= kBlockProbes; ++j) F[k][j] = sp.value[j] + P[k].c[0];
+        for (int j = 0; j <= kBlockProbes; ++j) F[k][j] = sp.value[j] + C0[k];
     } else {
       for (int k = 0; k < n; ++k) probe_values<kBlockProbes>(P[k], Z[k], F[k]);
       c.point_evals += uint64_t(n) * (kBlockProbes + 1);
@@ -814,14 +823,16 @@ class BarCaster {
       }
       // p = g + c0 exactly (the same coefficients): its bound is g's shifted by c0, rounded up, plus
       // the error of this pixel's coefficients.
-      return round_up(gb->hi + P[k].c[0]) + P[k].coefficient_error < 0;
+      return round_up(gb->hi + C0[k]) + E[k] < 0;
     };
     double root[kN] = {};  // (set for every hit; zeroed so the compiler can see it)
     int state[kN];         // 1 hit, -1 undecided
     for (int k = 0; k < n; ++k) {
       auto longer = [&](double a, double b) { return longer_than_tolerance(len[k], a, b); };
       auto certify = [&](int j, double za) { return certified(k, j, za); };
-      state[k] = entry_from_probes<kBlockProbes>(Z[k], F[k], P[k], longer, certify, c, root[k]) ? 1 : -1;
+      // (g's chain plus the pixel's constant last: P[k]'s own values, bit for bit.)
+      auto eval = [&](double z) { return shared ? sp.g.eval(z) + C0[k] : P[k].eval(z); };
+      state[k] = entry_from_probes<kBlockProbes>(Z[k], F[k], eval, longer, certify, c, root[k]) ? 1 : -1;
     }
     const bool cells = shared && depth_cells_leaf_ == int(leaf.leaf);
     if (certify_) [[unlikely]]
@@ -830,7 +841,7 @@ class BarCaster {
       // Undecided: its search from z0 would repeat the probes, which failed. With g's depth cells
       // it starts at the first cell after z0 that may hold the surface (probing afresh from there),
       // or is a certified miss when none may.
-      const double start = cells && F[k][0] < 0 ? depth_cells_.first_maybe(z0, P[k].c[0], P[k].coefficient_error) : z0;
+      const double start = cells && F[k][0] < 0 ? depth_cells_.first_maybe(z0, C0[k], E[k]) : z0;
       if (start < 1) pixel(x0 + k % w, y0 + k / w, start, tape, c, s, /*probe=*/start > z0);
     });
     return true;
@@ -876,7 +887,8 @@ class BarCaster {
         return P[k].bound(t0, ta).negative();
       };
       double tr = 0;
-      state[k] = entry_from_probes<kEyeProbes>(T[k], F[k], P[k], longer, certify, c, tr) ? 1 : -1;
+      auto eval = [&](double t) { return P[k].eval(t); };
+      state[k] = entry_from_probes<kEyeProbes>(T[k], F[k], eval, longer, certify, c, tr) ? 1 : -1;
       if (state[k] == 1) root[k] = depth_of(tr);
     }
     // Undecided pixels search on in t from t0 (not in M, where each would restrict its ray again);
@@ -948,12 +960,13 @@ class BarCaster {
     for (int j = 0; j <= Probes; ++j) f[j] = v[j];
   }
 
-  /// A block pixel's entry from its probes (depths `at` from the start at[0], p's values `f` there),
+  /// A block pixel's entry from its probes (depths `at` from the start at[0], p's values `f` there,
+  /// `eval(z)` p's value at z),
   /// as probe_entry() finds it: the first probe inside, its bracket halved while `longer`, the span
   /// from the start to the bracket's outside end za certified by `certified(j, za)` (j the last
   /// outside probe), then the false-position root into `root`. False: undecided.
-  template <int Probes, class Longer, class Certified>
-  bool entry_from_probes(const double* at, const double* f, const Poly1& p, Longer longer, Certified certified, Counters& c,
+  template <int Probes, class Eval, class Longer, class Certified>
+  bool entry_from_probes(const double* at, const double* f, Eval eval, Longer longer, Certified certified, Counters& c,
                          double& root) const {
     if (!(f[0] < 0)) return false;
     int j = 1;
@@ -962,7 +975,7 @@ class BarCaster {
     double za = at[j - 1], zb = at[j], fa = f[j - 1], fb = f[j];
     auto value = [&](double z) {
       ++c.point_evals;
-      return p.eval(z);
+      return eval(z);
     };
     if (!halve_while(za, zb, fa, fb, value, longer)) return false;
     if (za > at[0] && !certified(j - 1, za)) return false;
