@@ -265,12 +265,30 @@ Interval Polynomial::bound(const Box3& box) const {
   return widen({lo, hi}, mag * ops * 0x1p-51);
 }
 
+namespace {
+/// The part of a separable polynomial's restriction that is each ray's own: the constant coefficient
+/// (g's constant g0 plus the ray's x and y parts) and the coefficient error (the parts' rounding
+/// magnitudes and |g0|, times `scale`). (Taking g0 and scale as values, not through the polynomial:
+/// a loop storing the results would otherwise reload them after every store.)
+[[gnu::always_inline]] inline void separable_constant(double g0, double scale, double vx, double mx, double vy, double my,
+                                                      double& c0, double& err) {
+  c0 = g0;
+  c0 += vx + vy;
+  err = (mx + my + std::fabs(g0)) * scale;
+}
+}  // namespace
+
 // (Inlined into its callers: as a call it cost about a tenth of an orthographic block's restrictions.)
 [[gnu::always_inline]] inline void Polynomial::along_z_separable(double vx, double mx, double vy, double my, Poly1& p) const {
   p.degree = degree_;  // (only the meaningful coefficients copied: the whole Poly1 is 25)
-  for (int e = 0; e <= degree_; ++e) p.c[e] = axis_[2].c[e];
-  p.c[0] += vx + vy;
-  p.coefficient_error = (mx + my + std::fabs(axis_[2].c[0])) * (2.0 * degree_ + 4) * 0x1p-52;
+  for (int e = 1; e <= degree_; ++e) p.c[e] = axis_[2].c[e];
+  separable_constant(axis_[2].c[0], separable_error_scale(), vx, mx, vy, my, p.c[0], p.coefficient_error);
+}
+
+[[gnu::always_inline]] inline void Polynomial::axis_parts(const double* xs, int w, const double* ys, int h, double* vx,
+                                                         double* mx, double* vy, double* my) const {
+  for (int i = 0; i < w; ++i) vx[i] = axis_[0].eval(xs[i]), mx[i] = axis_[0].magnitude(xs[i]);
+  for (int j = 0; j < h; ++j) vy[j] = axis_[1].eval(ys[j]), my[j] = axis_[1].magnitude(ys[j]);
 }
 
 void Polynomial::along_z_grid(const double* xs, int w, const double* ys, int h, Poly1* out) const {
@@ -280,24 +298,17 @@ void Polynomial::along_z_grid(const double* xs, int w, const double* ys, int h, 
     return;
   }
   double vx[8], vy[8], mx[8], my[8];
-  for (int i = 0; i < w; ++i) vx[i] = axis_[0].eval(xs[i]), mx[i] = axis_[0].magnitude(xs[i]);
-  for (int j = 0; j < h; ++j) vy[j] = axis_[1].eval(ys[j]), my[j] = axis_[1].magnitude(ys[j]);
+  axis_parts(xs, w, ys, h, vx, mx, vy, my);
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i) along_z_separable(vx[i], mx[i], vy[j], my[j], out[j * w + i]);
 }
 
 void Polynomial::along_z_grid_constants(const double* xs, int w, const double* ys, int h, double* c0, double* err) const {
-  // along_z_separable()'s constant and error, and nothing else.
-  const double g0 = axis_[2].c[0], scale = (2.0 * degree_ + 4) * 0x1p-52;
   double vx[8], vy[8], mx[8], my[8];
-  for (int i = 0; i < w; ++i) vx[i] = axis_[0].eval(xs[i]), mx[i] = axis_[0].magnitude(xs[i]);
-  for (int j = 0; j < h; ++j) vy[j] = axis_[1].eval(ys[j]), my[j] = axis_[1].magnitude(ys[j]);
+  axis_parts(xs, w, ys, h, vx, mx, vy, my);
+  const double g0 = axis_[2].c[0], scale = separable_error_scale();
   for (int j = 0; j < h; ++j)
-    for (int i = 0; i < w; ++i) {
-      double c = g0;
-      c += vx[i] + vy[j];
-      c0[j * w + i] = c, err[j * w + i] = (mx[i] + my[j] + std::fabs(g0)) * scale;
-    }
+    for (int i = 0; i < w; ++i) separable_constant(g0, scale, vx[i], mx[i], vy[j], my[j], c0[j * w + i], err[j * w + i]);
 }
 
 void Polynomial::along_z(double x, double y, Poly1& p) const {

@@ -67,6 +67,13 @@ class Polynomial {
   /// magnitudes their rounding is proportional to, mx and my (sum |a_e| |x|^e, for each part;
   /// each a column's or a row's, in along_z_grid()).
   void along_z_separable(double vx, double mx, double vy, double my, Poly1& out) const;
+  /// A separable restriction's coefficient error per unit of rounding magnitude: its Horner chains'
+  /// and sums' roundings, (2 degree + 4) ulps (times 2^-52, a power of 2: exact, short of underflow,
+  /// in whichever order it is applied).
+  double separable_error_scale() const { return (2.0 * degree_ + 4) * 0x1p-52; }
+  /// The x parts of the columns xs (w of them) and the y parts of the rows ys (h), with their
+  /// rounding magnitudes, for along_z_separable().
+  void axis_parts(const double* xs, int w, const double* ys, int h, double* vx, double* mx, double* vy, double* my) const;
   static Polynomial product(const Polynomial& a, const Polynomial& b);
   void add_scaled(const Polynomial& other, double s);
 
