@@ -61,6 +61,32 @@ ex::FirstHit first_hit(const std::vector<ExactLeaf>& leaves, const std::array<do
   return best;
 }
 
+/// A scene of these tests rendered with depths in double precision: the scene, its view (for the
+/// pixels' rays), the frame and the stats.
+struct Rendered {
+  barcast::Scene scene;
+  barcast::View view;
+  barcast::FrameBuffer fb;
+  barcast::RenderStats stats;
+};
+Rendered render_double_depth(const json& doc, int threads = 0) {
+  barcast::Scene scene = barcast::parse_scene(doc, "test");
+  barcast::RenderOptions opt;
+  opt.double_depth = true;
+  opt.threads = threads;
+  barcast::RenderStats st;
+  barcast::FrameBuffer fb = barcast::render(scene, opt, &st);
+  const barcast::View view(scene.camera, scene.width, scene.height);
+  return {std::move(scene), view, std::move(fb), st};
+}
+
+/// The view of `doc`'s camera and image, without rendering (for tests that place their objects by
+/// the pixels' rays).
+barcast::View view_of(const json& doc) {
+  const barcast::Scene scene = barcast::parse_scene(doc, "test");
+  return barcast::View(scene.camera, scene.width, scene.height);
+}
+
 struct Report {
   int hits = 0, misses = 0, grazing = 0;
   double max_error = 0;
@@ -69,13 +95,11 @@ struct Report {
 
 /// Renders `doc` and checks the pixels where `(i + j) % stride == 0`.
 Report check_scene(const json& doc, const std::vector<ExactLeaf>& leaves, int stride = 1) {
-  barcast::Scene scene = barcast::parse_scene(doc, "test");
-  barcast::RenderOptions opt;
-  opt.double_depth = true;
-  opt.threads = 2;
-  barcast::RenderStats st;
-  barcast::FrameBuffer fb = barcast::render(scene, opt, &st);
-  barcast::View view(scene.camera, scene.width, scene.height);
+  const Rendered rendered = render_double_depth(doc, 2);
+  const barcast::Scene& scene = rendered.scene;
+  const barcast::View& view = rendered.view;
+  const barcast::FrameBuffer& fb = rendered.fb;
+  const barcast::RenderStats& st = rendered.stats;
   const double tol = scene.tolerance;
   glm::dvec3 fwd = glm::normalize(scene.camera.look_at - scene.camera.position);
   Report rep;
@@ -328,12 +352,11 @@ void expect_tangent_rays_certified_or_reported(bool polynomial) {
   const json object = polynomial ? quartic : json{{"type", "sphere"}, {"radius", r}};
   json doc = {{"image", {{"width", 60}, {"height", 60}}}, {"tolerance", 1e-12}, {"camera", ortho_camera()},
               {"objects", json::array({object})}};
-  barcast::Scene scene = barcast::parse_scene(doc, "test");
-  barcast::RenderOptions opt;
-  opt.double_depth = true;
-  barcast::RenderStats st;
-  barcast::FrameBuffer fb = barcast::render(scene, opt, &st);
-  barcast::View view(scene.camera, scene.width, scene.height);
+  const Rendered rendered = render_double_depth(doc);
+  const barcast::Scene& scene = rendered.scene;
+  const barcast::View& view = rendered.view;
+  const barcast::FrameBuffer& fb = rendered.fb;
+  const barcast::RenderStats& st = rendered.stats;
   const ex::QuadricCoeffs q = sphere(0, 0, 0, r);
   int beyond = 0, hits = 0;
   for (int j = 0; j < scene.height; ++j)
@@ -372,21 +395,18 @@ TEST(DepthStress, NearlyTangentEyeRaysOfASeparablePolynomialAreCertifiedOrReport
   json doc = {{"image", {{"width", 60}, {"height", 60}}}, {"tolerance", 1e-12}, {"camera", cam},
               {"objects", json::array({{{"type", "sphere"}, {"radius", 1}}})}};
   // The tangency, in long double: along the ray X = o + t d, x^4 + z^4 is least where x^3 dx = -z^3 dz.
-  barcast::Scene probe = barcast::parse_scene(doc, "test");  // (for its view: the sphere is replaced)
-  barcast::View probe_view(probe.camera, probe.width, probe.height);
   glm::dvec3 og, dg;
-  probe_view.pixel_ray(45, 0, og, dg);
+  view_of(doc).pixel_ray(45, 0, og, dg);  // (the sphere is replaced below)
   const long double k = -std::cbrt((long double)dg.z / dg.x);  // x = k z at the tangency
   const long double t = (k * og.z - og.x) / ((long double)dg.x - k * dg.z);
   const long double xt = og.x + t * dg.x, zt = og.z + t * dg.z;
   const double r4 = double(xt * xt * xt * xt + zt * zt * zt * zt + 1e-12L);
   doc["objects"][0] = json({{"type", "polynomial"}, {"terms", {{r4, 0, 0, 0}, {-1, 4, 0, 0}, {-1, 0, 0, 4}}}});
-  barcast::Scene scene = barcast::parse_scene(doc, "test");
-  barcast::RenderOptions opt;
-  opt.double_depth = true;
-  barcast::RenderStats st;
-  barcast::FrameBuffer fb = barcast::render(scene, opt, &st);
-  barcast::View view(scene.camera, scene.width, scene.height);
+  const Rendered rendered = render_double_depth(doc);
+  const barcast::Scene& scene = rendered.scene;
+  const barcast::View& view = rendered.view;
+  const barcast::FrameBuffer& fb = rendered.fb;
+  const barcast::RenderStats& st = rendered.stats;
   const std::vector<ex::Term> terms = {{r4, 0, 0, 0}, {-1, 4, 0, 0}, {-1, 0, 0, 4}};
   int beyond = 0, hits = 0, grazing_hits = 0;
   for (int j = 0; j < scene.height; ++j)
@@ -430,12 +450,9 @@ TEST(DepthExact, ThinLayerBehindANeighboursShallowerEntryInOneBar) {
   json doc = {{"image", {{"width", int(w)}, {"height", 16}}}, {"tolerance", tol}, {"camera", camera(0)},
               {"objects", json::array({{{"type", "sphere"}, {"radius", 1}}})}};  // (for its view: replaced below)
   glm::dvec3 o6, o7, dg;
-  {
-    barcast::Scene probe = barcast::parse_scene(doc, "test");
-    barcast::View view(probe.camera, probe.width, probe.height);
-    view.pixel_ray(6, 0, o6, dg);
-    view.pixel_ray(7, 0, o7, dg);
-  }
+  const barcast::View probe = view_of(doc);
+  probe.pixel_ray(6, 0, o6, dg);
+  probe.pixel_ray(7, 0, o7, dg);
   const double x6 = o6.x, pixel = o7.x - o6.x;  // column 6's x, and a column's width
   const double slope = K * (r1 - r2) * (r1 - r3) * (r1 - r4);  // |g'| at r1
   const double s = 3 * tol * slope / (2 * pixel);  // column 4 (two columns left) enters 3 tolerances early
@@ -448,11 +465,10 @@ TEST(DepthExact, ThinLayerBehindANeighboursShallowerEntryInOneBar) {
   for (int k = 0; k < 8; ++k) {
     const double d = k * tol / 8;
     doc["camera"] = camera(d);
-    barcast::Scene scene = barcast::parse_scene(doc, "test");
-    barcast::RenderOptions opt;
-    opt.double_depth = true;
-    barcast::FrameBuffer fb = barcast::render(scene, opt);
-    barcast::View view(scene.camera, scene.width, scene.height);
+    const Rendered rendered = render_double_depth(doc);
+    const barcast::Scene& scene = rendered.scene;
+    const barcast::View& view = rendered.view;
+    const barcast::FrameBuffer& fb = rendered.fb;
     for (int j = 0; j < scene.height; ++j)
       for (int i = 0; i < scene.width; ++i) {
         glm::dvec3 og, dg;
