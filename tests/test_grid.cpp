@@ -143,6 +143,8 @@ TEST(GridBounds, BarBoundsContainTheInterpolantInsideFrustumPieces) {
       box.lo[i] = std::clamp(u(rng), -1.0, 1.0 - w);
       box.hi[i] = box.lo[i] + w * (i == 2 ? 0.3 : 1);
     }
+    // Every third box is a bar's whole column to the far plane, which is bounded in pieces.
+    if (trial % 3 == 0) box.hi[2] = 1;
     ws.bound(ws.tape(), box, r);
     const Interval b = r.slot.back();
     culled += b.negative();

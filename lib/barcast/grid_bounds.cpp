@@ -1,7 +1,9 @@
 #include "grid_bounds.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
+#include <stdexcept>
 
 #include <oneapi/tbb/blocked_range.h>
 #include <oneapi/tbb/parallel_for.h>
@@ -66,6 +68,7 @@ void GridBounds::node_range(Slots& s) const {
 }
 
 GridBounds::GridBounds(const openvdb::FloatGrid& grid, double scale, double offset) : scale_(scale), offset_(offset) {
+  if (std::fabs(scale) != 1) throw std::invalid_argument("GridBounds: scale must be +1 or -1");
   const RootT& root = grid.tree().root();
   background_ = root.background();
   // Gather the nodes level by level (cheap: pointers), giving each its index in the level below.
@@ -171,7 +174,7 @@ void GridBounds::cell_masks(const LeafT& leaf, openvdb::FloatGrid::ConstUnsafeAc
   // Which of the 9^3 voxels the leaf's cells read (its own and one layer of neighbours) are inside,
   // as one 9-bit row along z per (x, y); a cell's corners are two neighbouring bits of four rows.
   constexpr int N = LeafT::DIM + 1;
-  uint32_t in[N][N];
+  uint32_t in[N][N], own_in[N][N];
   const float* v = leaf.buffer().data();
   const Coord o = leaf.origin();
   for (int x = 0; x < N; ++x)
@@ -182,9 +185,17 @@ void GridBounds::cell_masks(const LeafT& leaf, openvdb::FloatGrid::ConstUnsafeAc
         const double value = own && z < int(LeafT::DIM) ? v[(x << 6) | (y << 3) | z] : acc.getValue(o.offsetBy(x, y, z));
         row |= uint32_t(f(value) >= 0) << z;
       }
+      own_in[x][y] = row;
       in[x][y] = row | row >> 1;  // bit z: voxel z or z + 1 inside
     }
   l.any_cell = false;
+  l.below = -std::numeric_limits<double>::infinity();
+  for (int x = 0; x < int(LeafT::DIM); ++x) {
+    l.inside[x] = 0;
+    for (int y = 0; y < int(LeafT::DIM); ++y) l.inside[x] |= uint64_t(own_in[x][y] & 0xff) << (y << 3);
+    for (int k = 0; k < 64; ++k)
+      if (const double fv = f(v[(x << 6) | k]); fv < 0) l.below = std::max(l.below, fv);
+  }
   for (int x = 0; x < int(LeafT::DIM); ++x) {
     l.cells[x] = 0;
     for (int y = 0; y < int(LeafT::DIM); ++y) {
@@ -260,6 +271,23 @@ void GridBounds::descend(const Slots& node, const CoordBBox& box, Accumulator& a
 
 void GridBounds::leaf(const LeafRange& l, const CoordBBox& box, Accumulator& acc) const {
   acc.deepest = 3;
+  if (acc.sign_only) {
+    // Only the signs in the box: its voxels' bits in the inside mask, a 64-bit (y, z) pattern per x.
+    // F's sign is exact (F = +-value + offset is one rounding), so all inside is [0, max], all
+    // outside [min, the largest negative F], each of the exact range's class.
+    const Coord a = box.min() & (LeafT::DIM - 1), b = box.max() & (LeafT::DIM - 1);
+    const uint64_t zbits = ((uint64_t(2) << (b.z() - a.z())) - 1) << a.z();
+    uint64_t yz = 0;
+    for (int y = a.y(); y <= b.y(); ++y) yz |= zbits << (y << 3);
+    bool in = false, out = false;
+    for (int x = a.x(); x <= b.x(); ++x) {
+      const uint64_t w = l.inside[x] & yz;
+      in |= w != 0, out |= w != yz;
+    }
+    const Interval r = f_range(l.lo, l.hi);
+    acc.add(in && out ? r : in ? Interval{0.0, r.hi} : Interval{r.lo, l.below});
+    return;
+  }
   const float* v = l.node->buffer().data();
   float lo = std::numeric_limits<float>::infinity(), hi = -lo;
   for (int x = box.min().x(); x <= box.max().x(); ++x)

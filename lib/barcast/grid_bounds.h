@@ -24,6 +24,8 @@ class GridBounds {
   using LeafT = TreeT::LeafNodeType;
 
   GridBounds() = default;
+  /// F = scale * value + offset, with scale +1 or -1: F is then one rounding from its exact value,
+  /// so its computed sign is the exact one (the sign-only queries rely on it).
   GridBounds(const openvdb::FloatGrid& grid, double scale, double offset);
   GridBounds(const GridBounds&) = delete;
   GridBounds& operator=(const GridBounds&) = delete;
@@ -86,6 +88,8 @@ class GridBounds {
     float lo, hi;
     uint64_t cells[8];  ///< see Block::cells
     bool any_cell;
+    uint64_t inside[8];  ///< per voxel (bit 64x + 8y + z), whether F >= 0 there
+    double below;        ///< the largest negative F of the leaf's voxels (-inf if none)
   };
   struct RootEntry {
     openvdb::CoordBBox box;

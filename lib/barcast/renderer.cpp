@@ -1127,7 +1127,7 @@ class BarCaster {
     const Instr* surface = h.surface;
     if (!surface && tape.code.size() == 1 && tape.code[0].op != Op::Const) surface = &tape.code[0];
     if (depth_only_ || surface) {
-      const glm::dvec3 to_eye = hit_geometry(x, y, h.z, tape, surface ? *surface : tape.code[0], out);
+      const glm::dvec3 to_eye = hit_geometry(x, y, h.z, tape, surface ? *surface : tape.code[0], out, &s.pixel);
       if (lit_) light_hit(x, y, to_eye, int(surface->leaf), s, out);
       return out;
     }
@@ -1142,7 +1142,9 @@ class BarCaster {
 
   /// The first half of shade() for a hit at depth z on a known leaf: the distance, position and
   /// normal of `out` (every member when only depth is asked for); returns the direction to the eye.
-  glm::dvec3 hit_geometry(double x, double y, double z, const Tape& tape, const Instr& leaf, Surface& out) const {
+  /// `program`: the thread's pixel program, whose grid accessors the normal may read through.
+  glm::dvec3 hit_geometry(double x, double y, double z, const Tape& tape, const Instr& leaf, Surface& out,
+                          const PixelProgram* program = nullptr) const {
     out.distance = view_.distance(x, y, z);
     if (depth_only_) {  // nothing else is asked for
       out.colour = out.normal = out.position = glm::dvec3(0);
@@ -1151,7 +1153,7 @@ class BarCaster {
     }
     out.position = view_.to_world(x, y, z);
     const glm::dvec3 to_eye = eye_direction(out.position);
-    out.normal = normal_of(ws_.gradient_world(tape, leaf, out.position), to_eye);
+    out.normal = normal_of(ws_.gradient_world(tape, leaf, out.position, program), to_eye);
     return to_eye;
   }
 

@@ -1,6 +1,7 @@
 #include "work_scene.h"
 
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 
 #include <glm/geometric.hpp>
@@ -38,12 +39,38 @@ void corner_hull(const glm::dmat4& m, const Box3& b, glm::dvec3& lo, glm::dvec3&
   }
 }
 
-/// The voxels whose values the trilinear interpolant reads anywhere in the M box: those of the
-/// index-space hull of the box's corners.
-openvdb::CoordBBox index_box(const glm::dmat4& m_to_index, const Box3& b) {
-  glm::dvec3 lo, hi;
-  corner_hull(m_to_index, b, lo, hi);
-  return voxels_read(lo, hi);
+/// A range of a grid's F over the voxels its trilinear interpolant reads anywhere in the M box.
+/// The hull of a long box (a bar's whole column, a galloping slab) in index space grows with the
+/// cube of its length where the view is oblique to the grid's axes, so such a box is bounded in
+/// pieces along depth, front first: the pieces' hulls grow with the length only, visiting far fewer
+/// nodes and counting far fewer voxels beside the box. With `sign_only`, the pieces stop once both
+/// signs are seen.
+Interval grid_range(const GridObject& object, const glm::dmat4& m_to_index, const Box3& b, bool sign_only,
+                    GridBounds::Query& q, int pieces_left = 64) {
+  glm::dvec3 p[8];
+  for (int k = 0; k < 8; ++k) {
+    const glm::dvec4 u = m_to_index * glm::dvec4(k & 1 ? b.hi[0] : b.lo[0], k & 2 ? b.hi[1] : b.lo[1], k & 4 ? b.hi[2] : b.lo[2], 1);
+    p[k] = glm::dvec3(u) / u.w;
+  }
+  glm::dvec3 lo = p[0], hi = p[0], face_lo = p[4], face_hi = p[4];
+  for (int k = 1; k < 8; ++k) lo = glm::min(lo, p[k]), hi = glm::max(hi, p[k]);
+  for (int k = 5; k < 8; ++k) face_lo = glm::min(face_lo, p[k]), face_hi = glm::max(face_hi, p[k]);
+  // Split while the box is much longer (between its faces' centres) than its far face is wide, and
+  // longer than a leaf node: below that a piece reads no more than the few nodes around it.
+  const glm::dvec3 near_c = 0.25 * (p[0] + p[1] + p[2] + p[3]), far_c = 0.25 * (p[4] + p[5] + p[6] + p[7]);
+  const glm::dvec3 w = face_hi - face_lo;
+  const double length = glm::length(far_c - near_c), width = std::max({w.x, w.y, w.z, 8.0});
+  if (pieces_left >= 2 && length > 4 * width) {
+    const double zm = 0.5 * (b.lo[2] + b.hi[2]);
+    if (zm > b.lo[2] && zm < b.hi[2]) {
+      Box3 front = b, back = b;
+      front.hi[2] = zm, back.lo[2] = zm;
+      const Interval a = grid_range(object, m_to_index, front, sign_only, q, pieces_left / 2);
+      if (sign_only && a.lo < 0 && a.hi >= 0) return a;
+      return hull(a, grid_range(object, m_to_index, back, sign_only, q, pieces_left / 2));
+    }
+  }
+  return object.bounds().range(voxels_read(lo, hi), sign_only, &q);
 }
 
 /// The local axes of an expression leaf (bit 0: x, 1: y, 2: z) that change along M's depth: all
@@ -335,7 +362,7 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out, bool deep
       case Op::Grid: {
         const GridLeaf& g = grid_[size_t(leaves_[ins.leaf].index)];
         GridBounds::Query q;
-        r = g.object->bounds().range(index_box(g.m_to_index, box), !ins.value, &q);
+        r = grid_range(*g.object, g.m_to_index, box, !ins.value, q);
         out.grid_depth = std::max(out.grid_depth, q.deepest);
         break;
       }
@@ -541,13 +568,17 @@ bool PixelProgram::lone_grid_entry(double z0, double z1, double tolerance, doubl
   return grid_[0].first_entry(z0, z1, tolerance, accessor(0), z, blocks_[size_t(grid_index_[0])].get());
 }
 
-WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, const glm::dvec3& p) const {
+WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, const glm::dvec3& p, const PixelProgram* program) const {
   const Leaf& l = leaves_[ins.leaf];
   PointSample r;
   r.leaf = int(ins.leaf);
   if (ins.op == Op::Grid) {
     const GridLeaf& gl = grid_[size_t(l.index)];
-    GridAccessor a = gl.object->accessor();
+    // A fresh accessor descends from the root for the first corner (most of a hit's normal); the
+    // pixel's own, kept across pixels, usually holds the leaf node already.
+    GridAccessor* kept = program ? program->grid_accessor(l.index) : nullptr;
+    std::optional<GridAccessor> fresh;
+    GridAccessor& a = kept && &kept->tree() == &gl.object->grid().tree() ? *kept : fresh.emplace(gl.object->accessor());
     const glm::dvec3 ijk = glm::dvec3(gl.world_to_index * glm::dvec4(p, 1));
     glm::dvec3 g;
     r.value = gl.object->value(a, ijk, &g);
@@ -573,9 +604,9 @@ WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, c
   return r;
 }
 
-glm::dvec3 WorkScene::gradient_world_other(const Tape& t, const Instr& ins, const glm::dvec3& p) const {
+glm::dvec3 WorkScene::gradient_world_other(const Tape& t, const Instr& ins, const glm::dvec3& p, const PixelProgram* program) const {
   const Leaf& l = leaves_[ins.leaf];
-  if (ins.op == Op::Grid || ins.op == Op::Height || ins.op == Op::Expr) return sample_leaf(t, ins, p).gradient;
+  if (ins.op == Op::Grid || ins.op == Op::Height || ins.op == Op::Expr) return sample_leaf(t, ins, p, program).gradient;
   glm::dvec3 x = glm::dvec3(l.world_to_local * glm::dvec4(p, 1));
   glm::dvec3 g = ins.op == Op::Polynomial ? poly_local_[l.index].gradient(x) : freeform_local_[l.index].gradient(x);
   return l.gradient_to_world * g;

@@ -49,6 +49,9 @@ class PixelProgram {
   void set_negated(bool n) { negated_ = n; }
   /// For a tape that is one grid leaf: its first entry in [z0, z1] (see GridRay::first_entry).
   bool lone_grid_entry(double z0, double z1, double tolerance, double& z) const;
+  /// This thread's accessor of a WorkScene grid, kept across pixels (null before the first ray
+  /// that reads the grid): points near the last rays' cells find their nodes in its cache.
+  GridAccessor* grid_accessor(int grid) const { return size_t(grid) < accessors_.size() ? accessors_[size_t(grid)].get() : nullptr; }
 
  private:
   friend class WorkScene;
@@ -142,20 +145,21 @@ class WorkScene {
   PointSample sample_world(const Tape& t, const glm::dvec3& p, std::vector<PointSample>& scratch) const;
   /// The same for one leaf instruction of tape `t`, when the caller knows whose surface it is (an
   /// expression leaf evaluates t's pruned copy of its formula).
-  PointSample sample_leaf(const Tape& t, const Instr& leaf, const glm::dvec3& p) const;
+  /// With `program`, a grid leaf reads its voxels through the program's accessor.
+  PointSample sample_leaf(const Tape& t, const Instr& leaf, const glm::dvec3& p, const PixelProgram* program = nullptr) const;
   /// Only the world gradient of one leaf of `t`: for quadrics straight from the world-space quadric
   /// (its value would be imprecise far from the origin, its gradient is not).
-  glm::dvec3 gradient_world(const Tape& t, const Instr& leaf, const glm::dvec3& p) const {
+  glm::dvec3 gradient_world(const Tape& t, const Instr& leaf, const glm::dvec3& p, const PixelProgram* program = nullptr) const {
     // Inline for quadrics: every hit on one shades through here.
     if (leaf.op == Op::Quadric) return quadric_world_[leaves_[leaf.leaf].index].gradient(p);
-    return gradient_world_other(t, leaf, p);
+    return gradient_world_other(t, leaf, p, program);
   }
   /// gradient_world() at n points, into g: for callers that go on to normalise many at once (a
   /// gradient returned through the stack and read back at once waits on the store of its parts).
   void gradients_world(const Tape& t, const Instr& leaf, const glm::dvec3* p, glm::dvec3* g, int n) const;
 
  private:
-  glm::dvec3 gradient_world_other(const Tape& t, const Instr& leaf, const glm::dvec3& p) const;
+  glm::dvec3 gradient_world_other(const Tape& t, const Instr& leaf, const glm::dvec3& p, const PixelProgram* program) const;
   uint32_t compile(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
   uint32_t emit(Instr i);
   uint32_t add_leaf(const Node& n, const glm::dmat4& to_world, int material, int id, bool value);
