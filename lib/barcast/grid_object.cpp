@@ -52,10 +52,15 @@ void GridObject::corners(GridAccessor& a, const openvdb::Coord& c, double out[8]
 }
 
 double GridObject::value(GridAccessor& a, const glm::dvec3& p, glm::dvec3* gradient) const {
-  const glm::dvec3 fl = glm::floor(p), t = p - fl, s = 1.0 - t;
+  const glm::dvec3 fl = glm::floor(p);
   double v[8];
   corners(a, openvdb::Coord(int(fl.x), int(fl.y), int(fl.z)), v);
+  return interpolate(v, p - fl, gradient);
+}
+
+double GridObject::interpolate(const double v[8], const glm::dvec3& t, glm::dvec3* gradient) {
   if (gradient) {
+    const glm::dvec3 s = 1.0 - t;
     auto at = [&](int x, int y, int z) { return v[4 * x + 2 * y + z]; };
     glm::dvec3& g = *gradient;
     g = glm::dvec3(0);

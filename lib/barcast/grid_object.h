@@ -53,6 +53,8 @@ class GridObject {
   /// The trilinear interpolant of F and its gradient (per index unit) at an index-space point; the
   /// gradient is optional, both come from one read of the cell's corners.
   double value(GridAccessor& a, const glm::dvec3& ijk, glm::dvec3* gradient = nullptr) const;
+  /// The same from the cell's corner values v (order 4x + 2y + z), at t in the unit cell.
+  static double interpolate(const double v[8], const glm::dvec3& t, glm::dvec3* gradient);
 
  private:
   openvdb::FloatGrid::ConstPtr grid_;

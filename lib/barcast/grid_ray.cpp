@@ -81,6 +81,7 @@ const Poly1& GridRay::cell_cubic(const Coord& c, const double v[8]) const {
   for (int k = 0; k < 8; ++k) vmax = std::max(vmax, std::fabs(v[k]));
   // Each coefficient is a sum of 8 products of four factors, each formed with a few roundings.
   p.coefficient_error = 8 * vmax * mag * 0x1p-47;
+  std::copy(v, v + 8, cached_v_);
   cached_cell_ = c;
   has_cached_ = true;
   return p;

@@ -45,6 +45,14 @@ class GridRay {
   template <class Visit>
   void walk(double z0, double z1, Visit&& visit, BlockCache* blocks = nullptr) const;
 
+  /// The corner values (order 4x + 2y + z) of cell c when it is the last cell whose cubic this ray
+  /// formed (the hit's cell, after first_entry); false otherwise.
+  bool cached_corners(const openvdb::Coord& c, double v[8]) const {
+    if (!has_cached_ || !(c == cached_cell_)) return false;
+    std::copy(cached_v_, cached_v_ + 8, v);
+    return true;
+  }
+
   glm::dvec3 point(double z) const {
     const glm::dvec4 u = h0_ + z * h1_;
     return glm::dvec3(u) / u.w;
@@ -70,6 +78,7 @@ class GridRay {
   int dir_[3] = {0, 0, 0};  ///< how each index coordinate moves as z grows
   mutable openvdb::Coord cached_cell_;
   mutable Poly1 cached_;
+  mutable double cached_v_[8];
   mutable bool has_cached_ = false;
 };
 

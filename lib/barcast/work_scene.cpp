@@ -574,14 +574,21 @@ WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, c
   r.leaf = int(ins.leaf);
   if (ins.op == Op::Grid) {
     const GridLeaf& gl = grid_[size_t(l.index)];
-    // A fresh accessor descends from the root for the first corner (most of a hit's normal); the
-    // pixel's own, kept across pixels, usually holds the leaf node already.
-    GridAccessor* kept = program ? program->grid_accessor(l.index) : nullptr;
-    std::optional<GridAccessor> fresh;
-    GridAccessor& a = kept && &kept->tree() == &gl.object->grid().tree() ? *kept : fresh.emplace(gl.object->accessor());
     const glm::dvec3 ijk = glm::dvec3(gl.world_to_index * glm::dvec4(p, 1));
     glm::dvec3 g;
-    r.value = gl.object->value(a, ijk, &g);
+    double v[8];
+    const glm::dvec3 fl = glm::floor(ijk);
+    if (program && program->cached_corners(t, ins, openvdb::Coord(int(fl.x), int(fl.y), int(fl.z)), v)) {
+      // The hit's own cell, whose corners the ray just read.
+      r.value = GridObject::interpolate(v, ijk - fl, &g);
+    } else {
+      // A fresh accessor descends from the root for the first corner; the pixel's own, kept across
+      // pixels, usually holds the leaf node already.
+      GridAccessor* kept = program ? program->grid_accessor(l.index) : nullptr;
+      std::optional<GridAccessor> fresh;
+      GridAccessor& a = kept && &kept->tree() == &gl.object->grid().tree() ? *kept : fresh.emplace(gl.object->accessor());
+      r.value = gl.object->value(a, ijk, &g);
+    }
     r.gradient = gl.gradient_to_world * g;
     return r;
   }

@@ -52,6 +52,12 @@ class PixelProgram {
   /// This thread's accessor of a WorkScene grid, kept across pixels (null before the first ray
   /// that reads the grid): points near the last rays' cells find their nodes in its cache.
   GridAccessor* grid_accessor(int grid) const { return size_t(grid) < accessors_.size() ? accessors_[size_t(grid)].get() : nullptr; }
+  /// The corners of cell c of grid leaf `leaf` of tape t when this program's ray of that leaf formed
+  /// the cell's cubic last (a hit's cell, so its normal reads no voxel again).
+  bool cached_corners(const Tape& t, const Instr& leaf, const openvdb::Coord& c, double v[8]) const {
+    const size_t s = size_t(&leaf - t.code.data());
+    return tape_ == &t && leaf.op == Op::Grid && s < grid_.size() && grid_[s].cached_corners(c, v);
+  }
 
  private:
   friend class WorkScene;
