@@ -28,7 +28,7 @@ glm::dmat4 index_to_world(const openvdb::math::Transform& t, const std::string& 
 
 openvdb::CoordBBox voxels_read(const glm::dvec3& lo, const glm::dvec3& hi) {
   constexpr double kLimit = double(1 << 30);
-  auto c = [&](double v, double pad) { return int(std::floor(std::clamp(v + pad, -kLimit, kLimit))); };
+  auto c = [&](double v, double pad) { return floor_to_int(std::clamp(v + pad, -kLimit, kLimit)); };
   openvdb::Coord a, z;
   for (int i = 0; i < 3; ++i) {
     const double pad = 1e-9 * (1 + std::max(std::fabs(lo[i]), std::fabs(hi[i])));

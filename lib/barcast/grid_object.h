@@ -16,6 +16,13 @@ namespace barcast {
 
 using GridAccessor = openvdb::FloatGrid::ConstUnsafeAccessor;
 
+/// floor(v) as an int, for |v| <= 2^30 (callers clamp): inline, where std::floor is a call into libm
+/// on the baseline x86-64 the library is built for, and walks take three per cell they enter.
+inline int floor_to_int(double v) {
+  const int i = int(v);  // truncation toward zero
+  return i - int(double(i) > v);
+}
+
 /// The voxels the trilinear interpolant reads anywhere in the index-space box [lo, hi]: every cell
 /// the box touches with its upper corners, widened for rounding, clamped to coordinates a tree holds.
 openvdb::CoordBBox voxels_read(const glm::dvec3& lo, const glm::dvec3& hi);

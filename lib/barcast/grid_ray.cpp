@@ -13,7 +13,7 @@ namespace {
 using openvdb::Coord;
 
 constexpr double kCoordLimit = double(1 << 30);
-int to_coord(double v) { return int(std::floor(std::clamp(v, -kCoordLimit, kCoordLimit))); }
+int to_coord(double v) { return floor_to_int(std::clamp(v, -kCoordLimit, kCoordLimit)); }
 
 }  // namespace
 
