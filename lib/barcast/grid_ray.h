@@ -148,38 +148,45 @@ void GridRay::walk(double z0, double z1, Visit&& visit, BlockCache* shared) cons
       for (int i = 0; i < 3; ++i) aim(i);
       continue;
     }
-    const int axis = next[0] <= next[1] ? (next[0] <= next[2] ? 0 : 2) : (next[1] <= next[2] ? 1 : 2);
-    const double ze = std::max(next[axis], z);
-    const size_t local = GridBounds::LeafT::coordToOffset(cell);
-    const bool maybe = !b.leaf || (b.cells[local >> 6] >> (local & 63) & 1);
-    double v[8];
-    if (!maybe) {
-      // No corner inside: the cell is outside throughout.
-    } else if (b.leaf && (cell.x() & 7) < 7 && (cell.y() & 7) < 7 && (cell.z() & 7) < 7) {
-      // All eight corners in this leaf node: read its buffer directly.
-      const float* data = b.leaf->buffer().data();
-      constexpr size_t dx = 64, dy = 8, dz = 1;
-      const size_t offs[8] = {0, dz, dy, dy + dz, dx, dx + dz, dx + dy, dx + dy + dz};
-      for (int k = 0; k < 8; ++k) v[k] = g_->f(data[local + offs[k]]);
-    } else {
-      // Across block faces: the corners past a face share its neighbour, so each block the eight
-      // fall in (two or four, usually) is looked up once. (A neighbour lies across an 8-voxel
-      // boundary, in another slot of the cache than `b`: the lookups keep it.)
-      const Coord top = b.origin.offsetBy(b.dim - 1);
-      const int cross = (cell.x() >= top.x()) << 2 | (cell.y() >= top.y()) << 1 | int(cell.z() >= top.z());
-      const GridBounds::Block* in[8] = {&b};
-      for (int k = 0; k < 8; ++k) {
-        const Coord q = cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1);
-        const GridBounds::Block*& n = in[k & cross];
-        if (!n) n = &blocks.at(q);
-        v[k] = blocks.value(*n, q);
+    // The block's cells one at a time: every cell of a leaf node (its classification holds for each,
+    // so the inner loop stays in the node without looking it up again), a tile's upper faces' cells.
+    // A copy: what the visit does may evict the block from the cache.
+    const GridBounds::Block blk = b;
+    for (;;) {
+      const int axis = next[0] <= next[1] ? (next[0] <= next[2] ? 0 : 2) : (next[1] <= next[2] ? 1 : 2);
+      const double ze = std::max(next[axis], z);
+      const size_t local = GridBounds::LeafT::coordToOffset(cell);
+      const bool maybe = !blk.leaf || (blk.cells[local >> 6] >> (local & 63) & 1);
+      double v[8];
+      if (!maybe) {
+        // No corner inside: the cell is outside throughout.
+      } else if (blk.leaf && (cell.x() & 7) < 7 && (cell.y() & 7) < 7 && (cell.z() & 7) < 7) {
+        // All eight corners in this leaf node: read its buffer directly.
+        const float* data = blk.leaf->buffer().data();
+        constexpr size_t dx = 64, dy = 8, dz = 1;
+        const size_t offs[8] = {0, dz, dy, dy + dz, dx, dx + dz, dx + dy, dx + dy + dz};
+        for (int k = 0; k < 8; ++k) v[k] = g_->f(data[local + offs[k]]);
+      } else {
+        // Across block faces: the corners past a face share its neighbour, so each block the eight
+        // fall in (two or four, usually) is looked up once. (A neighbour lies across an 8-voxel
+        // boundary, in another slot of the cache than `b`: the lookups keep it.)
+        const Coord top = blk.origin.offsetBy(blk.dim - 1);
+        const int cross = (cell.x() >= top.x()) << 2 | (cell.y() >= top.y()) << 1 | int(cell.z() >= top.z());
+        const GridBounds::Block* in[8] = {&blk};
+        for (int k = 0; k < 8; ++k) {
+          const Coord q = cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1);
+          const GridBounds::Block*& n = in[k & cross];
+          if (!n) n = &blocks.at(q);
+          v[k] = blocks.value(*n, q);
+        }
       }
+      if (maybe && *std::max_element(v, v + 8) >= 0 && visit(z, std::min(ze, z1), cell, static_cast<const double*>(v))) return;
+      if (std::isinf(ze)) return;
+      z = ze;
+      cell[axis] += dir_[axis];
+      aim(axis);
+      if (!blk.leaf || (cell[axis] & ~int(GridBounds::LeafT::DIM - 1)) != blk.origin[axis] || !(z < z1)) break;
     }
-    if (maybe && *std::max_element(v, v + 8) >= 0 && visit(z, std::min(ze, z1), cell, static_cast<const double*>(v))) return;
-    if (std::isinf(ze)) return;
-    z = ze;
-    cell[axis] += dir_[axis];
-    aim(axis);
   }
 }
 
