@@ -18,8 +18,14 @@ int to_coord(double v) { return floor_to_int(std::clamp(v, -kCoordLimit, kCoordL
 }  // namespace
 
 GridRay::GridRay(const GridObject& g, const glm::dvec4& h0, const glm::dvec4& h1, const glm::dvec4& w0,
-                 const glm::dvec4& w1)
-    : g_(&g), h0_(h0), h1_(h1), w0_(w0), w1_(w1) {
+                 const glm::dvec4& w1) {
+  reset(g, h0, h1, w0, w1);
+}
+
+void GridRay::reset(const GridObject& g, const glm::dvec4& h0, const glm::dvec4& h1, const glm::dvec4& w0,
+                    const glm::dvec4& w1) {
+  g_ = &g, h0_ = h0, h1_ = h1, w0_ = w0, w1_ = w1;
+  has_cached_ = false;
   for (int i = 0; i < 3; ++i) {
     const double d = h1_[i] * h0_.w - h0_[i] * h1_.w;  // sign of d/dz (u_i / u_w)
     dir_[i] = d > 0 ? 1 : d < 0 ? -1 : 0;

@@ -25,6 +25,8 @@ class GridRay {
   GridRay() = default;
   /// `h0`, `h1`: the index-space line; `w0`, `w1`: the same ray in world space, for tolerances.
   GridRay(const GridObject& g, const glm::dvec4& h0, const glm::dvec4& h1, const glm::dvec4& w0, const glm::dvec4& w1);
+  /// The same in place (a pixel program's rays are set once a pixel; a copy moves the whole cache).
+  void reset(const GridObject& g, const glm::dvec4& h0, const glm::dvec4& h1, const glm::dvec4& w0, const glm::dvec4& w1);
 
   /// A range of F over depths [za, zb]; with `sign_only` only its sign class is exact.
   Interval bound(double za, double zb, bool sign_only, GridAccessor& a) const;

@@ -431,7 +431,7 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
       const int gi = leaves_[ins.leaf].index;
       const GridLeaf& g = grid_[size_t(gi)];
       const glm::dvec4 m0(x, y, 0, 1);
-      out.grid_[s] = GridRay(*g.object, g.m_to_index * m0, g.m_to_index[2], m_to_world_ * m0, m_to_world_[2]);
+      out.grid_[s].reset(*g.object, g.m_to_index * m0, g.m_to_index[2], m_to_world_ * m0, m_to_world_[2]);
       out.grid_index_[s] = gi;
       if (!out.accessors_[size_t(gi)] || &out.accessors_[size_t(gi)]->tree() != &g.object->grid().tree())
         out.accessors_[size_t(gi)] = std::make_unique<GridAccessor>(g.object->accessor());
