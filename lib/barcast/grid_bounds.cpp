@@ -173,29 +173,27 @@ void GridBounds::closed_tiles(Slots& s) const {
 void GridBounds::cell_masks(const LeafT& leaf, openvdb::FloatGrid::ConstUnsafeAccessor& acc, LeafRange& l) const {
   // Which of the 9^3 voxels the leaf's cells read (its own and one layer of neighbours) are inside,
   // as one 9-bit row along z per (x, y); a cell's corners are two neighbouring bits of four rows.
+  // The leaf's own rows are its inside mask too, and its own negative values give `below`.
   constexpr int N = LeafT::DIM + 1;
-  uint32_t in[N][N], own_in[N][N];
+  uint32_t in[N][N];
   const float* v = leaf.buffer().data();
   const Coord o = leaf.origin();
+  l.below = -std::numeric_limits<double>::infinity();
+  std::fill(l.inside, l.inside + LeafT::DIM, uint64_t(0));
   for (int x = 0; x < N; ++x)
     for (int y = 0; y < N; ++y) {
       uint32_t row = 0;
       const bool own = x < int(LeafT::DIM) && y < int(LeafT::DIM);
       for (int z = 0; z < N; ++z) {
-        const double value = own && z < int(LeafT::DIM) ? v[(x << 6) | (y << 3) | z] : acc.getValue(o.offsetBy(x, y, z));
-        row |= uint32_t(f(value) >= 0) << z;
+        const bool own_voxel = own && z < int(LeafT::DIM);
+        const double value = f(own_voxel ? v[(x << 6) | (y << 3) | z] : acc.getValue(o.offsetBy(x, y, z)));
+        row |= uint32_t(value >= 0) << z;
+        if (own_voxel && value < 0) l.below = std::max(l.below, value);
       }
-      own_in[x][y] = row;
+      if (own) l.inside[x] |= uint64_t(row & 0xff) << (y << 3);
       in[x][y] = row | row >> 1;  // bit z: voxel z or z + 1 inside
     }
   l.any_cell = false;
-  l.below = -std::numeric_limits<double>::infinity();
-  for (int x = 0; x < int(LeafT::DIM); ++x) {
-    l.inside[x] = 0;
-    for (int y = 0; y < int(LeafT::DIM); ++y) l.inside[x] |= uint64_t(own_in[x][y] & 0xff) << (y << 3);
-    for (int k = 0; k < 64; ++k)
-      if (const double fv = f(v[(x << 6) | k]); fv < 0) l.below = std::max(l.below, fv);
-  }
   for (int x = 0; x < int(LeafT::DIM); ++x) {
     l.cells[x] = 0;
     for (int y = 0; y < int(LeafT::DIM); ++y) {

@@ -171,7 +171,7 @@ void GridRay::walk(double z0, double z1, Visit&& visit, BlockCache* shared) cons
       } else {
         // Across block faces: the corners past a face share its neighbour, so each block the eight
         // fall in (two or four, usually) is looked up once. (A neighbour lies across an 8-voxel
-        // boundary, in another slot of the cache than `b`: the lookups keep it.)
+        // boundary, in another slot of the cache than the block's own: the lookups keep it.)
         const Coord top = blk.origin.offsetBy(blk.dim - 1);
         const int cross = (cell.x() >= top.x()) << 2 | (cell.y() >= top.y()) << 1 | int(cell.z() >= top.z());
         const GridBounds::Block* in[8] = {&blk};

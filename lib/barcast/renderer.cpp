@@ -1142,7 +1142,7 @@ class BarCaster {
 
   /// The first half of shade() for a hit at depth z on a known leaf: the distance, position and
   /// normal of `out` (every member when only depth is asked for); returns the direction to the eye.
-  /// `program`: the thread's pixel program, whose grid accessors the normal may read through.
+  /// `program`: the thread's pixel program, whose rays and accessors a grid's normal reads from.
   glm::dvec3 hit_geometry(double x, double y, double z, const Tape& tape, const Instr& leaf, Surface& out,
                           const PixelProgram* program = nullptr) const {
     out.distance = view_.distance(x, y, z);

@@ -20,38 +20,38 @@ Interval power(Interval x, int k) {  // x > 0
   return r;
 }
 
+/// The image (u.xyz / u.w, u = m * (x, y, z, 1)) of an M point under a projective map.
+glm::dvec3 index_point(const glm::dmat4& m, double x, double y, double z) {
+  const glm::dvec4 u = m * glm::dvec4(x, y, z, 1);
+  return glm::dvec3(u) / u.w;
+}
+
 /// The hull of the images of an M box's corners under the projective map `m` (a projective image of
-/// a box in front of the camera is the hull of the corners' images). With `rounding`, widened by a
-/// bound of the rounding of each image: its products and sums err by an ulp of the magnitudes summed
-/// (numerator and W alike), which can far exceed the result's when the camera's offset cancels.
-void corner_hull(const glm::dmat4& m, const Box3& b, glm::dvec3& lo, glm::dvec3& hi, bool rounding = false) {
+/// a box in front of the camera is the hull of the corners' images), widened by a bound of the
+/// rounding of each image: its products and sums err by an ulp of the magnitudes summed (numerator
+/// and W alike), which can far exceed the result's when the camera's offset cancels.
+void corner_hull(const glm::dmat4& m, const Box3& b, glm::dvec3& lo, glm::dvec3& hi) {
   lo = glm::dvec3(std::numeric_limits<double>::infinity()), hi = glm::dvec3(-std::numeric_limits<double>::infinity());
   for (int k = 0; k < 8; ++k) {
     const glm::dvec4 c(k & 1 ? b.hi[0] : b.lo[0], k & 2 ? b.hi[1] : b.lo[1], k & 4 ? b.hi[2] : b.lo[2], 1);
     const glm::dvec4 u = m * c;
     const glm::dvec3 p = glm::dvec3(u) / u.w;
-    glm::dvec3 e(0);
-    if (rounding) {
-      const glm::dvec4 mag = glm::abs(m[0] * c.x) + glm::abs(m[1] * c.y) + glm::abs(m[2] * c.z) + glm::abs(m[3]);
-      e = (glm::dvec3(mag) + glm::abs(p) * mag.w) * (0x1p-48 / u.w) + 0x1p-1022;
-    }
+    const glm::dvec4 mag = glm::abs(m[0] * c.x) + glm::abs(m[1] * c.y) + glm::abs(m[2] * c.z) + glm::abs(m[3]);
+    const glm::dvec3 e = (glm::dvec3(mag) + glm::abs(p) * mag.w) * (0x1p-48 / u.w) + 0x1p-1022;
     lo = glm::min(lo, p - e), hi = glm::max(hi, p + e);
   }
 }
 
-/// A range of a grid's F over the voxels its trilinear interpolant reads anywhere in the M box.
+/// A range of a grid's F over the voxels its trilinear interpolant reads anywhere in the M box b,
+/// given the index-space images p of its corners (corner k at bit 0: x, 1: y, 2: z of b's hi).
 /// The hull of a long box (a bar's whole column, a galloping slab) in index space grows with the
 /// cube of its length where the view is oblique to the grid's axes, so such a box is bounded in
 /// pieces along depth, front first: the pieces' hulls grow with the length only, visiting far fewer
-/// nodes and counting far fewer voxels beside the box. With `sign_only`, the pieces stop once both
-/// signs are seen.
-Interval grid_range(const GridObject& object, const glm::dmat4& m_to_index, const Box3& b, bool sign_only,
-                    GridBounds::Query& q, int pieces_left = 64) {
-  glm::dvec3 p[8];
-  for (int k = 0; k < 8; ++k) {
-    const glm::dvec4 u = m_to_index * glm::dvec4(k & 1 ? b.hi[0] : b.lo[0], k & 2 ? b.hi[1] : b.lo[1], k & 4 ? b.hi[2] : b.lo[2], 1);
-    p[k] = glm::dvec3(u) / u.w;
-  }
+/// nodes and counting far fewer voxels beside the box. A split maps only the four corners of its
+/// middle face; the others are its halves' shared with b. With `sign_only`, the pieces stop once
+/// both signs are seen.
+Interval grid_range(const GridObject& object, const glm::dmat4& m_to_index, const Box3& b, const glm::dvec3 p[8],
+                    bool sign_only, GridBounds::Query& q, int pieces_left) {
   glm::dvec3 lo = p[0], hi = p[0], face_lo = p[4], face_hi = p[4];
   for (int k = 1; k < 8; ++k) lo = glm::min(lo, p[k]), hi = glm::max(hi, p[k]);
   for (int k = 5; k < 8; ++k) face_lo = glm::min(face_lo, p[k]), face_hi = glm::max(face_hi, p[k]);
@@ -60,17 +60,29 @@ Interval grid_range(const GridObject& object, const glm::dmat4& m_to_index, cons
   const glm::dvec3 near_c = 0.25 * (p[0] + p[1] + p[2] + p[3]), far_c = 0.25 * (p[4] + p[5] + p[6] + p[7]);
   const glm::dvec3 w = face_hi - face_lo;
   const double length = glm::length(far_c - near_c), width = std::max({w.x, w.y, w.z, 8.0});
-  if (pieces_left >= 2 && length > 4 * width) {
-    const double zm = 0.5 * (b.lo[2] + b.hi[2]);
-    if (zm > b.lo[2] && zm < b.hi[2]) {
-      Box3 front = b, back = b;
-      front.hi[2] = zm, back.lo[2] = zm;
-      const Interval a = grid_range(object, m_to_index, front, sign_only, q, pieces_left / 2);
-      if (sign_only && a.lo < 0 && a.hi >= 0) return a;
-      return hull(a, grid_range(object, m_to_index, back, sign_only, q, pieces_left / 2));
+  const double zm = 0.5 * (b.lo[2] + b.hi[2]);
+  if (pieces_left >= 2 && length > 4 * width && zm > b.lo[2] && zm < b.hi[2]) {
+    Box3 front = b, back = b;
+    front.hi[2] = zm, back.lo[2] = zm;
+    glm::dvec3 pf[8], pb[8];
+    for (int k = 0; k < 4; ++k) {
+      pf[k] = p[k], pb[4 + k] = p[4 + k];
+      pf[4 + k] = pb[k] = index_point(m_to_index, k & 1 ? b.hi[0] : b.lo[0], k & 2 ? b.hi[1] : b.lo[1], zm);
     }
+    const Interval a = grid_range(object, m_to_index, front, pf, sign_only, q, pieces_left / 2);
+    if (sign_only && a.lo < 0 && a.hi >= 0) return a;
+    return hull(a, grid_range(object, m_to_index, back, pb, sign_only, q, pieces_left / 2));
   }
   return object.bounds().range(voxels_read(lo, hi), sign_only, &q);
+}
+
+/// The same for a box whose corners are not mapped yet: in up to 64 pieces.
+Interval grid_range(const GridObject& object, const glm::dmat4& m_to_index, const Box3& b, bool sign_only,
+                    GridBounds::Query& q) {
+  glm::dvec3 p[8];
+  for (int k = 0; k < 8; ++k)
+    p[k] = index_point(m_to_index, k & 1 ? b.hi[0] : b.lo[0], k & 2 ? b.hi[1] : b.lo[1], k & 4 ? b.hi[2] : b.lo[2]);
+  return grid_range(object, m_to_index, b, p, sign_only, q, 64);
 }
 
 /// The local axes of an expression leaf (bit 0: x, 1: y, 2: z) that change along M's depth: all
@@ -369,7 +381,7 @@ void WorkScene::bound(const Tape& t, const Box3& box, TapeRanges& out, bool deep
       case Op::Height: {
         const HeightLeaf& h = height_[size_t(leaves_[ins.leaf].index)];
         glm::dvec3 lo, hi;
-        corner_hull(h.m_to_local, box, lo, hi, true);
+        corner_hull(h.m_to_local, box, lo, hi);
         HeightGrid::Query q;
         r = h.object->range(lo, hi, !ins.value, &q);
         out.height_finest = out.height_finest < 0 ? q.finest : std::min(out.height_finest, q.finest);
@@ -578,17 +590,16 @@ WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, c
     glm::dvec3 g;
     double v[8];
     const glm::dvec3 fl = glm::floor(ijk);
-    if (program && program->cached_corners(t, ins, openvdb::Coord(int(fl.x), int(fl.y), int(fl.z)), v)) {
-      // The hit's own cell, whose corners the ray just read.
-      r.value = GridObject::interpolate(v, ijk - fl, &g);
-    } else {
-      // A fresh accessor descends from the root for the first corner; the pixel's own, kept across
-      // pixels, usually holds the leaf node already.
+    const openvdb::Coord cell(int(fl.x), int(fl.y), int(fl.z));
+    // The hit's own cell has the corners the ray just read. Elsewhere a fresh accessor descends from
+    // the root for the first corner; the pixel's own, kept across pixels, usually holds the node.
+    if (!program || !program->cached_corners(t, ins, cell, v)) {
       GridAccessor* kept = program ? program->grid_accessor(l.index) : nullptr;
       std::optional<GridAccessor> fresh;
       GridAccessor& a = kept && &kept->tree() == &gl.object->grid().tree() ? *kept : fresh.emplace(gl.object->accessor());
-      r.value = gl.object->value(a, ijk, &g);
+      gl.object->corners(a, cell, v);
     }
+    r.value = GridObject::interpolate(v, ijk - fl, &g);
     r.gradient = gl.gradient_to_world * g;
     return r;
   }

@@ -151,7 +151,8 @@ class WorkScene {
   PointSample sample_world(const Tape& t, const glm::dvec3& p, std::vector<PointSample>& scratch) const;
   /// The same for one leaf instruction of tape `t`, when the caller knows whose surface it is (an
   /// expression leaf evaluates t's pruned copy of its formula).
-  /// With `program`, a grid leaf reads its voxels through the program's accessor.
+  /// With `program`, a grid leaf takes the hit cell's corners from the program's ray when it has
+  /// them, else reads its voxels through the program's accessor.
   PointSample sample_leaf(const Tape& t, const Instr& leaf, const glm::dvec3& p, const PixelProgram* program = nullptr) const;
   /// Only the world gradient of one leaf of `t`: for quadrics straight from the world-space quadric
   /// (its value would be imprecise far from the origin, its gradient is not).
