@@ -7,6 +7,7 @@
 #include <random>
 
 #include <glm/geometric.hpp>
+#include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/LevelSetPlatonic.h>
 #include <openvdb/tools/LevelSetSphere.h>
 #include <openvdb/tools/MeshToVolume.h>
@@ -164,6 +165,45 @@ TEST(GridRender, SphereDepthsMatchTheExactCrossingPerspectiveAndOrtho) {
   auto g = sphere_grid();
   expect_exact_depths(scene_of(level_set(g), true), *g, 0.01);
   expect_exact_depths(scene_of(level_set(g), false), *g, 0.01);
+}
+
+TEST(GridRender, NormalsAreTheInterpolantsGradientAtTheHit) {
+  // The normal at a hit is the trilinear interpolant's gradient there (from the hit cell's corners,
+  // which the walk just read): checked against OpenVDB's own BoxSampler.
+  auto g = sphere_grid();
+  for (bool perspective : {true, false}) {
+    Scene s = scene_of(level_set(g), perspective);
+    RenderOptions opt;
+    opt.threads = 2;
+    opt.double_depth = true;
+    const FrameBuffer fb = render(s, opt);
+    const std::vector<reference::Ray> rays = rays_of(s);
+    openvdb::FloatGrid::ConstAccessor acc = g->getConstAccessor();
+    auto phi = [&](const openvdb::Vec3d& ijk) { return double(openvdb::tools::BoxSampler::sample(acc, ijk)); };
+    size_t hits = 0, agree = 0;
+    for (size_t k = 0; k < rays.size(); ++k) {
+      if (!std::isfinite(fb.depth[k])) continue;
+      ++hits;
+      const glm::dvec3 p = rays[k].origin + fb.depth[k] * rays[k].direction;
+      const openvdb::Vec3d ijk = g->worldToIndex(openvdb::Vec3d(p.x, p.y, p.z));
+      // The interpolant is linear along each axis within a cell: its partial derivative is the
+      // difference between the cell's two faces through the point (exact, unlike small steps of
+      // float samples).
+      glm::dvec3 grad;
+      for (int i = 0; i < 3; ++i) {
+        openvdb::Vec3d a = ijk, b = ijk;
+        a[i] = std::floor(ijk[i]), b[i] = a[i] + 1;
+        grad[i] = phi(b) - phi(a);
+      }
+      // Outward: phi grows outwards, and the voxels are cubes, so index and world gradients align.
+      const glm::dvec3 expected = glm::normalize(grad), got(fb.nx[k], fb.ny[k], fb.nz[k]);
+      agree += glm::dot(expected, got) > 1 - 1e-6;
+    }
+    EXPECT_GT(hits, size_t(2000)) << perspective;
+    // A hit on a cell face may take either cell's gradient (the renderer's position and the ray's
+    // round differently): a few at most.
+    EXPECT_GE(agree, hits - hits / 100) << perspective << ": " << agree << " of " << hits;
+  }
 }
 
 TEST(GridRender, PlatonicSolidsAndAThinPlate) {
