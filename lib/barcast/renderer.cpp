@@ -688,26 +688,34 @@ class BarCaster {
   /// overlap), then each pixel in order: a hit (state 1) lit and written, an undecided one (state
   /// < 0) handed to `undecided(k)`, a certified miss (0) left empty. Pixel k of the batch is
   /// (i0 + k % w, j0 + k / w), its ray (x[k], y[k]); the tape is one leaf. N: the most pixels the
-  /// caller's batches hold (the arrays here are that size, so small batches zero small arrays).
+  /// caller's batches hold. Only the first `hits` entries of the arrays here are set or read, so
+  /// none is zeroed (zeroing them was 4% of the benchmark sphere's render).
   template <int N, class Undecided>
   void finish_batch(int i0, int j0, int w, int n, const double* x, const double* y, const double* root,
                     const int* state, const Tape& tape, Counters& c, ThreadScratch& s, Undecided undecided) {
     const Instr& leaf = tape.code[0];
     Surface sf[N];
     glm::dvec3 to_eye[N];
-    double hx[N] = {}, hy[N] = {}, hz[N] = {};  // (zeroed so the compiler sees them set)
+    double hx[N], hy[N], hz[N];
     int hits = 0;
     for (int k = 0; k < n; ++k)
       if (state[k] == 1) hx[hits] = x[k], hy[hits] = y[k], hz[hits] = root[k], ++hits;
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // (GCC cannot see that only [0, hits) is read)
     hit_geometries<N>(hx, hy, hz, hits, tape, leaf, sf, to_eye);
-    for (int k = 0, h = 0; k < n; ++k) {
+#pragma GCC diagnostic pop
+    // The pixel (i, j) of k counted along, not k % w and k / w: an integer division a pixel was a
+    // tenth of the benchmark sphere's render.
+    for (int k = 0, h = 0, i = i0, j = j0; k < n; ++k) {
+      const int pi = i, pj = j;
+      if (++i == i0 + w) i = i0, ++j;
       if (state[k] != 1) {
         if (state[k] < 0) undecided(k);
         continue;
       }
       ++c.hit_pixels;
       if (lit_) light_hit(x[k], y[k], to_eye[h], int(leaf.leaf), s, sf[h]);
-      write(i0 + k % w, j0 + k / w, sf[h], s);
+      write(pi, pj, sf[h], s);
       ++h;
     }
   }
@@ -1170,13 +1178,16 @@ class BarCaster {
       for (int k = 0; k < n; ++k) to_eye[k] = hit_geometry(x[k], y[k], z[k], tape, leaf, out[k]);
       return;
     }
-    glm::dvec3 position[N] = {}, gradient[N];  // (positions zeroed so the compiler sees them set)
+    glm::dvec3 position[N], gradient[N];  // (only the first n are set and read)
     for (int k = 0; k < n; ++k) {
       out[k].distance = view_.distance(x[k], y[k], z[k]);
       position[k] = out[k].position = view_.to_world(x[k], y[k], z[k]);
       to_eye[k] = eye_direction(position[k]);
     }
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // (GCC cannot see that only [0, n) is read)
     ws_.gradients_world(tape, leaf, position, gradient, n);
+#pragma GCC diagnostic pop
     for (int k = 0; k < n; ++k) out[k].normal = normal_of(gradient[k], to_eye[k]);
   }
 
