@@ -9,6 +9,8 @@
 #include <glm/mat4x4.hpp>
 #include <glm/vec3.hpp>
 
+#include "lanes2.h"
+
 namespace barcast {
 
 struct Camera {
@@ -71,6 +73,21 @@ class View {
   /// Length of the camera-space ray direction per unit of view depth (1 on the axis).
   double ray_length(double x, double y) const {
     return std::sqrt(1 + (x * tan_x_) * (x * tan_x_) + (y * tan_y_) * (y * tan_y_));
+  }
+  /// to_world() and distance() of two points at once, lane by lane the same operations (bit for
+  /// bit the same values): p[0..2] are the world coordinates.
+  void to_world2(Lanes2 x, Lanes2 y, Lanes2 z, Lanes2 p[3], Lanes2& distance) const {
+    // glm's matrix times vector: (m0 x + m1 y) + (m2 z + m3).
+    for (int a = 0; a < 3; ++a) p[a] = (h_[0][a] * x + h_[1][a] * y) + (h_[2][a] * z + h_[3][a]);
+    const double n = cam_.near, f = cam_.far;
+    if (!perspective()) {
+      distance = n + (z + 1.0) / 2.0 * (f - n);
+      return;
+    }
+    const Lanes2 w = (h_[0][3] * x + h_[1][3] * y) + (h_[2][3] * z + h_[3][3]);
+    for (int a = 0; a < 3; ++a) p[a] = p[a] / w;
+    const Lanes2 len = sqrt2(1.0 + (x * tan_x_) * (x * tan_x_) + (y * tan_y_) * (y * tan_y_));
+    distance = len * 2.0 * f * n / ((f + n) - z * (f - n));
   }
   /// Inverse of distance(): the M depth at which the pixel ray (x, y) is `dist` away.
   double z_at_distance(double x, double y, double dist) const {

@@ -6,6 +6,8 @@
 /// lanes gives bit for bit what the same code on doubles gives.
 #include <cstring>
 
+#include <emmintrin.h>
+
 namespace barcast {
 
 using Lanes2 = double __attribute__((vector_size(16)));
@@ -23,5 +25,7 @@ inline Lanes2 max2(Lanes2 a, Lanes2 b) { return a < b ? b : a; }
 /// std::min(a, b) in each lane: b where b < a, else a.
 inline Lanes2 min2(Lanes2 a, Lanes2 b) { return b < a ? b : a; }
 inline Lanes2 abs2(Lanes2 a) { return Lanes2(Mask2(a) & Mask2{0x7fffffffffffffffLL, 0x7fffffffffffffffLL}); }
+/// std::sqrt in each lane (sqrtpd: the correctly rounded root, as sqrtsd).
+inline Lanes2 sqrt2(Lanes2 a) { return Lanes2(_mm_sqrt_pd(__m128d(a))); }
 
 }  // namespace barcast

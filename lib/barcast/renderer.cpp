@@ -1179,16 +1179,44 @@ class BarCaster {
       return;
     }
     glm::dvec3 position[N], gradient[N];  // (only the first n are set and read)
-    for (int k = 0; k < n; ++k) {
-      out[k].distance = view_.distance(x[k], y[k], z[k]);
-      position[k] = out[k].position = view_.to_world(x[k], y[k], z[k]);
-      to_eye[k] = eye_direction(position[k]);
+    // Two hits at a time (an odd last one twice), so that their square roots and divisions go in
+    // pairs: sqrtpd and divpd cost what one sqrtsd or divsd does. Lane by lane the same operations as
+    // hit_geometry()'s, bit for bit.
+    const bool persp = view_.perspective();
+    const glm::dvec3 eye = view_.camera().position;
+    for (int k = 0; k < n; k += 2) {
+      const int k1 = std::min(k + 1, n - 1);
+      Lanes2 p[3], distance;
+      view_.to_world2(Lanes2{x[k], x[k1]}, Lanes2{y[k], y[k1]}, Lanes2{z[k], z[k1]}, p, distance);
+      Lanes2 e[3];
+      if (persp) {  // glm::normalize(eye - p): (eye - p) * (1 / sqrt(dot))
+        for (int a = 0; a < 3; ++a) e[a] = eye[a] - p[a];
+        const Lanes2 inv = 1.0 / sqrt2(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+        for (int a = 0; a < 3; ++a) e[a] *= inv;
+      } else {
+        for (int a = 0; a < 3; ++a) e[a] = splat2(ortho_to_eye_[a]);
+      }
+      for (int l = 0; l < 2 && k + l < n; ++l) {
+        out[k + l].distance = distance[l];
+        position[k + l] = out[k + l].position = glm::dvec3(p[0][l], p[1][l], p[2][l]);
+        to_eye[k + l] = glm::dvec3(e[0][l], e[1][l], e[2][l]);
+      }
     }
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // (GCC cannot see that only [0, n) is read)
     ws_.gradients_world(tape, leaf, position, gradient, n);
 #pragma GCC diagnostic pop
-    for (int k = 0; k < n; ++k) out[k].normal = normal_of(gradient[k], to_eye[k]);
+    // normal_of() two at a time.
+    for (int k = 0; k < n; k += 2) {
+      const int k1 = std::min(k + 1, n - 1);
+      Lanes2 g[3];
+      for (int a = 0; a < 3; ++a) g[a] = Lanes2{gradient[k][a], gradient[k1][a]};
+      const Lanes2 length = sqrt2(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]), scale = -1.0 / length;
+      const Mask2 nonzero = length > 0.0;
+      for (int l = 0; l < 2 && k + l < n; ++l)
+        out[k + l].normal = nonzero[l] ? glm::dvec3(g[0][l] * scale[l], g[1][l] * scale[l], g[2][l] * scale[l])
+                                       : to_eye[k + l];
+    }
   }
 
   glm::dvec3 eye_direction(const glm::dvec3& p) const {
