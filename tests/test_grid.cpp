@@ -128,6 +128,30 @@ TEST(GridBounds, RangesContainEveryVoxelOfRandomBoxes) {
   EXPECT_GT(straddling, 300);  // the boxes do test the surface
 }
 
+// The sign-only queries trust F's computed sign, which holds only when F = +-value + offset is one
+// rounding: any other scale is refused, and +1 and -1 give mirrored ranges of the same voxels.
+TEST(GridBounds, AcceptsOnlyScalesOfPlusOrMinusOne) {
+  auto grid = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0), 0.1f);
+  for (double scale : {2.0, 0.5, -0.999, 0.0, double(NAN), double(INFINITY)})
+    EXPECT_THROW(GridBounds(*grid, scale, 0.0), std::invalid_argument) << scale;
+  const GridBounds plus(*grid, 1.0, 0.0), minus(*grid, -1.0, 0.0);
+  std::mt19937 rng(3);
+  const openvdb::CoordBBox all = grid->evalActiveVoxelBoundingBox().expandBy(4);
+  int straddling = 0;
+  for (int trial = 0; trial < 500; ++trial) {
+    openvdb::Coord lo, hi;
+    for (int i = 0; i < 3; ++i) {
+      lo[i] = std::uniform_int_distribution<int>(all.min()[i], all.max()[i])(rng);
+      hi[i] = lo[i] + std::uniform_int_distribution<int>(0, 6)(rng);
+    }
+    const Interval p = plus.range(openvdb::CoordBBox(lo, hi), false), m = minus.range(openvdb::CoordBBox(lo, hi), false);
+    ASSERT_EQ(p.lo, -m.hi) << trial;
+    ASSERT_EQ(p.hi, -m.lo) << trial;
+    straddling += p.lo < 0 && p.hi >= 0;
+  }
+  EXPECT_GT(straddling, 20);
+}
+
 TEST(GridBounds, BarBoundsContainTheInterpolantInsideFrustumPieces) {
   Scene s = scene_of(level_set(sphere_grid()), true);
   View view(s.camera, s.width, s.height);
