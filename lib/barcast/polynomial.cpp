@@ -130,6 +130,22 @@ glm::dvec3 Polynomial::gradient(const glm::dvec3& x) const {
   return g;
 }
 
+void Polynomial::gradient2(const Lanes2 x[3], Lanes2 g[3]) const {
+  if (!separable_) {
+    for (int l = 0; l < 2; ++l) {
+      const glm::dvec3 d = gradient({x[0][l], x[1][l], x[2][l]});
+      for (int a = 0; a < 3; ++a) g[a][l] = d[a];
+    }
+    return;
+  }
+  for (int a = 0; a < 3; ++a) {  // Poly1::eval's Horner chain, in each lane
+    const Poly1& p = axis_slope_[a];
+    Lanes2 v = splat2(p.c[p.degree]);
+    for (int i = p.degree - 1; i >= 0; --i) v = v * x[a] + p.c[i];
+    g[a] = v;
+  }
+}
+
 Polynomial Polynomial::product(const Polynomial& a, const Polynomial& b) {
   Polynomial r(a.degree_ + b.degree_);
   for (const auto& s : a.nonzero_)

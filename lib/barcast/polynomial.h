@@ -13,6 +13,7 @@
 
 #include "box.h"
 #include "interval.h"
+#include "lanes2.h"
 #include "poly1.h"
 
 namespace barcast {
@@ -41,6 +42,9 @@ class Polynomial {
 
   double eval(const glm::dvec3& x) const;
   glm::dvec3 gradient(const glm::dvec3& x) const;
+  /// gradient() at two points at once (lane l of x[0..2] is a point, of g[0..2] its gradient), lane
+  /// by lane the same values: a separable polynomial's axis derivatives in pairs.
+  void gradient2(const Lanes2 x[3], Lanes2 g[3]) const;
 
   /// The same zero set seen through the homogeneous map m -> G m: W(m)^d p(N(m)/W(m)), where
   /// N is the first three rows of G and W the last. Sign is kept where W > 0.
