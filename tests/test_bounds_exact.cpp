@@ -277,6 +277,31 @@ TEST(BarTestExact, SeparableRestrictionsAlongZHaveTheExactCoefficientsWithinThei
   EXPECT_EQ(checked, 2000 * 12);
 }
 
+TEST(BarTestExact, GradientsInPairsAreTheGradientsBitForBit) {
+  // Polynomial::gradient2 (the hits' normals, two at a time) must give each lane what gradient()
+  // gives its point: separable polynomials by their own path, others through gradient().
+  Generator g;
+  int separable = 0;
+  for (int n = 0; n < 400; ++n) {
+    std::vector<barcast::Monomial> terms = random_separable_terms(g, 1 + n % 6);
+    if (n % 3 == 0) terms.push_back({g.uniform(-1, 1), 1, 1, n % 2});  // a mixed term
+    const barcast::Polynomial p = barcast::Polynomial::from_terms(terms);
+    separable += p.separable();
+    const glm::dvec3 a(g.uniform(-2, 2), g.uniform(-2, 2), g.uniform(-2, 2));
+    const glm::dvec3 b(g.uniform(-2, 2), g.uniform(-2, 2), g.uniform(-2, 2));
+    const barcast::Lanes2 x[3] = {{a.x, b.x}, {a.y, b.y}, {a.z, b.z}};
+    barcast::Lanes2 d[3];
+    p.gradient2(x, d);
+    const glm::dvec3 ga = p.gradient(a), gb = p.gradient(b);
+    for (int v = 0; v < 3; ++v) {
+      ASSERT_EQ(d[v][0], ga[v]) << n << " axis " << v;
+      ASSERT_EQ(d[v][1], gb[v]) << n << " axis " << v;
+    }
+  }
+  EXPECT_GT(separable, 200);
+  EXPECT_LT(separable, 400);
+}
+
 TEST(BarTestExact, PolynomialRaysFromAnEyeHaveTheExactRestrictionWithinTheirError) {
   // The perspective polynomial blocks' restriction t -> p(e + t D): every coefficient, composed in
   // exact rationals from the same doubles, within the error the restriction reports, and the bound

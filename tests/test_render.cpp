@@ -177,6 +177,34 @@ TEST(Render, ThinPolynomialLayerBeforeASlabIsNotSteppedOverInPerspective) {
   EXPECT_EQ(wrong, 0);
 }
 
+// View::to_world2 (the hits' geometry, two at a time) must give each lane what to_world() and
+// distance() give its point, bit for bit, in both kinds of view and off the axis.
+TEST(Render, PairedHitGeometryIsThePointwiseOneBitForBit) {
+  for (const char* type : {"perspective", "orthographic"}) {
+    barcast::Camera cam;
+    cam.type = std::string(type) == "perspective" ? barcast::Camera::Type::Perspective : barcast::Camera::Type::Orthographic;
+    cam.position = {3.1, -2.2, 7.3}, cam.look_at = {0.2, 0.4, -0.3}, cam.up = {0.1, 1, 0.2};
+    cam.near = 0.7, cam.far = 23;
+    const barcast::View view(cam, 97, 61);
+    int checked = 0;
+    for (int k = 0; k < 500; ++k) {
+      const double x[2] = {std::sin(0.37 * k), std::cos(0.91 * k)}, y[2] = {std::cos(1.3 * k), std::sin(0.11 * k)},
+                   z[2] = {std::sin(2.9 * k), std::cos(0.23 * k)};
+      barcast::Lanes2 p[3], distance;
+      view.to_world2(barcast::Lanes2{x[0], x[1]}, barcast::Lanes2{y[0], y[1]}, barcast::Lanes2{z[0], z[1]}, p, distance);
+      for (int l = 0; l < 2; ++l) {
+        const glm::dvec3 w = view.to_world(x[l], y[l], z[l]);
+        ASSERT_EQ(p[0][l], w.x) << type << " " << k;
+        ASSERT_EQ(p[1][l], w.y) << type << " " << k;
+        ASSERT_EQ(p[2][l], w.z) << type << " " << k;
+        ASSERT_EQ(distance[l], view.distance(x[l], y[l], z[l])) << type << " " << k;
+        ++checked;
+      }
+    }
+    EXPECT_EQ(checked, 1000);
+  }
+}
+
 TEST(Render, CullingSkipsEmptySpace) {
   // One small sphere in a big frame: nearly every bar is culled high in the tree, so the bar tests
   // per pixel are far below one.
