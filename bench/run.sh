@@ -30,6 +30,12 @@ if [ ! -f "$build/build.ninja" ] || ! grep -q '^BARCAST_BUILD_BENCH:BOOL=ON' "$b
 fi
 ninja -C "$build" bench_render bench_bounds bench_levelset bench_fog bench_convert bench_expr bench_texture barcast_cli
 
+# The code measured: HEAD, and whether the tree differs from it, decided before the runs below
+# rewrite the tracked files in bench/results/ (which are not the code).
+commit=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
+dirty=false
+[ -n "$(git status --porcelain -- . ':(exclude)bench/results' 2>/dev/null)" ] && dirty=true
+
 uptime_before=$(uptime)
 echo "load before: $uptime_before"
 
@@ -92,9 +98,6 @@ fi
 uptime_after=$(uptime)
 echo "load after: $uptime_after"
 
-commit=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
-dirty=false
-[ -n "$(git status --porcelain 2>/dev/null)" ] && dirty=true
 cat > "$results/run_info.json" <<JSON
 {"date": "$(date -u +%Y-%m-%dT%H:%M:%SZ)", "commit": "$commit", "dirty": $dirty,
  "uptime_before": "$(echo $uptime_before)", "uptime_after": "$(echo $uptime_after)"}
