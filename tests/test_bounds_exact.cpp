@@ -322,6 +322,20 @@ TEST(BarTestExact, PolynomialRaysFromAnEyeHaveTheExactRestrictionWithinTheirErro
     barcast::Poly1 r;
     rays.along(dir, r);
     ASSERT_EQ(r.degree, degree);
+    {  // along2 (the blocks' rays two at a time) gives each ray along()'s restriction bit for bit
+      const glm::dvec3 other(dir.y, -dir.z, 0.5 * dir.x);
+      barcast::Poly1 r0, r1, r_other;
+      rays.along2(dir, other, r0, r1);
+      rays.along(other, r_other);
+      ASSERT_EQ(r0.degree, degree);
+      ASSERT_EQ(r1.degree, degree);
+      for (int m = 0; m <= degree; ++m) {
+        ASSERT_EQ(r0.c[size_t(m)], r.c[size_t(m)]) << n;
+        ASSERT_EQ(r1.c[size_t(m)], r_other.c[size_t(m)]) << n;
+      }
+      ASSERT_EQ(r0.coefficient_error, r.coefficient_error) << n;
+      ASSERT_EQ(r1.coefficient_error, r_other.coefficient_error) << n;
+    }
     // Exact: sum over terms of coef (e_v + t D_v)^e, expanded by the binomial theorem.
     std::vector<Gmpq> exact(size_t(degree) + 1, Gmpq(0));
     for (const auto& t : terms) {

@@ -49,7 +49,37 @@ void along_fixed(const double (*q)[Poly1::kMaxDegree + 1], const double (*g)[Pol
   out.coefficient_error = err * (1 + 0x1p-40);
 }
 
+/// along_fixed() of two rays, each lane one of them.
+template <int D>
+void along_fixed2(const double (*q)[Poly1::kMaxDegree + 1], const double (*g)[Poly1::kMaxDegree + 1], int n,
+                  const glm::dvec3& dir0, const glm::dvec3& dir1, Poly1& out0, Poly1& out1) {
+  Lanes2 c[D + 1] = {}, err = {};
+  for (int v = 0; v < 3; ++v) {
+    const Lanes2 dv = {dir0[v], dir1[v]}, adv = abs2(dv);
+    Lanes2 pw = splat2(1.0);
+    for (int e = 0; e <= D; ++e) c[e] += q[v][e] * pw, pw *= dv;
+    Lanes2 r = splat2(g[v][D]);
+    for (int e = D - 1; e >= 0; --e) r = r * adv + g[v][e];
+    err += r;
+  }
+  out0.degree = out1.degree = n;
+  for (int e = 0; e <= n; ++e) out0.c[e] = c[e][0], out1.c[e] = c[e][1];
+  const Lanes2 bound = err * (1 + 0x1p-40);
+  out0.coefficient_error = bound[0], out1.coefficient_error = bound[1];
+}
+
 }  // namespace
+
+void PolynomialRays::along2(const glm::dvec3& D0, const glm::dvec3& D1, Poly1& out0, Poly1& out1) const {
+  switch (degree_) {
+    case 2: return along_fixed2<2>(q_, g_, degree_, D0, D1, out0, out1);
+    case 3: return along_fixed2<3>(q_, g_, degree_, D0, D1, out0, out1);
+    case 4: return along_fixed2<4>(q_, g_, degree_, D0, D1, out0, out1);
+    case 5: return along_fixed2<5>(q_, g_, degree_, D0, D1, out0, out1);
+    case 6: return along_fixed2<6>(q_, g_, degree_, D0, D1, out0, out1);
+    default: return along_fixed2<Poly1::kMaxDegree>(q_, g_, degree_, D0, D1, out0, out1);
+  }
+}
 
 void PolynomialRays::along(const glm::dvec3& D, Poly1& out) const {
   switch (degree_) {

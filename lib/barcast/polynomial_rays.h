@@ -22,6 +22,8 @@ class PolynomialRays {
   /// The restriction t -> p(eye + t D), with a coefficient_error that bounds the rounding of its
   /// coefficients (the shifts' and this ray's) for |t| <= 1.
   void along(const glm::dvec3& D, Poly1& out) const;
+  /// along() of two rays at once, lane by lane the same operations: the same restrictions bit for bit.
+  void along2(const glm::dvec3& D0, const glm::dvec3& D1, Poly1& out0, Poly1& out1) const;
 
  private:
   int degree_ = 0;

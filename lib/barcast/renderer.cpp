@@ -874,7 +874,10 @@ class BarCaster {
     double X[kN], Y[kN], along[kN], T[kN][kEyeProbes + 1], F[kN][kEyeProbes + 1];  // along: distance per unit of t
     block_pixel_centres(x0, w, y0, y1 - y0, X, Y);
     for (int k = 0; k < n; ++k) along[k] = view_.ray_length(X[k], Y[k]) * fr;
-    for (int k = 0; k < n; ++k) rays.along(ws_.polynomial_ray_direction(leaf, X[k], Y[k]), P[k]);
+    for (int k = 0; k + 1 < n; k += 2)
+      rays.along2(ws_.polynomial_ray_direction(leaf, X[k], Y[k]), ws_.polynomial_ray_direction(leaf, X[k + 1], Y[k + 1]),
+                  P[k], P[k + 1]);
+    if (n % 2) rays.along(ws_.polynomial_ray_direction(leaf, X[n - 1], Y[n - 1]), P[n - 1]);
     // The probes, spaced as in probe_entry() (two even steps, then doubling) from one tolerance step.
     for (int k = 0; k < n; ++k) {
       double step = tol_ / along[k];
