@@ -638,14 +638,13 @@ void WorkScene::gradients_world(const Tape& t, const Instr& leaf, const glm::dve
     return;
   }
   if (leaf.op == Op::Polynomial) {
-    // The polynomial blocks' hits: the leaf's frames and polynomial looked up once, and the points
-    // moved into its frame before any gradient is taken (independent work side by side).
-    // Two points at a time, lane by lane glm's operations in glm's order (bit for bit its values):
-    // the matrices' products are most of a hit's normal.
+    // The polynomial blocks' hits: the leaf's frames and polynomial looked up once, and two points
+    // at a time through them, lane by lane glm's operations in glm's order (bit for bit its
+    // values): the frames' products are most of a hit's normal.
     const Leaf& l = leaves_[leaf.leaf];
     const Polynomial& poly = poly_local_[size_t(l.index)];
     const glm::dmat4& w = l.world_to_local;
-    const glm::dmat3& t = l.gradient_to_world;
+    const glm::dmat3& to_world = l.gradient_to_world;
     for (int k = 0; k < n; k += 2) {
       const int k1 = std::min(k + 1, n - 1);
       const Lanes2 pw[3] = {{p[k].x, p[k1].x}, {p[k].y, p[k1].y}, {p[k].z, p[k1].z}};
@@ -653,7 +652,7 @@ void WorkScene::gradients_world(const Tape& t, const Instr& leaf, const glm::dve
       for (int a = 0; a < 3; ++a) x[a] = (w[0][a] * pw[0] + w[1][a] * pw[1]) + (w[2][a] * pw[2] + w[3][a]);
       poly.gradient2(x, d);
       for (int a = 0; a < 3; ++a) {
-        const Lanes2 ga = (t[0][a] * d[0] + t[1][a] * d[1]) + t[2][a] * d[2];
+        const Lanes2 ga = (to_world[0][a] * d[0] + to_world[1][a] * d[1]) + to_world[2][a] * d[2];
         g[k][a] = ga[0];
         if (k + 1 < n) g[k + 1][a] = ga[1];
       }
