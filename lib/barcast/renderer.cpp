@@ -657,7 +657,7 @@ class BarCaster {
     c.point_evals += 4 * uint64_t(n), c.depth_steps += 2 * uint64_t(n);
     // A hit here is certified within the tolerance d: its root plus d is inside, and everything from
     // z0 to the root minus d outside, both by more than the rounding allowance err.
-    finish_batch<kN>(x0, j, n, n, xs, ys, root, state, tape, c, s, [&](int k) { pixel(x0 + k, j, z0, tape, c, s); });
+    finish_batch<kN>(x0, j, n, n, xs, ys, root, state, tape, c, s, [&](int, int i, int row) { pixel(i, row, z0, tape, c, s); });
     return true;
   }
 
@@ -686,8 +686,8 @@ class BarCaster {
   /// The end of a batch of pixels solved together (a quadric row, a polynomial block): the hits'
   /// geometry stage by stage over the batch's hits (so that their square roots and divisions
   /// overlap), then each pixel in order: a hit (state 1) lit and written, an undecided one (state
-  /// < 0) handed to `undecided(k)`, a certified miss (0) left empty. Pixel k of the batch is
-  /// (i0 + k % w, j0 + k / w), its ray (x[k], y[k]); the tape is one leaf. N: the most pixels the
+  /// < 0) handed to `undecided(k, i, j)`, a certified miss (0) left empty. Pixel k of the batch is
+  /// (i, j) = (i0 + k % w, j0 + k / w), its ray (x[k], y[k]); the tape is one leaf. N: the most pixels the
   /// caller's batches hold. Only the first `hits` entries of the arrays here are set or read, so
   /// none is zeroed (zeroing them was 4% of the benchmark sphere's render).
   template <int N, class Undecided>
@@ -710,7 +710,7 @@ class BarCaster {
       const int pi = i, pj = j;
       if (++i == i0 + w) i = i0, ++j;
       if (state[k] != 1) {
-        if (state[k] < 0) undecided(k);
+        if (state[k] < 0) undecided(k, pi, pj);
         continue;
       }
       ++c.hit_pixels;
@@ -845,12 +845,12 @@ class BarCaster {
     const bool cells = shared && depth_cells_leaf_ == int(leaf.leaf);
     if (certify_) [[unlikely]]
       c.unreachable += uncertified(X, Y, root, state, n, tape, s);
-    finish_batch<kN>(x0, y0, w, n, X, Y, root, state, tape, c, s, [&](int k) {
+    finish_batch<kN>(x0, y0, w, n, X, Y, root, state, tape, c, s, [&](int k, int i, int j) {
       // Undecided: its search from z0 would repeat the probes, which failed. With g's depth cells
       // it starts at the first cell after z0 that may hold the surface (probing afresh from there),
       // or is a certified miss when none may.
       const double start = cells && F[k][0] < 0 ? depth_cells_.first_maybe(z0, C0[k], E[k]) : z0;
-      if (start < 1) pixel(x0 + k % w, y0 + k / w, start, tape, c, s, /*probe=*/start > z0);
+      if (start < 1) pixel(i, j, start, tape, c, s, /*probe=*/start > z0);
     });
     return true;
   }
@@ -914,7 +914,7 @@ class BarCaster {
     if (certify_) [[unlikely]]
       c.unreachable += uncertified(X, Y, root, state, n, tape, s);
     finish_batch<kN>(x0, y0, w, n, X, Y, root, state, tape, c, s,
-                     [&](int k) { pixel(x0 + k % w, y0 + k / w, z0, tape, c, s, /*probe=*/false); });
+                     [&](int, int i, int j) { pixel(i, j, z0, tape, c, s, /*probe=*/false); });
     return true;
   }
 
