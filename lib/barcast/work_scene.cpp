@@ -445,8 +445,7 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
       const glm::dvec4 m0(x, y, 0, 1);
       out.grid_[s].reset(*g.object, g.m_to_index * m0, g.m_to_index[2], m_to_world_ * m0, m_to_world_[2]);
       out.grid_index_[s] = gi;
-      if (!out.accessors_[size_t(gi)] || &out.accessors_[size_t(gi)]->tree() != &g.object->grid().tree())
-        out.accessors_[size_t(gi)] = std::make_unique<GridAccessor>(g.object->accessor());
+      if (!out.grid_accessor(gi, *g.object)) out.accessors_[size_t(gi)] = std::make_unique<GridAccessor>(g.object->accessor());
       if (!out.blocks_[size_t(gi)] || &out.blocks_[size_t(gi)]->bounds() != &g.object->bounds())
         out.blocks_[size_t(gi)] = std::make_unique<BlockCache>(g.object->bounds());
     } else if (ins.op == Op::Height) {
@@ -594,9 +593,9 @@ WorkScene::PointSample WorkScene::sample_leaf(const Tape& t, const Instr& ins, c
     // The hit's own cell has the corners the ray just read. Elsewhere a fresh accessor descends from
     // the root for the first corner; the pixel's own, kept across pixels, usually holds the node.
     if (!program || !program->cached_corners(t, ins, cell, v)) {
-      GridAccessor* kept = program ? program->grid_accessor(l.index) : nullptr;
+      GridAccessor* kept = program ? program->grid_accessor(l.index, *gl.object) : nullptr;
       std::optional<GridAccessor> fresh;
-      GridAccessor& a = kept && &kept->tree() == &gl.object->grid().tree() ? *kept : fresh.emplace(gl.object->accessor());
+      GridAccessor& a = kept ? *kept : fresh.emplace(gl.object->accessor());
       gl.object->corners(a, cell, v);
     }
     r.value = GridObject::interpolate(v, ijk - fl, &g);

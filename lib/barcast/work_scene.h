@@ -49,9 +49,13 @@ class PixelProgram {
   void set_negated(bool n) { negated_ = n; }
   /// For a tape that is one grid leaf: its first entry in [z0, z1] (see GridRay::first_entry).
   bool lone_grid_entry(double z0, double z1, double tolerance, double& z) const;
-  /// This thread's accessor of a WorkScene grid, kept across pixels (null before the first ray
-  /// that reads the grid): points near the last rays' cells find their nodes in its cache.
-  GridAccessor* grid_accessor(int grid) const { return size_t(grid) < accessors_.size() ? accessors_[size_t(grid)].get() : nullptr; }
+  /// This thread's accessor of WorkScene grid `grid` (whose object is `g`), kept across pixels; null
+  /// before the first ray that reads the grid, or when the accessor kept is another tree's (a
+  /// program reused for another scene): points near the last rays' cells find their nodes in its cache.
+  GridAccessor* grid_accessor(int grid, const GridObject& g) const {
+    GridAccessor* a = size_t(grid) < accessors_.size() ? accessors_[size_t(grid)].get() : nullptr;
+    return a && &a->tree() == &g.grid().tree() ? a : nullptr;
+  }
   /// The corners of cell c of grid leaf `leaf` of tape t when this program's ray of that leaf formed
   /// the cell's cubic last (a hit's cell, so its normal reads no voxel again).
   bool cached_corners(const Tape& t, const Instr& leaf, const openvdb::Coord& c, double v[8]) const {
