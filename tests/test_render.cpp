@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <functional>
 
 #include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
@@ -13,6 +14,7 @@
 #include "barcast/camera.h"
 #include "barcast/renderer.h"
 #include "barcast/scene_json.h"
+#include "barcast/shading.h"
 
 using nlohmann::json;
 
@@ -202,6 +204,73 @@ TEST(Render, PairedHitGeometryIsThePointwiseOneBitForBit) {
       }
     }
     EXPECT_EQ(checked, 1000);
+  }
+}
+
+// The hits' geometry is made two hits at a time (hit_geometries: positions, gradients, normals and
+// eye directions in SSE2 lanes), in the quadric rows, the orthographic polynomial blocks and the
+// perspective eye blocks. Every hit pixel of each, both lanes and the odd hit of a batch, must carry
+// its own geometry: the normal of the analytic gradient at its own point, and a specular highlight
+// that only its own direction to the eye gives. (Giving one lane the other's gradient length, or
+// its direction to the eye in perspective, fails every case by 1e-2 or more. The tolerance is one
+// the blocks certify at: far finer, the blocks' probes find no hit and the pixels search one by one,
+// through hit_geometry.)
+TEST(Render, EveryHitShadesWithItsOwnNormalAndEyeDirection) {
+  const json ortho_camera = {{"type", "orthographic"}, {"position", {0, 0, 1}}, {"look_at", {0, 0, 0}},
+                             {"up", {0, 1, 0}}, {"height", 2}, {"near", 0}, {"far", 2}};
+  const json eye_camera = {{"position", {0.4, -0.3, 4}}, {"look_at", {0, 0, 0}}, {"up", {0, 1, 0}},
+                           {"fov", 30}, {"near", 2}, {"far", 6}};
+  json tanglecube = {{"type", "polynomial"}, {"inside", "negative"}, {"material", "shiny"},
+                     {"terms", {{1, 4, 0, 0}, {-5, 2, 0, 0}, {1, 0, 4, 0}, {-5, 0, 2, 0}, {1, 0, 0, 4}, {-5, 0, 0, 2}, {10, 0, 0, 0}}},
+                     {"transform", {{"scale", 1 / 4.5}}}};
+  // An ellipsoid rather than a sphere: its gradients differ in length from hit to hit.
+  const glm::dvec3 radii(0.8, 0.5, 0.65);
+  json ellipsoid = {{"type", "ellipsoid"}, {"radii", {radii.x, radii.y, radii.z}}, {"material", "shiny"}};
+  // The outward unit normal at world point p.
+  auto tanglecube_normal = [](const glm::dvec3& p) {
+    const glm::dvec3 q = 4.5 * p;
+    return glm::normalize(glm::dvec3(4 * q.x * q.x * q.x - 10 * q.x, 4 * q.y * q.y * q.y - 10 * q.y, 4 * q.z * q.z * q.z - 10 * q.z));
+  };
+  auto ellipsoid_normal = [radii](const glm::dvec3& p) { return glm::normalize(p / (radii * radii)); };
+  struct Case {
+    const char* name;
+    json camera, object;
+    std::function<glm::dvec3(const glm::dvec3&)> normal;
+  };
+  const Case cases[] = {{"tanglecube, orthographic", ortho_camera, tanglecube, tanglecube_normal},
+                        {"tanglecube, perspective", eye_camera, tanglecube, tanglecube_normal},
+                        {"ellipsoid, orthographic", ortho_camera, ellipsoid, ellipsoid_normal},
+                        {"ellipsoid, perspective", eye_camera, ellipsoid, ellipsoid_normal}};
+  for (const Case& c : cases) {
+    // Specular only, so a pixel's colour depends on its direction to the eye as much as its normal.
+    const json doc = {{"image", {{"width", 97}, {"height", 83}}}, {"tolerance", 1e-3}, {"camera", c.camera},
+                      {"materials", {{"shiny", {{"color", {1, 1, 1}}, {"ambient", 0}, {"diffuse", 0}, {"specular", 1}, {"shininess", 3}}}}},
+                      {"lights", json::array({{{"type", "directional"}, {"direction", {-1, -1, -2}}}})},
+                      {"objects", json::array({c.object})}};
+    const barcast::Scene scene = barcast::parse_scene(doc, "test");
+    barcast::RenderOptions o;
+    o.double_depth = true;
+    const barcast::FrameBuffer fb = barcast::render(scene, o);
+    const barcast::View view(scene.camera, scene.width, scene.height);
+    const barcast::PhongShader shader(scene);
+    const bool persp = scene.camera.type == barcast::Camera::Type::Perspective;
+    int hits = 0, lit = 0;
+    for (int j = 0; j < scene.height; ++j)
+      for (int i = 0; i < scene.width; ++i) {
+        const size_t k = fb.index(i, j);
+        if (!std::isfinite(fb.depth[k])) continue;
+        glm::dvec3 origin, dir;
+        view.pixel_ray(i, j, origin, dir);
+        const glm::dvec3 p = origin + fb.depth[k] * dir, n(fb.nx[k], fb.ny[k], fb.nz[k]);
+        ASSERT_NEAR(glm::length(n - c.normal(p)), 0, 1e-5) << c.name << ", pixel " << i << "," << j;
+        const glm::dvec3 to_eye = persp ? glm::normalize(scene.camera.position - p) : -dir;
+        const glm::dvec3 expect = shader.shade(scene.materials[1], p, n, to_eye);
+        ASSERT_NEAR(fb.r[k], expect.r, 1e-5) << c.name << ", pixel " << i << "," << j;
+        ++hits, lit += expect.r > 0.05;
+      }
+    std::printf("%s: %d hits, %d with a highlight\n", c.name, hits, lit);
+    EXPECT_GT(hits, 1000) << c.name;
+    EXPECT_GT(lit, 300) << c.name;
   }
 }
 
