@@ -210,7 +210,12 @@ TEST(Textures, ChainsAndObjectTextures) {
       {"half", {{"type", "expression"}, {"formula", "0.5"}, {"ramp", {{0, {0, 0, 0}}, {1, {1, 1, 1}}}}}},
       {"spot", {{"type", "object"}, {"object", {{"type", "sphere"}, {"center", {0.5, 0.5, 0}}, {"radius", 0.2}}},
                 {"inside", "img"}, {"outside", {0, 0, 1}}}}};
-  barcast::FrameBuffer fb = render(plane_scene(1, 32, textures, {{"color", "spot"}}, 0.5, 0.5));
+  barcast::RenderStats st;
+  barcast::FrameBuffer fb = render(plane_scene(1, 32, textures, {{"color", "spot"}}, 0.5, 0.5), 2, &st);
+  // Only the side that shows is looked up: the image inside the spot (an eighth of the frame, with
+  // its edge pixels), not under every pixel.
+  EXPECT_GT(st.textures.lookups, 1024u / 16);
+  EXPECT_LT(st.textures.lookups, 1024u / 5);
   const size_t centre = fb.index(16, 16), corner = fb.index(1, 1);
   EXPECT_NEAR(fb.r[centre], 0.4, 1e-4);
   EXPECT_NEAR(fb.g[centre], 0.3, 1e-4);

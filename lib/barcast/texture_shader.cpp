@@ -244,6 +244,14 @@ glm::dvec3 TextureShader::input(const ColorInput& c, const ObjectPoint& op, Thre
   return c.texture >= 0 ? sample(c.texture, op, t).color : c.value;
 }
 
+glm::dvec3 TextureShader::between(const Texture& tex, double a, const ObjectPoint& op, Thread& t) const {
+  // Only the side that shows is evaluated (an inside or outside that is itself a texture costs a
+  // lookup): glm::mix at 0 or 1 is that side bit for bit.
+  if (a <= 0) return input(tex.outside, op, t);
+  if (a >= 1) return input(tex.inside, op, t);
+  return glm::mix(input(tex.outside, op, t), input(tex.inside, op, t), a);
+}
+
 TextureSample TextureShader::sample(int index, const ObjectPoint& op, Thread& t) const {
   const Texture& tex = scene_.textures[size_t(index)];
   std::array<MappedFootprint, 3> fp;
@@ -267,7 +275,7 @@ TextureSample TextureShader::sample(int index, const ObjectPoint& op, Thread& t)
       const double ex = value(f.uvw + f.duvw_dx) - v, ey = value(f.uvw + f.duvw_dy) - v;
       const double width = std::sqrt(ex * ex + ey * ey);
       const double a = std::isfinite(width) ? smoothstep(-width / 2, width / 2, v) : (v >= 0 ? 1.0 : 0.0);
-      s.color = glm::mix(input(tex.outside, op, t), input(tex.inside, op, t), a);
+      s.color = between(tex, a, op, t);
     };
     switch (tex.kind) {
       case Texture::Kind::Image:
@@ -292,7 +300,7 @@ TextureSample TextureShader::sample(int index, const ObjectPoint& op, Thread& t)
           }
           const double a = contour_alpha(r[0], r[1], width);
           s.scalar = a;
-          s.color = glm::mix(input(tex.outside, op, t), input(tex.inside, op, t), a);
+          s.color = between(tex, a, op, t);
           break;
         }
         impl_->ts->texture(im.handle, t.oiio, opt, s0, t0, dsdx, dtdx, dsdy, dtdy, nc, r);

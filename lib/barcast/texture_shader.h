@@ -65,6 +65,8 @@ class TextureShader {
   /// Texture `index` at a point of the object frame.
   TextureSample sample(int index, const ObjectPoint& op, Thread& t) const;
   glm::dvec3 input(const ColorInput& c, const ObjectPoint& op, Thread& t) const;
+  /// The colour of a two-colour texture at alpha a in [0, 1]: its outside mixed with its inside.
+  glm::dvec3 between(const Texture& tex, double a, const ObjectPoint& op, Thread& t) const;
 
   const Scene& scene_;
   struct Impl;
