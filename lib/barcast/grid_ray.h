@@ -172,14 +172,21 @@ void GridRay::walk(double z0, double z1, Visit&& visit, BlockCache* shared) cons
         // Across block faces: the corners past a face share its neighbour, so each block the eight
         // fall in (two or four, usually) is looked up once. (A neighbour lies across an 8-voxel
         // boundary, in another slot of the cache than the block's own: the lookups keep it.)
+        // A corner k falls in the block of the axes (k & cross) it steps across; the blocks are met
+        // in increasing k, each first at k == (k & cross). A leaf's corner reads its buffer at the
+        // corner's offset in it, a tile's is its value.
         const Coord top = blk.origin.offsetBy(blk.dim - 1);
         const int cross = (cell.x() >= top.x()) << 2 | (cell.y() >= top.y()) << 1 | int(cell.z() >= top.z());
-        const GridBounds::Block* in[8] = {&blk};
+        const float* data[8];
+        double tile[8];
         for (int k = 0; k < 8; ++k) {
-          const Coord q = cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1);
-          const GridBounds::Block*& n = in[k & cross];
-          if (!n) n = &blocks.at(q);
-          v[k] = blocks.value(*n, q);
+          const int in = k & cross;
+          if (in == k) {
+            const GridBounds::Block& n = k == 0 ? blk : blocks.at(cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1));
+            data[k] = n.leaf ? n.leaf->buffer().data() : nullptr, tile[k] = n.tile;
+          }
+          const int x = cell.x() + (k >> 2), y = cell.y() + ((k >> 1) & 1), z = cell.z() + (k & 1);
+          v[k] = data[in] ? g_->f(data[in][(x & 7) << 6 | (y & 7) << 3 | (z & 7)]) : tile[in];
         }
       }
       if (maybe && *std::max_element(v, v + 8) >= 0 && visit(z, std::min(ze, z1), cell, static_cast<const double*>(v))) return;
