@@ -23,6 +23,10 @@ constexpr int kMaxSubsteps = 256;
 // Shadow marches stop once the light is attenuated below this.
 constexpr double kDark = 1e-6;
 
+/// The weight of S1 - S0 in a sub-step of optical depth tau and transmittance dT = e^-tau under a
+/// linear source: (1 - e^-tau) / tau - e^-tau, by its series where the difference would cancel.
+double linear_source_weight(double tau, double dT) { return tau > 1e-4 ? (1 - dT) / tau - dT : tau * (0.5 - tau / 3); }
+
 /// e^v per channel; one exp when the channels agree (grey media, the usual case).
 glm::dvec3 exp3(const glm::dvec3& v) {
   if (v.x == v.y && v.y == v.z) return glm::dvec3(std::exp(v.x));
@@ -186,9 +190,11 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
         const double t0 = ta + s0, t1 = ta + s1;
         const glm::dvec3 s_start = std::fabs(t0 - t_end) <= 1e-9 * (1 + std::fabs(t0)) ? s_end : source(line.point(t0), ray_dir, s, c);
         s_end = source(line.point(t1), ray_dir, s, c), t_end = t1;
-        glm::dvec3 w;
-        for (int k = 0; k < 3; ++k)
-          w[k] = tau[k] > 1e-4 ? (1 - dT[k]) / tau[k] - dT[k] : tau[k] * (0.5 - tau[k] / 3);
+        // Grey media (the usual case) divide once.
+        const glm::dvec3 w = tau.x == tau.y && tau.y == tau.z
+                                 ? glm::dvec3(linear_source_weight(tau.x, dT.x))
+                                 : glm::dvec3(linear_source_weight(tau.x, dT.x), linear_source_weight(tau.y, dT.y),
+                                              linear_source_weight(tau.z, dT.z));
         L += T * (s_start * (1.0 - dT) + (s_end - s_start) * w);
       }
       T *= dT;
