@@ -158,13 +158,16 @@ double ShadowCache::path(const glm::dvec3& p, Accessor& a) const {
   } else {
     // Across brick faces: the corners past a face share its neighbour, so each brick the eight
     // fall in (two or four, usually) is looked up once.
+    // Corner k is in the brick of the faces (k & cross) it steps across; the bricks are met in
+    // increasing k, each first at k == (k & cross). Offsets within a brick come from the corner's
+    // coordinates' low bits.
     const int cross = ((c.x() & mc) == mc) << 2 | ((c.y() & mc) == mc) << 1 | int((c.z() & ml) == ml);
-    const float* bricks[8] = {};
+    const float* bricks[8];
     for (int k = 0; k < 8; ++k) {
-      const Coord q = c.offsetBy(k >> 2, (k >> 1) & 1, k & 1), o = origin_of(q);
-      const float*& b = bricks[k & cross];
-      if (!b) b = brick(o, a);
-      v[k] = b[offset(q, o)];
+      const int x = c.x() + (k >> 2), y = c.y() + ((k >> 1) & 1), z = c.z() + (k & 1);
+      const int in = k & cross;
+      if (in == k) bricks[k] = brick(Coord(x & ~mc, y & ~mc, z & ~ml), a);
+      v[k] = bricks[in][((x & mc) * kColumns + (y & mc)) * kLayers + (z & ml)];
     }
   }
   return std::max(0.0, trilinear(v, t));  // the extensions before entries go below 0
