@@ -109,9 +109,11 @@ void ShadowCache::compute(const Coord& origin, float* out) const {
 
 const float* ShadowCache::brick(const Coord& origin, Accessor& a) const {
   const uint64_t key = key_of(origin);
-  if (a.data[a.last] && a.key[a.last] == key) return a.data[a.last];  // the usual case: the same brick
-  for (int k = 0; k < Accessor::kSize; ++k)
-    if (a.data[k] && a.key[k] == key) return a.data[a.last = k];
+  // Direct-mapped by the parity of the brick in each axis, as BlockCache: the up to 8 bricks one
+  // lookup's corners fall in never evict each other, and a hit is one comparison.
+  const int slot = ((origin.x() >> kColumnsLog2) & 1) | ((origin.y() >> kColumnsLog2) & 1) << 1 |
+                   ((origin.z() >> kLayersLog2) & 1) << 2;
+  if (a.data[slot] && a.key[slot] == key) return a.data[slot];
   const float* data;
   {
     decltype(bricks_)::const_accessor found;
@@ -134,8 +136,7 @@ const float* ShadowCache::brick(const Coord& origin, Accessor& a) const {
       data = slot->second.get();
     }
   }
-  a.key[a.next] = key, a.data[a.next] = data, a.last = a.next;
-  a.next = (a.next + 1) % Accessor::kSize;
+  a.key[slot] = key, a.data[slot] = data;
   return data;
 }
 

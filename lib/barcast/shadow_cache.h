@@ -27,12 +27,11 @@ namespace barcast {
 
 class ShadowCache {
  public:
-  /// One thread's most recently used lattice bricks.
+  /// One thread's most recently used lattice bricks, one per parity of the brick coordinates.
   struct Accessor {
     static constexpr int kSize = 8;
     uint64_t key[kSize] = {};
     const float* data[kSize] = {};
-    int next = 0, last = 0;
   };
 
   /// `to_light`: the direction towards the light in the density grid's index space (any length);
