@@ -169,12 +169,11 @@ void GridRay::walk(double z0, double z1, Visit&& visit, BlockCache* shared) cons
         const size_t offs[8] = {0, dz, dy, dy + dz, dx, dx + dz, dx + dy, dx + dy + dz};
         for (int k = 0; k < 8; ++k) v[k] = g_->f(data[local + offs[k]]);
       } else {
-        // Across block faces: the corners past a face share its neighbour, so each block the eight
-        // fall in (two or four, usually) is looked up once. (A neighbour lies across an 8-voxel
-        // boundary, in another slot of the cache than the block's own: the lookups keep it.)
-        // A corner k falls in the block of the axes (k & cross) it steps across; the blocks are met
-        // in increasing k, each first at k == (k & cross). A leaf's corner reads its buffer at the
-        // corner's offset in it, a tile's is its value.
+        // Across block faces: corner k lies in the block of the faces (k & cross) it steps across,
+        // so each block the eight fall in (two or four, usually) is looked up once, first at
+        // k == (k & cross) as k increases; a leaf's corner is read from its buffer at the corner's
+        // offset in it, a tile's is its value. (A neighbour lies across an 8-voxel boundary, in
+        // another slot of the cache than the block's own: the lookups keep it.)
         const Coord top = blk.origin.offsetBy(blk.dim - 1);
         const int cross = (cell.x() >= top.x()) << 2 | (cell.y() >= top.y()) << 1 | int(cell.z() >= top.z());
         const float* data[8];

@@ -157,11 +157,9 @@ double ShadowCache::path(const glm::dvec3& p, Accessor& a) const {
     const int offs[8] = {0, 1, dy, dy + 1, dx, dx + 1, dx + dy, dx + dy + 1};
     for (int k = 0; k < 8; ++k) v[k] = d[offs[k]];
   } else {
-    // Across brick faces: the corners past a face share its neighbour, so each brick the eight
-    // fall in (two or four, usually) is looked up once.
-    // Corner k is in the brick of the faces (k & cross) it steps across; the bricks are met in
-    // increasing k, each first at k == (k & cross). Offsets within a brick come from the corner's
-    // coordinates' low bits.
+    // Across brick faces: corner k lies in the brick of the faces (k & cross) it steps across, so
+    // each brick the eight fall in (two or four, usually) is looked up once, first at
+    // k == (k & cross) as k increases; offsets within a brick are the corner's coordinates' low bits.
     const int cross = ((c.x() & mc) == mc) << 2 | ((c.y() & mc) == mc) << 1 | int((c.z() & ml) == ml);
     const float* bricks[8];
     for (int k = 0; k < 8; ++k) {
