@@ -138,11 +138,6 @@ class BlockCache {
     if (!valid_[k] || !(origin_[k] == o)) origin_[k] = o, block_[k] = gb_.block_at(c), valid_[k] = true;
     return block_[k];
   }
-  /// F at voxel c of block b (one that holds c).
-  double value(const GridBounds::Block& b, const openvdb::Coord& c) const {
-    if (!b.leaf) return b.tile;
-    return gb_.scale() * double(b.leaf->buffer().data()[GridBounds::LeafT::coordToOffset(c)]) + gb_.offset();
-  }
 
  private:
   static constexpr int kSize = 8;

@@ -185,7 +185,7 @@ void GridRay::walk(double z0, double z1, Visit&& visit, BlockCache* shared) cons
             data[k] = n.leaf ? n.leaf->buffer().data() : nullptr, tile[k] = n.tile;
           }
           const int x = cell.x() + (k >> 2), y = cell.y() + ((k >> 1) & 1), z = cell.z() + (k & 1);
-          v[k] = data[in] ? g_->f(data[in][(x & 7) << 6 | (y & 7) << 3 | (z & 7)]) : tile[in];
+          v[k] = data[in] ? g_->f(data[in][GridBounds::LeafT::coordToOffset(Coord(x, y, z))]) : tile[in];
         }
       }
       if (maybe && *std::max_element(v, v + 8) >= 0 && visit(z, std::min(ze, z1), cell, static_cast<const double*>(v))) return;

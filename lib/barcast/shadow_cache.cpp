@@ -146,27 +146,26 @@ double ShadowCache::path(const glm::dvec3& p, Accessor& a) const {
   double v[8];
   constexpr int mc = kColumns - 1, ml = kLayers - 1;
   auto origin_of = [](const Coord& q) { return Coord(q.x() & ~mc, q.y() & ~mc, q.z() & ~ml); };
-  auto offset = [](const Coord& q, const Coord& o) {
-    return ((q.x() - o.x()) * kColumns + (q.y() - o.y())) * kLayers + (q.z() - o.z());
-  };
+  // Lattice point q's offset within its brick (the brick's origin is q with these bits cleared).
+  auto offset = [](int x, int y, int z) { return ((x & mc) * kColumns + (y & mc)) * kLayers + (z & ml); };
   if ((c.x() & mc) < mc && (c.y() & mc) < mc && (c.z() & ml) < ml) {
     // All eight in one brick (the usual case): one lookup.
     const Coord o = origin_of(c);
-    const float* d = brick(o, a) + offset(c, o);
+    const float* d = brick(o, a) + offset(c.x(), c.y(), c.z());
     constexpr int dx = kColumns * kLayers, dy = kLayers;
     const int offs[8] = {0, 1, dy, dy + 1, dx, dx + 1, dx + dy, dx + dy + 1};
     for (int k = 0; k < 8; ++k) v[k] = d[offs[k]];
   } else {
     // Across brick faces: corner k lies in the brick of the faces (k & cross) it steps across, so
     // each brick the eight fall in (two or four, usually) is looked up once, first at
-    // k == (k & cross) as k increases; offsets within a brick are the corner's coordinates' low bits.
+    // k == (k & cross) as k increases.
     const int cross = ((c.x() & mc) == mc) << 2 | ((c.y() & mc) == mc) << 1 | int((c.z() & ml) == ml);
     const float* bricks[8];
     for (int k = 0; k < 8; ++k) {
       const int x = c.x() + (k >> 2), y = c.y() + ((k >> 1) & 1), z = c.z() + (k & 1);
       const int in = k & cross;
-      if (in == k) bricks[k] = brick(Coord(x & ~mc, y & ~mc, z & ~ml), a);
-      v[k] = bricks[in][((x & mc) * kColumns + (y & mc)) * kLayers + (z & ml)];
+      if (in == k) bricks[k] = brick(origin_of(Coord(x, y, z)), a);
+      v[k] = bricks[in][offset(x, y, z)];
     }
   }
   return std::max(0.0, trilinear(v, t));  // the extensions before entries go below 0
