@@ -12,6 +12,7 @@
 #include "barcast/depth_cells.h"
 #include "barcast/freeform.h"
 #include "barcast/polynomial.h"
+#include "barcast/poly1_lanes.h"
 #include "barcast/polynomial_rays.h"
 #include "barcast/quadric.h"
 #include "barcast/rising_root.h"
@@ -300,6 +301,53 @@ TEST(BarTestExact, GradientsInPairsAreTheGradientsBitForBit) {
   }
   EXPECT_GT(separable, 200);
   EXPECT_LT(separable, 400);
+}
+
+TEST(BarTestExact, SpanCertificatesInPairsAreTheScalarBoundsBitForBit) {
+  // negative_on2 (the eye blocks' certificates, two at a time) and negative_on (the scalar one, with
+  // its inlined quartic) must answer what bound(a, b).negative() answers, and the lanes' upper ends
+  // must be bound(a, b).hi bit for bit: random polynomials of degrees 0 to 10 (pairs of one degree
+  // mostly, so that the lanes run; of two degrees, which go one at a time), coefficients over
+  // twelve orders of magnitude, spans of every length in [-1, 1], zero-width ones included.
+  Generator g;
+  auto random_poly = [&](int degree) {
+    barcast::Poly1 p;
+    p.degree = degree;
+    for (int e = 0; e <= degree; ++e) p.c[size_t(e)] = (g.uniform(0, 1) < 0.5 ? -1 : 1) * g.log_uniform(-6, 6);
+    p.c[0] = -std::fabs(p.c[0]) * g.uniform(0.5, 4);  // mostly outside somewhere, so both answers occur
+    p.coefficient_error = g.uniform(0, 1) < 0.5 ? 0 : std::fabs(p.c[0]) * g.log_uniform(-16, -8);
+    return p;
+  };
+  auto random_span = [&](double& a, double& b) {
+    a = g.uniform(-1, 1);
+    b = g.uniform(0, 1) < 0.1 ? a : std::min(1.0, a + g.log_uniform(-9, 0));
+  };
+  int negative = 0, lanes = 0;
+  const int cases = 20000;
+  for (int n = 0; n < cases; ++n) {
+    const int dp = n % 11, dq = n % 5 == 0 ? (n / 5) % 11 : dp;
+    const barcast::Poly1 p = random_poly(dp), q = random_poly(dq);
+    double pa, pb, qa, qb;
+    random_span(pa, pb), random_span(qa, qb);
+    const Interval bp = p.bound(pa, pb), bq = q.bound(qa, qb);
+    bool out[2];
+    barcast::negative_on2(p, pa, pb, q, qa, qb, out);
+    ASSERT_EQ(out[0], bp.negative()) << "case " << n << ", degree " << dp;
+    ASSERT_EQ(out[1], bq.negative()) << "case " << n << ", degree " << dq;
+    ASSERT_EQ(p.negative_on(pa, pb), bp.negative()) << "case " << n << ", degree " << dp;
+    negative += bp.negative();
+    if (dp == dq && dp == 4) {
+      const barcast::Lanes2 hi = barcast::detail::taylor_upper2<4>(p.c.data(), q.c.data(), barcast::Lanes2{pa, qa},
+                                                                    barcast::Lanes2{pb, qb},
+                                                                    barcast::Lanes2{p.coefficient_error, q.coefficient_error});
+      ASSERT_EQ(hi[0], bp.hi) << "case " << n;
+      ASSERT_EQ(hi[1], bq.hi) << "case " << n;
+      ++lanes;
+    }
+  }
+  EXPECT_GT(negative, cases / 10);
+  EXPECT_LT(negative, cases * 9 / 10);
+  EXPECT_GT(lanes, cases / 20);
 }
 
 TEST(BarTestExact, PolynomialRaysFromAnEyeHaveTheExactRestrictionWithinTheirError) {

@@ -42,6 +42,10 @@ struct Poly1 {
   /// bounded together exactly (they dominate on short spans), the higher terms term by term, and the
   /// whole widened by an a-posteriori bound of the rounding error.
   Interval bound(double a, double b) const;
+  /// bound(a, b).negative(), bit for bit, without computing the lower end: the certificates and
+  /// searches that ask only whether a span is outside.
+  bool negative_on(double a, double b) const;
+  bool negative_on_any_degree(double a, double b) const;
 };
 
 /// The roots r1 <= r2 of a t^2 + b t + k (a != 0, discriminant disc = b^2 - 4ak >= 0), by the
@@ -63,6 +67,45 @@ inline void linear_quadratic_range(double g, double q, double h, double& lo, dou
     if (q > 0) lo = v;
     else hi = v;
   }
+}
+
+namespace detail {
+
+/// The Taylor-form bound for a fixed degree D (> 2), so the shift and the term loop unroll.
+template <int D>
+[[gnu::always_inline]] inline Interval taylor_bound(const double* c, CentredSpan s, double coefficient_error) {
+  double t[D + 1];
+  for (int i = 0; i <= D; ++i) t[i] = c[i];
+  // Taylor shift to the centre (synthetic division, O(D^2)).
+  for (int i = 0; i < D; ++i)
+    for (int j = D - 1; j >= i; --j) t[j] += s.c * t[j + 1];
+  double lo, hi;
+  linear_quadratic_range(t[1], t[2], s.h, lo, hi);
+  lo += t[0];
+  hi += t[0];
+  double hp = s.h * s.h;
+  for (int i = 3; i <= D; ++i) {
+    hp *= s.h;
+    double v = t[i] * hp;
+    if (i % 2 == 0) {
+      (v < 0 ? lo : hi) += v;
+    } else {
+      lo -= std::fabs(v);
+      hi += std::fabs(v);
+    }
+  }
+  // Rounding: every coefficient of the shifted form is a sum of terms bounded by the polynomial with
+  // absolute coefficients at |c| + h; the error is a small multiple of that magnitude.
+  double ac = std::fabs(s.c) + s.h, mag = 0;
+  for (int i = D; i >= 0; --i) mag = mag * ac + std::fabs(c[i]);
+  return widen({lo, hi}, mag * (4.0 * (D + 2) * D) * 0x1p-53 + coefficient_error);
+}
+
+}  // namespace detail
+
+inline bool Poly1::negative_on(double a, double b) const {
+  if (degree == 4) return detail::taylor_bound<4>(c.data(), CentredSpan(a, b), coefficient_error).hi < 0;
+  return negative_on_any_degree(a, b);
 }
 
 }  // namespace barcast

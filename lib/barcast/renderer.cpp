@@ -19,6 +19,7 @@
 #include "bracket.h"
 #include "depth_cells.h"
 #include "pixel_footprint.h"
+#include "poly1_lanes.h"
 #include "rising_root.h"
 #include "shading.h"
 #include "work_scene.h"
@@ -100,6 +101,9 @@ constexpr int kProbes = 4;
 // gyroid +0.3%: kProbes stays.)
 constexpr int kBlockProbes = 6;
 constexpr int kEyeProbes = 5;
+// Steps an eye-block pixel's bracket at its predicted root may move before it probes instead
+// (entry_near()).
+constexpr int kEyeMoves = 2;
 // Depth cells of a scene that is one polynomial a(x, y) + g(z) in an orthographic view (DepthCells):
 // about four to a tolerance step at the benchmark's 1024 depth levels.
 constexpr int kDepthCells = 4096;
@@ -555,7 +559,7 @@ class BarCaster {
   Solve solve_quadratic(const Poly1& q, double x, double y, double z0, double zmax, double& root, Counters& c) const {
     auto none = [&] {
       ++c.depth_steps;
-      return q.bound(z0, zmax).negative() ? Solve::None : Solve::Uncertain;
+      return q.negative_on(z0, zmax) ? Solve::None : Solve::Uncertain;
     };
     const double a = q.c[2], b = q.c[1], k = q.c[0];
     if (a == 0) {
@@ -578,7 +582,7 @@ class BarCaster {
     if (q.eval(std::min(1.0, root + d)) < 0) return Solve::Uncertain;
     if (root - d > z0) {
       ++c.depth_steps;
-      if (!q.bound(z0, root - d).negative()) return Solve::Uncertain;
+      if (!q.negative_on(z0, root - d)) return Solve::Uncertain;
     }
     return Solve::Root;
   }
@@ -808,7 +812,7 @@ class BarCaster {
     auto certified = [&](int k, int j, double za) {
       if (!shared) {
         ++c.depth_steps;
-        return P[k].bound(z0, za).negative();
+        return P[k].negative_on(z0, za);
       }
       // g's bound over [z0, za]: at a probe, once a bar; where halving moved za, once for each
       // halving point the bar's pixels reach (up to kHalved of them; past that, each time).
@@ -878,30 +882,74 @@ class BarCaster {
       rays.along2(ws_.polynomial_ray_direction(leaf, X[k], Y[k]), ws_.polynomial_ray_direction(leaf, X[k + 1], Y[k + 1]),
                   P[k], P[k + 1]);
     if (n % 2) rays.along(ws_.polynomial_ray_direction(leaf, X[n - 1], Y[n - 1]), P[n - 1]);
-    // The probes, spaced as in probe_entry() (two even steps, then doubling) from one tolerance step.
-    for (int k = 0; k < n; ++k) {
-      double step = tol_ / along[k];
-      T[k][0] = t0;
-      for (int j = 1; j <= kEyeProbes; ++j) {
-        T[k][j] = std::min(1.0, T[k][j - 1] + step);
-        if (j > 1) step *= 2;
-      }
-    }
-    for (int k = 0; k < n; ++k) probe_values<kEyeProbes>(P[k], T[k], F[k]);
-    c.point_evals += uint64_t(n) * (kEyeProbes + 1);
     double root[kN] = {};  // (set for every hit; zeroed so the compiler can see it)
+    double troot[kN];      // a hit's t
     int state[kN];         // 1 hit, -1 undecided
-    for (int k = 0; k < n; ++k) {
-      auto longer = [&](double a, double b) { return longer_than_tolerance_along(along[k], a, b); };
-      auto certify = [&](int, double ta) {
-        ++c.depth_steps;
-        return P[k].bound(t0, ta).negative();
-      };
-      double tr = 0;
-      auto eval = [&](double t) { return P[k].eval(t); };
-      state[k] = entry_from_probes<kEyeProbes>(T[k], F[k], eval, longer, certify, c, tr) ? 1 : -1;
-      if (state[k] == 1) root[k] = depth_of(tr);
+    // Certificates wait, so that they go in pairs (negative_on2): a pixel whose bracket was found
+    // counts as hit until its span [t0, pend_at] fails.
+    int pend_k[kEyeBlock];
+    double pend_at[kEyeBlock];
+    int pending = 0;
+    auto certify_pending = [&] {
+      c.depth_steps += uint64_t(pending);
+      for (int i = 0; i < pending; i += 2) {
+        bool ok[2];
+        if (i + 1 < pending) negative_on2(P[pend_k[i]], t0, pend_at[i], P[pend_k[i + 1]], t0, pend_at[i + 1], ok);
+        else ok[0] = P[pend_k[i]].negative_on(t0, pend_at[i]);
+        for (int l = 0; l < 2 && i + l < pending; ++l)
+          if (!ok[l]) state[pend_k[i + l]] = -1;
+      }
+      pending = 0;
+    };
+    // The probes, spaced as in probe_entry() (two even steps, then doubling) from one tolerance
+    // step, of the pixels [k0, k1) but those already hit; then their entries from the probes.
+    auto probed_entries = [&](int k0, int k1) {
+      for (int k = k0; k < k1; ++k) {
+        if (state[k] == 1) continue;
+        double step = tol_ / along[k];
+        T[k][0] = t0;
+        for (int j = 1; j <= kEyeProbes; ++j) {
+          T[k][j] = std::min(1.0, T[k][j - 1] + step);
+          if (j > 1) step *= 2;
+        }
+        probe_values<kEyeProbes>(P[k], T[k], F[k]);
+        c.point_evals += kEyeProbes + 1;
+      }
+      for (int k = k0; k < k1; ++k) {
+        if (state[k] == 1) continue;
+        auto longer = [&](double a, double b) { return longer_than_tolerance_along(along[k], a, b); };
+        auto defer = [&](int, double ta) {
+          pend_k[pending] = k, pend_at[pending++] = ta;
+          return true;
+        };
+        auto eval = [&](double t) { return P[k].eval(t); };
+        state[k] = entry_from_probes<kEyeProbes>(T[k], F[k], eval, longer, defer, c, troot[k]) ? 1 : -1;
+      }
+    };
+    // Every pixel but the first first tries a tolerance bracket at the root its neighbours predict
+    // (the surface is continuous across most of a block: from the left in the first row, from above
+    // in the others, linearly where two neighbours hit), whose certificate is the probes' one, and
+    // probes only where that fails. (Row by row: a later row's pixels are independent work, as the
+    // probes are. The first row's predictions may come from brackets still to be certified.)
+    auto predicted_entry = [&](int k, int d) {  // d: the neighbours' offset, 1 or w
+      if (state[k - d] != 1) return;
+      const bool two = k - 2 * d >= 0 && (d == w || k % w >= 2) && state[k - 2 * d] == 1;
+      const double predicted = two ? 2 * troot[k - d] - troot[k - 2 * d] : troot[k - d];
+      double at;
+      if (!bracket_near(P[k], t0, predicted, along[k], c, at, troot[k])) return;
+      state[k] = 1, pend_k[pending] = k, pend_at[pending++] = at;
+    };
+    std::fill(state, state + n, -1);
+    probed_entries(0, 1);
+    for (int k0 = 0; k0 < n; k0 += w) {
+      const int from = std::max(k0, 1);
+      for (int k = from; k < k0 + w; ++k) predicted_entry(k, k0 == 0 ? 1 : w);
+      certify_pending();
+      probed_entries(from, k0 + w);
+      certify_pending();
     }
+    for (int k = 0; k < n; ++k)
+      if (state[k] == 1) root[k] = depth_of(troot[k]);
     // Undecided pixels search on in t from t0 (not in M, where each would restrict its ray again);
     // what that cannot settle goes to the search in M.
     for (int k = 0; k < n; ++k) {
@@ -915,6 +963,36 @@ class BarCaster {
       c.unreachable += uncertified(X, Y, root, state, n, tape, s);
     finish_batch<kN>(x0, y0, w, n, X, Y, root, state, tape, c, s,
                      [&](int, int i, int j) { pixel(i, j, z0, tape, c, s, /*probe=*/false); });
+    return true;
+  }
+
+  /// An eye-block pixel's bracket near a predicted root: one tolerance step long, centred there,
+  /// moved up to kEyeMoves steps on or back until p < 0 at its near end (into `near`) and >= 0 at
+  /// its far end; the false-position root into `root`. What lies between t0 and `near` is still to
+  /// be certified outside, as with the probes' brackets. False (no bracket, or it reaches t0 or 1):
+  /// the caller probes.
+  bool bracket_near(const Poly1& p, double t0, double predicted, double along, Counters& c, double& near,
+                    double& root) const {
+    const double step = tol_ / along;
+    double a = predicted - 0.5 * step, b = a + step;
+    if (!(a > t0 && b < 1)) return false;
+    double fa = p.eval(a), fb = p.eval(b);
+    c.point_evals += 2;
+    for (int m = 0; m < kEyeMoves && !(fa < 0 && fb >= 0); ++m) {
+      ++c.point_evals;
+      if (!(fa < 0)) {  // the surface (or something inside) is nearer: back one step
+        b = a, fb = fa, a = b - step;
+        if (!(a > t0)) return false;
+        fa = p.eval(a);
+      } else {  // farther on
+        a = b, fa = fb, b = a + step;
+        if (!(b < 1)) return false;
+        fb = p.eval(b);
+      }
+    }
+    if (!(fa < 0 && fb >= 0) || longer_than_tolerance_along(along, a, b)) return false;
+    near = a;
+    root = false_position(a, b, fa, fb);
     return true;
   }
 
@@ -933,7 +1011,7 @@ class BarCaster {
       const double tb = std::min(1.0, t + step);
       if (!(tb > t)) return -1;
       ++c.depth_steps;
-      if (p.bound(t, tb).negative()) {
+      if (p.negative_on(t, tb)) {
         t = tb;
         if (t >= maybe_end) step *= 2;
         continue;
