@@ -92,6 +92,37 @@ Timing time_render(const barcast::Scene& scene, double tol, int threads, int run
   return t;
 }
 
+/// The perspective/orthographic ratio from renders that alternate between the two views (one
+/// warm-up each, then `runs` pairs, orthographic first), so that the host's drift, which over the
+/// tens of seconds between two scenes' blocks of runs was seen to move the ratio from 1.24x to
+/// 1.83x, hits both views alike. Each pair's ratio is taken; the verdict is their median.
+struct PairedRatio {
+  std::vector<double> ortho_ms, persp_ms, ratios;
+  double ortho_median = 0, persp_median = 0, ratio_median = 0;
+};
+
+PairedRatio time_paired(const barcast::Scene& ortho, const barcast::Scene& persp, double tol, int threads, int runs) {
+  barcast::RenderOptions opt;
+  opt.threads = threads;
+  opt.tolerance = tol;
+  barcast::FrameBuffer fo, fp;
+  barcast::RenderStats so, sp;
+  barcast::render(ortho, opt, fo, &so);
+  barcast::render(persp, opt, fp, &sp);
+  PairedRatio p;
+  for (int r = 0; r < runs; ++r) {
+    barcast::render(ortho, opt, fo, &so);
+    barcast::render(persp, opt, fp, &sp);
+    p.ortho_ms.push_back(so.render_seconds * 1e3);
+    p.persp_ms.push_back(sp.render_seconds * 1e3);
+    p.ratios.push_back(sp.render_seconds / so.render_seconds);
+  }
+  p.ortho_median = median(p.ortho_ms);
+  p.persp_median = median(p.persp_ms);
+  p.ratio_median = median(p.ratios);
+  return p;
+}
+
 /// The depth channel at the same settings (double_depth only changes what is written).
 std::vector<double> render_depth(const barcast::Scene& scene, double tol, int threads) {
   barcast::RenderOptions opt;
@@ -627,21 +658,30 @@ int main(int argc, char** argv) {
     for (const SceneResult& r : results)
       std::printf("  %-23s %s (%llu pixels)\n", r.name.c_str(), r.exact->method.c_str(), (unsigned long long)r.error.sample);
 
-    // Perspective / orthographic.
-    json ratios = json::object();
-    std::printf("\nperspective (eye at distance 4, fov %.3f deg, near 2, far 6) / orthographic median time (target <= 1.5):\n",
-                2 * std::atan(0.25) * 180 / M_PI);
+    // Perspective / orthographic, from alternating renders (see time_paired).
+    json ratios = json::object(), paired = json::object();
+    std::printf("\nperspective (eye at distance 4, fov %.3f deg, near 2, far 6) / orthographic, all AOVs shaded, %d alternating pairs\n"
+                "(median of the pairs' ratios; target <= 1.5):\n",
+                2 * std::atan(0.25) * 180 / M_PI, runs);
     for (const char* base : {"sphere", "tanglecube"}) {
-      const SceneResult *o = nullptr, *p = nullptr;
-      for (const auto& r : results) {
-        if (r.name == base) o = &r;
-        if (r.name == std::string(base) + "_perspective") p = &r;
+      size_t o = 0, p = 0;
+      for (size_t i = 0; i < results.size(); ++i) {
+        if (results[i].name == base) o = i;
+        if (results[i].name == std::string(base) + "_perspective") p = i;
       }
-      double ratio = p->timing.median / o->timing.median;
-      ratios[base] = ratio;
-      std::printf("  %-11s %.2f ms / %.2f ms = %.2fx  %s\n", base, p->timing.median, o->timing.median, ratio,
-                  ratio <= 1.5 ? "(met)" : "(NOT met)");
+      const PairedRatio pr = time_paired(scenes[o], scenes[p], kBenchTolerance, threads, runs);
+      ratios[base] = pr.ratio_median;
+      paired[base] = {{"orthographic_ms", pr.ortho_ms}, {"perspective_ms", pr.persp_ms}, {"ratios", pr.ratios},
+                      {"orthographic_median_ms", pr.ortho_median}, {"perspective_median_ms", pr.persp_median},
+                      {"ratio_median", pr.ratio_median},
+                      {"ratio_of_separate_blocks", results[p].timing.median / results[o].timing.median}};
+      std::printf("  %-11s %.2fx  %s  (medians in the pairs %.2f / %.2f ms; pairs' ratios %.2f .. %.2f; the two views' separate\n"
+                  "              blocks of runs above give %.2fx)\n",
+                  base, pr.ratio_median, pr.ratio_median <= 1.5 ? "(met)" : "(NOT met)", pr.persp_median, pr.ortho_median,
+                  *std::min_element(pr.ratios.begin(), pr.ratios.end()), *std::max_element(pr.ratios.begin(), pr.ratios.end()),
+                  results[p].timing.median / results[o].timing.median);
     }
+    out["perspective_over_orthographic_pairs"] = paired;
     out["perspective_over_orthographic"] = ratios;
 
     // Peers, quoted.

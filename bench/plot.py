@@ -143,10 +143,19 @@ def summary(run, bounds, info):
     r = run.get("perspective_over_orthographic", {})
     cams = {s["name"]: s["camera"] for s in run["scenes"]}
     pc = cams.get("sphere_perspective", {})
-    out.append("Perspective / orthographic median time (eye at distance 4 looking at the origin, fov %.3f deg, near %g, far %g; "
-               "target <= 1.5): sphere **%.2fx**, tanglecube **%.2fx**."
-               % (pc.get("fov", float("nan")), pc.get("near", float("nan")), pc.get("far", float("nan")),
-                  r.get("sphere", float("nan")), r.get("tanglecube", float("nan"))))
+    pairs = run.get("perspective_over_orthographic_pairs")
+    if pairs:
+        out.append("Perspective / orthographic time, all AOVs shaded (eye at distance 4 looking at the origin, fov %.3f deg, near %g, "
+                   "far %g; target <= 1.5), the median of %d pairs' ratios from renders that alternate between the two views: "
+                   "sphere **%.2fx**, tanglecube **%.2fx** (the two views' separate blocks of runs in the table give %.2fx and %.2fx)."
+                   % (pc.get("fov", float("nan")), pc.get("near", float("nan")), pc.get("far", float("nan")),
+                      len(pairs["sphere"]["ratios"]), r.get("sphere", float("nan")), r.get("tanglecube", float("nan")),
+                      pairs["sphere"]["ratio_of_separate_blocks"], pairs["tanglecube"]["ratio_of_separate_blocks"]))
+    else:
+        out.append("Perspective / orthographic median time (eye at distance 4 looking at the origin, fov %.3f deg, near %g, far %g; "
+                   "target <= 1.5): sphere **%.2fx**, tanglecube **%.2fx**."
+                   % (pc.get("fov", float("nan")), pc.get("near", float("nan")), pc.get("far", float("nan")),
+                      r.get("sphere", float("nan")), r.get("tanglecube", float("nan"))))
     out.append("")
     ms = {s["name"]: s["median_ms"] for s in run["scenes"]}
     out.append("### Side by side (ms, 1024x1024 with 1024 depth levels; peers quoted from the issue, not run here)")
