@@ -43,7 +43,8 @@ struct Poly1 {
   /// whole widened by an a-posteriori bound of the rounding error.
   Interval bound(double a, double b) const;
   /// bound(a, b).negative(), bit for bit, without computing the lower end: the certificates and
-  /// searches that ask only whether a span is outside.
+  /// searches that ask only whether a span is outside. Quartics (the tanglecube's restrictions, the
+  /// most frequent caller) are bounded inline; other degrees by negative_on_any_degree().
   bool negative_on(double a, double b) const;
   bool negative_on_any_degree(double a, double b) const;
 };

@@ -102,7 +102,7 @@ constexpr int kProbes = 4;
 constexpr int kBlockProbes = 6;
 constexpr int kEyeProbes = 5;
 // Steps an eye-block pixel's bracket at its predicted root may move before it probes instead
-// (entry_near()).
+// (bracket_near()).
 constexpr int kEyeMoves = 2;
 // Depth cells of a scene that is one polynomial a(x, y) + g(z) in an orthographic view (DepthCells):
 // about four to a tolerance step at the benchmark's 1024 depth levels.
