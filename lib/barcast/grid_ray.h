@@ -180,12 +180,12 @@ void GridRay::walk(double z0, double z1, Visit&& visit, BlockCache* shared) cons
         double tile[8];
         for (int k = 0; k < 8; ++k) {
           const int in = k & cross;
+          const Coord q = cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1);
           if (in == k) {
-            const GridBounds::Block& n = k == 0 ? blk : blocks.at(cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1));
+            const GridBounds::Block& n = k == 0 ? blk : blocks.at(q);
             data[k] = n.leaf ? n.leaf->buffer().data() : nullptr, tile[k] = n.tile;
           }
-          const int x = cell.x() + (k >> 2), y = cell.y() + ((k >> 1) & 1), z = cell.z() + (k & 1);
-          v[k] = data[in] ? g_->f(data[in][GridBounds::LeafT::coordToOffset(Coord(x, y, z))]) : tile[in];
+          v[k] = data[in] ? g_->f(data[in][GridBounds::LeafT::coordToOffset(q)]) : tile[in];
         }
       }
       if (maybe && *std::max_element(v, v + 8) >= 0 && visit(z, std::min(ze, z1), cell, static_cast<const double*>(v))) return;

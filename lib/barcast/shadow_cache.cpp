@@ -121,19 +121,19 @@ const float* ShadowCache::brick(const Coord& origin, Accessor& a) const {
       data = found->second.get();
     } else {
       found.release();
-      decltype(bricks_)::accessor slot;
+      decltype(bricks_)::accessor entry;
       // The first thread to insert computes while holding the entry; the others wait for it.
-      if (bricks_.insert(slot, key)) {
+      if (bricks_.insert(entry, key)) {
         try {
           auto values = std::make_unique<float[]>(kBrick);
           compute(origin, values.get());
-          slot->second = std::move(values);
+          entry->second = std::move(values);
         } catch (...) {
-          bricks_.erase(slot);  // no empty entry left behind for the next lookup
+          bricks_.erase(entry);  // no empty entry left behind for the next lookup
           throw;
         }
       }
-      data = slot->second.get();
+      data = entry->second.get();
     }
   }
   a.key[slot] = key, a.data[slot] = data;
