@@ -215,6 +215,18 @@ TEST(Render, PairedHitGeometryIsThePointwiseOneBitForBit) {
 // its direction to the eye in perspective, fails every case by 1e-2 or more. The tolerance is one
 // the blocks certify at: far finer, the blocks' probes find no hit and the pixels search one by one,
 // through hit_geometry.)
+// The highlight's power: repeated squaring for integral exponents up to 1024 (within a few
+// ulps of pow), pow itself for every other exponent.
+TEST(Render, SpecularPowerIsPowForEveryExponent) {
+  const double exponents[] = {0, 1, 2, 3, 10, 90, 1023, 1024, 0.5, 2.5, 89.999, 1024.5, 1025, 4096};
+  for (double e : exponents)
+    for (int k = 0; k <= 64; ++k) {
+      const double x = k / 64.0, expect = std::pow(x, e), got = barcast::specular_power(x, e);
+      if (e == std::floor(e) && e <= 1024) EXPECT_NEAR(got, expect, 1e-12 * expect + 1e-300) << "x " << x << ", e " << e;
+      else EXPECT_EQ(got, expect) << "x " << x << ", e " << e;
+    }
+}
+
 TEST(Render, EveryHitShadesWithItsOwnNormalAndEyeDirection) {
   const json ortho_camera = {{"type", "orthographic"}, {"position", {0, 0, 1}}, {"look_at", {0, 0, 0}},
                              {"up", {0, 1, 0}}, {"height", 2}, {"near", 0}, {"far", 2}};
