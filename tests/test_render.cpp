@@ -207,14 +207,6 @@ TEST(Render, PairedHitGeometryIsThePointwiseOneBitForBit) {
   }
 }
 
-// The hits' geometry is made two hits at a time (hit_geometries: positions, gradients, normals and
-// eye directions in SSE2 lanes), in the quadric rows, the orthographic polynomial blocks and the
-// perspective eye blocks. Every hit pixel of each, both lanes and the odd hit of a batch, must carry
-// its own geometry: the normal of the analytic gradient at its own point, and a specular highlight
-// that only its own direction to the eye gives. (Giving one lane the other's gradient length, or
-// its direction to the eye in perspective, fails every case by 1e-2 or more. The tolerance is one
-// the blocks certify at: far finer, the blocks' probes find no hit and the pixels search one by one,
-// through hit_geometry.)
 // The highlight's power: repeated squaring for integral exponents up to 1024 (within a few
 // ulps of pow), pow itself for every other exponent.
 TEST(Render, SpecularPowerIsPowForEveryExponent) {
@@ -227,6 +219,14 @@ TEST(Render, SpecularPowerIsPowForEveryExponent) {
     }
 }
 
+// The hits' geometry is made two hits at a time (hit_geometries: positions, gradients, normals and
+// eye directions in SSE2 lanes), in the quadric rows, the orthographic polynomial blocks and the
+// perspective eye blocks. Every hit pixel of each, both lanes and the odd hit of a batch, must carry
+// its own geometry: the normal of the analytic gradient at its own point, and a specular highlight
+// that only its own direction to the eye gives. (Giving one lane the other's gradient length, or
+// its direction to the eye in perspective, fails every case by 1e-2 or more. The tolerance is one
+// the blocks certify at: far finer, the blocks' probes find no hit and the pixels search one by one,
+// through hit_geometry.)
 TEST(Render, EveryHitShadesWithItsOwnNormalAndEyeDirection) {
   const json ortho_camera = {{"type", "orthographic"}, {"position", {0, 0, 1}}, {"look_at", {0, 0, 0}},
                              {"up", {0, 1, 0}}, {"height", 2}, {"near", 0}, {"far", 2}};

@@ -53,7 +53,7 @@ class PhongShader {
 };
 
 /// x^e for x in [0, 1]: exact repeated squaring for integer exponents (the usual case), pow otherwise.
-/// (Integral by a conversion, not std::floor, which is a libm call on baseline x86-64: 1.3% of a
+/// (Integral by a conversion, not std::floor, which is a libm call on baseline x86-64: about 1% of a
 /// shaded frame's instructions.)
 inline double specular_power(double x, double e) {
   if (e >= 0 && e <= 1024 && e == double(unsigned(e))) {
