@@ -554,72 +554,71 @@ Interval eval_interval_only(const Tape& t, const std::vector<uint32_t>& only, In
 
 // --------------------------------------------------------- eval_gradient ---
 
-Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<Gradient>& scratch, bool memo) {
-  if (t.empty()) return {kNaN, kNaN, kNaN, kNaN};
-  if (scratch.size() < t.size()) scratch.resize(t.size());
-  Gradient* s = scratch.data();
+namespace {
+
+/// eval_gradient's pass, for kMemo (sines and cosines through the memo) or not. Each case forms
+/// the value as apply() does and the chain rule's factors ka, kb (r' = ka a' + kb b'), calling each
+/// libm function once for both.
+template <bool kMemo>
+Gradient gradient_pass(const Tape& t, double x, double y, double z, Gradient* s) {
+  auto sin_of = [](double v) { return kMemo ? memo_sin_cos(v, false) : std::sin(v); };
+  auto cos_of = [](double v) { return kMemo ? memo_sin_cos(v, true) : std::cos(v); };
+  // Terms with a zero factor are skipped, so an infinite derivative elsewhere cannot make 0*inf.
+  auto term = [](double k, double d) { return k == 0 ? 0.0 : k * d; };
   for (size_t i = 0; i < t.size(); ++i) {
     const Instr& ins = t.code[i];
     const Gradient& a = s[ins.a];
     const Gradient& b = s[ins.b];
-    Gradient r{0, 0, 0, 0};
-    // r = ka * a' + kb * b' (the chain rule of every binary and unary op but noise).
-    double ka = 0, kb = 0;
+    double v, ka = 0, kb = 0;
     switch (ins.op) {
-      case Opcode::X: r = {x, 1, 0, 0}; break;
-      case Opcode::Y: r = {y, 0, 1, 0}; break;
-      case Opcode::Z: r = {z, 0, 0, 1}; break;
-      case Opcode::Const: r.value = ins.value; break;
-      case Opcode::Add: ka = 1, kb = 1; break;
-      case Opcode::Sub: ka = 1, kb = -1; break;
-      case Opcode::Mul: ka = b.value, kb = a.value; break;
-      case Opcode::Div: ka = 1 / b.value, kb = -a.value / (b.value * b.value); break;
-      case Opcode::Neg: ka = -1; break;
-      case Opcode::Abs: ka = a.value < 0 ? -1 : 1; break;
-      case Opcode::Min: (a.value < b.value ? ka : kb) = 1; break;  // the operand apply() returns
-      case Opcode::Max: (a.value > b.value ? ka : kb) = 1; break;
-      case Opcode::Sqrt: {
-        double v = std::sqrt(a.value);
-        ka = v == 0 ? 0 : 0.5 / v;
-        break;
-      }
-      case Opcode::Square: ka = 2 * a.value; break;
-      case Opcode::Exp: ka = std::exp(a.value); break;
-      case Opcode::Log: ka = 1 / a.value; break;
-      case Opcode::Sin: ka = memo ? memo_sin_cos(a.value, true) : std::cos(a.value); break;
-      case Opcode::Cos: ka = memo ? -memo_sin_cos(a.value, false) : -std::sin(a.value); break;
-      case Opcode::Tan: {
-        double v = std::tan(a.value);
-        ka = 1 + v * v;
-        break;
-      }
+      case Opcode::X: s[i] = {x, 1, 0, 0}; continue;
+      case Opcode::Y: s[i] = {y, 0, 1, 0}; continue;
+      case Opcode::Z: s[i] = {z, 0, 0, 1}; continue;
+      case Opcode::Const: s[i] = {ins.value, 0, 0, 0}; continue;
+      case Opcode::Add: s[i] = {a.value + b.value, a.dx + b.dx, a.dy + b.dy, a.dz + b.dz}; continue;
+      case Opcode::Sub: s[i] = {a.value - b.value, a.dx - b.dx, a.dy - b.dy, a.dz - b.dz}; continue;
+      case Opcode::Neg: v = -a.value, ka = -1; break;
+      case Opcode::Mul: v = a.value * b.value, ka = b.value, kb = a.value; break;
+      case Opcode::Div: v = a.value / b.value, ka = 1 / b.value, kb = -a.value / (b.value * b.value); break;
+      case Opcode::Abs: v = std::fabs(a.value), ka = a.value < 0 ? -1 : 1; break;
+      case Opcode::Min: v = min_op(a.value, b.value), (a.value < b.value ? ka : kb) = 1; break;  // the operand apply() returns
+      case Opcode::Max: v = max_op(a.value, b.value), (a.value > b.value ? ka : kb) = 1; break;
+      case Opcode::Sqrt: v = std::sqrt(a.value), ka = v == 0 ? 0 : 0.5 / v; break;
+      case Opcode::Square: v = a.value * a.value, ka = 2 * a.value; break;
+      case Opcode::Exp: v = std::exp(a.value), ka = v; break;
+      case Opcode::Log: v = std::log(a.value), ka = 1 / a.value; break;
+      case Opcode::Sin: v = sin_of(a.value), ka = cos_of(a.value); break;
+      case Opcode::Cos: v = cos_of(a.value), ka = -sin_of(a.value); break;
+      case Opcode::Tan: v = std::tan(a.value), ka = 1 + v * v; break;
       case Opcode::Atan2: {
         // d/dy = x/d, d/dx = -y/d with d = x^2 + y^2; 0 at the origin and at infinity (where an
         // infinite operand gives inf/inf, and an overflowing d a true derivative below 1e-154).
-        double d = a.value * a.value + b.value * b.value;
+        v = std::atan2(a.value, b.value);
+        const double d = a.value * a.value + b.value * b.value;
         if (d != 0 && std::isfinite(d)) ka = b.value / d, kb = -a.value / d;
         break;
       }
-      case Opcode::Floor: break;
+      case Opcode::Floor: v = std::floor(a.value); break;
       case Opcode::Noise: {
         const Gradient& c = s[ins.c];
-        NoiseGradient g = noise_gradient(a.value, b.value, c.value);
-        r = {g.value, g.dx * a.dx + g.dy * b.dx + g.dz * c.dx, g.dx * a.dy + g.dy * b.dy + g.dz * c.dy,
-             g.dx * a.dz + g.dy * b.dz + g.dz * c.dz};
-        break;
+        const NoiseGradient g = noise_gradient(a.value, b.value, c.value);
+        s[i] = {g.value, g.dx * a.dx + g.dy * b.dx + g.dz * c.dx, g.dx * a.dy + g.dy * b.dy + g.dz * c.dy,
+                g.dx * a.dz + g.dy * b.dz + g.dz * c.dz};
+        continue;
       }
+      default: v = kNaN; break;
     }
-    if (arity(ins.op) == 1 || arity(ins.op) == 2) {
-      r.value = memo ? apply_memo(ins.op, a.value, b.value, 0) : apply(ins.op, a.value, b.value, 0);
-      // Terms with a zero factor are skipped, so an infinite derivative elsewhere cannot make 0*inf.
-      auto term = [](double k, double d) { return k == 0 ? 0.0 : k * d; };
-      r.dx = term(ka, a.dx) + term(kb, b.dx);
-      r.dy = term(ka, a.dy) + term(kb, b.dy);
-      r.dz = term(ka, a.dz) + term(kb, b.dz);
-    }
-    s[i] = r;
+    s[i] = {v, term(ka, a.dx) + term(kb, b.dx), term(ka, a.dy) + term(kb, b.dy), term(ka, a.dz) + term(kb, b.dz)};
   }
   return s[t.size() - 1];
+}
+
+}  // namespace
+
+Gradient eval_gradient(const Tape& t, double x, double y, double z, std::vector<Gradient>& scratch, bool memo) {
+  if (t.empty()) return {kNaN, kNaN, kNaN, kNaN};
+  if (scratch.size() < t.size()) scratch.resize(t.size());
+  return memo ? gradient_pass<true>(t, x, y, z, scratch.data()) : gradient_pass<false>(t, x, y, z, scratch.data());
 }
 
 }  // namespace barcast::expr
