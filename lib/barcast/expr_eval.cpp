@@ -61,10 +61,8 @@ inline double memo_sin_cos(double x, bool cosine) {
 }
 
 /// apply() with sin and cos through the memo (the same values: see above).
-inline double apply_memo(Opcode op, double a, double b, double c) {
-  if (op == Opcode::Sin) return memo_sin_cos(a, false);
-  if (op == Opcode::Cos) return memo_sin_cos(a, true);
-  return apply(op, a, b, c);
+[[gnu::always_inline]] inline double apply_memo(Opcode op, double a, double b, double c) {
+  return apply_with(op, a, b, c, memo_sin_cos);
 }
 
 // ------------------------------------------------------------- interval ---
@@ -313,14 +311,21 @@ Interval iv_noise(Interval a, Interval b, Interval c, bool& nan) {
 
 namespace {
 
-/// The instructions a loop visits: all of them, or a list (see eval_only).
-struct Visit {
+/// The instructions a loop visits: all of them, or a list (see eval_only). Two types, so that each
+/// loop is compiled for one (testing which, instruction by instruction, was a tenth of a point pass).
+struct VisitAll {
+  static constexpr bool kList = false;
+  size_t count;
+  size_t operator[](size_t j) const { return j; }
+};
+struct VisitList {
+  static constexpr bool kList = true;
   const uint32_t* only;
   size_t count;
-  size_t operator[](size_t j) const { return only ? only[j] : j; }
+  size_t operator[](size_t j) const { return only[j]; }
 };
 
-template <bool kMemo>
+template <bool kMemo, class Visit>
 double eval_visit(const Tape& t, Visit v, double x, double y, double z, std::vector<double>& scratch) {
   if (t.empty()) return kNaN;
   if (scratch.size() < t.size()) scratch.resize(t.size());
@@ -342,13 +347,13 @@ double eval_visit(const Tape& t, Visit v, double x, double y, double z, std::vec
 }  // namespace
 
 double eval(const Tape& t, double x, double y, double z, std::vector<double>& scratch, bool memo) {
-  const Visit v{nullptr, t.size()};
+  const VisitAll v{t.size()};
   return memo ? eval_visit<true>(t, v, x, y, z, scratch) : eval_visit<false>(t, v, x, y, z, scratch);
 }
 
 double eval_only(const Tape& t, const std::vector<uint32_t>& only, double x, double y, double z,
                  std::vector<double>& scratch, bool memo) {
-  const Visit v{only.data(), only.size()};
+  const VisitList v{only.data(), only.size()};
   return memo ? eval_visit<true>(t, v, x, y, z, scratch) : eval_visit<false>(t, v, x, y, z, scratch);
 }
 
@@ -421,7 +426,7 @@ namespace {
 /// is NaN throughout; as long as it has not, every flag of the flagged pass would have stayed clear,
 /// so its slots and choices are exactly the flagged pass's. Formulas whose domain is never left over
 /// a box (the gyroid, sums of spheres) pay for no flag then.
-template <bool kFlags, bool kMemo>
+template <bool kFlags, bool kMemo, class Visit>
 bool interval_pass(const Tape& t, Visit v, Interval x, Interval y, Interval z, Interval* s, uint8_t* nan,
                    uint8_t* choice, const uint8_t* sign) {
   for (size_t j = 0; j < v.count; ++j) {
@@ -500,6 +505,7 @@ bool interval_pass(const Tape& t, Visit v, Interval x, Interval y, Interval z, I
   return true;
 }
 
+template <class Visit>
 Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
                              std::vector<uint8_t>* choices, bool sign_only, bool memo) {
   // The tape's own sign-only flags (tapes made by hand lack them: then worked out here).
@@ -520,7 +526,7 @@ Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Int
   uint8_t* nan = reinterpret_cast<uint8_t*>(s + n);
   uint8_t& clean = nan[n];
   uint8_t* choice = choices ? choices->data() : nullptr;
-  const bool partial = v.only != nullptr;
+  constexpr bool partial = Visit::kList;
 
   auto pass = [&](auto flags) {
     constexpr bool kFlags = decltype(flags)::value;
@@ -544,12 +550,12 @@ Interval eval_interval_visit(const Tape& t, Visit v, Interval x, Interval y, Int
 
 Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
                        std::vector<uint8_t>* choices, bool sign_only, bool memo) {
-  return eval_interval_visit(t, Visit{nullptr, t.size()}, x, y, z, scratch, choices, sign_only, memo);
+  return eval_interval_visit(t, VisitAll{t.size()}, x, y, z, scratch, choices, sign_only, memo);
 }
 
 Interval eval_interval_only(const Tape& t, const std::vector<uint32_t>& only, Interval x, Interval y, Interval z,
                             std::vector<Interval>& scratch, bool memo) {
-  return eval_interval_visit(t, Visit{only.data(), only.size()}, x, y, z, scratch, nullptr, false, memo);
+  return eval_interval_visit(t, VisitList{only.data(), only.size()}, x, y, z, scratch, nullptr, false, memo);
 }
 
 // --------------------------------------------------------- eval_gradient ---

@@ -42,8 +42,10 @@ namespace barcast::expr {
 inline double min_op(double a, double b) { return a != a ? a : (a < b ? a : b); }
 inline double max_op(double a, double b) { return a != a ? a : (a > b ? a : b); }
 
-/// The point value of an operation on operand values (not for X, Y, Z, Const).
-inline double apply(Opcode op, double a, double b, double c) {
+/// The point value of an operation on operand values (not for X, Y, Z, Const), with sines and
+/// cosines from `sin_cos(v, cosine)` (the evaluators pass their memo, which returns libm's values).
+template <class SinCos>
+[[gnu::always_inline]] inline double apply_with(Opcode op, double a, double b, double c, SinCos sin_cos) {
   switch (op) {
     case Opcode::Add: return a + b;
     case Opcode::Sub: return a - b;
@@ -57,14 +59,19 @@ inline double apply(Opcode op, double a, double b, double c) {
     case Opcode::Square: return a * a;
     case Opcode::Exp: return std::exp(a);
     case Opcode::Log: return std::log(a);
-    case Opcode::Sin: return std::sin(a);
-    case Opcode::Cos: return std::cos(a);
+    case Opcode::Sin: return sin_cos(a, false);
+    case Opcode::Cos: return sin_cos(a, true);
     case Opcode::Tan: return std::tan(a);
     case Opcode::Atan2: return std::atan2(a, b);
     case Opcode::Floor: return std::floor(a);
     case Opcode::Noise: return noise(a, b, c);
     default: return std::nan("");
   }
+}
+
+/// The point value of an operation on operand values (not for X, Y, Z, Const).
+inline double apply(Opcode op, double a, double b, double c) {
+  return apply_with(op, a, b, c, [](double v, bool cosine) { return cosine ? std::cos(v) : std::sin(v); });
 }
 
 /// How many ulps of their result libm's transcendental functions are widened by in intervals.
