@@ -690,6 +690,44 @@ std::string dump(const Tape& t) {
   return o.str();
 }
 
+TEST(ExprEval, PassesOverAListEqualWholePasses) {
+  // eval_only and eval_interval_only redo only the instructions that depend on the inputs that
+  // changed since a whole evaluation (a pixel ray's depth steps after its first). Their results
+  // must be bit for bit the whole evaluation's at the new point or box, "may be NaN" included (it
+  // makes lo -inf), also when nothing depends on the inputs that changed: an empty list, as for a
+  // formula of x and y seen down z (case 0: sqrt(x) over x in [-1, 1], whose lo is -inf).
+  Rng r(606);
+  std::vector<double> pw, pf;
+  std::vector<Interval> iw, ifull;
+  std::vector<uint32_t> list;
+  int empty = 0, maybe_nan = 0;
+  auto mid = [](Interval v) { return 0.5 * (v.lo + v.hi); };
+  for (int n = 0; n < 3000; ++n) {
+    Builder b;
+    const Tape t = n == 0 ? parse("sqrt(x)", {}, "t") : b.finish(random_expr(b, r, 1 + r.pick(5)));
+    const unsigned varying = n == 0 ? 4u : 1u + unsigned(r.pick(7));
+    dependent_on(t, varying, list);
+    empty += list.empty();
+    Box box = random_box(r), moved = random_box(r);
+    if (n == 0) box.v[0] = Interval{-1.0, 1.0};
+    for (int k = 0; k < 3; ++k)
+      if (!(varying >> k & 1)) moved.v[k] = box.v[k];
+    eval_interval(t, box.v[0], box.v[1], box.v[2], iw);
+    const Interval only = eval_interval_only(t, list, moved.v[0], moved.v[1], moved.v[2], iw);
+    const Interval whole = eval_interval(t, moved.v[0], moved.v[1], moved.v[2], ifull);
+    maybe_nan += whole.lo == -kInf;
+    ASSERT_TRUE(same_bits(only.lo, whole.lo) && same_bits(only.hi, whole.hi))
+        << "case " << n << ": [" << only.lo << ", " << only.hi << "] against [" << whole.lo << ", " << whole.hi << "]\n"
+        << dump(t);
+    eval(t, mid(box.v[0]), mid(box.v[1]), mid(box.v[2]), pw);
+    const double po = eval_only(t, list, mid(moved.v[0]), mid(moved.v[1]), mid(moved.v[2]), pw);
+    ASSERT_TRUE(same(po, eval(t, mid(moved.v[0]), mid(moved.v[1]), mid(moved.v[2]), pf))) << "case " << n;
+  }
+  EXPECT_GT(empty, 100);
+  EXPECT_GT(maybe_nan, 100);
+}
+
+
 /// Central difference of the tape along one axis.
 double central(const Tape& t, std::array<double, 3> p, int axis, double h) {
   std::vector<double> s;

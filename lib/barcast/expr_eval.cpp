@@ -562,9 +562,10 @@ Interval eval_interval_only(const Tape& t, const std::vector<uint32_t>& only, In
 
 namespace {
 
-/// eval_gradient's pass, for kMemo (sines and cosines through the memo) or not. Each case forms
-/// the value as apply() does and the chain rule's factors ka, kb (r' = ka a' + kb b'), calling each
-/// libm function once for both.
+/// eval_gradient's pass, for kMemo (sines and cosines through the memo) or not. Inputs, constants,
+/// sums, differences and noise write their slot at once; every other operation forms its value as
+/// apply() does and the chain rule's factors ka, kb (r' = ka a' + kb b'), calling each libm
+/// function once for both.
 template <bool kMemo>
 Gradient gradient_pass(const Tape& t, double x, double y, double z, Gradient* s) {
   auto sin_of = [](double v) { return kMemo ? memo_sin_cos(v, false) : std::sin(v); };
@@ -587,7 +588,8 @@ Gradient gradient_pass(const Tape& t, double x, double y, double z, Gradient* s)
       case Opcode::Mul: v = a.value * b.value, ka = b.value, kb = a.value; break;
       case Opcode::Div: v = a.value / b.value, ka = 1 / b.value, kb = -a.value / (b.value * b.value); break;
       case Opcode::Abs: v = std::fabs(a.value), ka = a.value < 0 ? -1 : 1; break;
-      case Opcode::Min: v = min_op(a.value, b.value), (a.value < b.value ? ka : kb) = 1; break;  // the operand apply() returns
+      // Min and max: the derivative of the operand apply() returns.
+      case Opcode::Min: v = min_op(a.value, b.value), (a.value < b.value ? ka : kb) = 1; break;
       case Opcode::Max: v = max_op(a.value, b.value), (a.value > b.value ? ka : kb) = 1; break;
       case Opcode::Sqrt: v = std::sqrt(a.value), ka = v == 0 ? 0 : 0.5 / v; break;
       case Opcode::Square: v = a.value * a.value, ka = 2 * a.value; break;

@@ -43,7 +43,8 @@ inline double min_op(double a, double b) { return a != a ? a : (a < b ? a : b); 
 inline double max_op(double a, double b) { return a != a ? a : (a > b ? a : b); }
 
 /// The point value of an operation on operand values (not for X, Y, Z, Const), with sines and
-/// cosines from `sin_cos(v, cosine)` (the evaluators pass their memo, which returns libm's values).
+/// cosines from `sin_cos(v, cosine)`: apply() passes libm's, the memoised evaluators their memo,
+/// which returns the same values.
 template <class SinCos>
 [[gnu::always_inline]] inline double apply_with(Opcode op, double a, double b, double c, SinCos sin_cos) {
   switch (op) {
