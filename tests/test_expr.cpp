@@ -663,6 +663,14 @@ TEST(ExprEval, MemoisedSinCosGiveTheValuesOfFreshCalls) {
         boxes.push_back(b);
       }
     }
+    // Arguments of every magnitude the sine kernel reduces and beyond it (1e6, where libm takes
+    // over), degenerate to wider than a period: the memo fills sin and cos of a box together.
+    std::uniform_real_distribution<double> e(-3, 7.5), wd(-17, 1);
+    for (int i = 0; i < 300; ++i) {
+      const double c = (i % 2 ? -1 : 1) * std::pow(10.0, e(rng));
+      const double w = i % 5 == 0 ? 0 : std::pow(10.0, wd(rng)) * std::max(1.0, std::fabs(c) * 1e-16);
+      boxes.push_back({{c, c + w}, {0, 0}, {c - w, c}});
+    }
     std::vector<Interval> sm, sf;
     for (int k = 0; k < 30000; ++k) {
       const size_t i = k % 3 == 0 ? pick(rng) % 25 : pick(rng) % boxes.size();

@@ -216,6 +216,26 @@ double sin_kernel(double x, bool cosine) {
   return q & 2 ? -v : v;
 }
 
+/// sin x and cos x at once, for |x| <= kReducedMax: sin_kernel(x, false) and sin_kernel(x, true)
+/// bit for bit, from one reduction (cos is sin one quadrant on, so the two share r and pick the
+/// other polynomial).
+void sin_cos_kernel(double x, double& sine, double& cosine) {
+  const double u = x * kTwoOverPi;
+  const int64_t k = int64_t(u + (u < 0 ? -0.5 : 0.5));
+  const double kd = double(k);
+  const double r = ((x - kd * kPio2Hi) - kd * kPio2Mid) - kd * kPio2Lo, r2 = r * r;
+  const double even = r + r * r2 *
+                              (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 + r2 * (-1.0 / 39916800 +
+                                                r2 * (1.0 / 6227020800 + r2 * (-1.0 / 1307674368000)))))));
+  const double odd = 1 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 + r2 * (-1.0 / 3628800 +
+                         r2 * (1.0 / 479001600 + r2 * (-1.0 / 87178291200 + r2 * (1.0 / 20922789888000))))))));
+  const int64_t qs = k & 3, qc = (k + 1) & 3;
+  sine = qs & 1 ? odd : even;
+  cosine = qc & 1 ? odd : even;
+  if (qs & 2) sine = -sine;
+  if (qc & 2) cosine = -cosine;
+}
+
 /// Floor and ceiling of |v| < 2^52 without a libm call (baseline x86-64 has no rounding instruction).
 int64_t floor_small(double v) {
   const int64_t i = int64_t(v);
@@ -252,6 +272,38 @@ Interval iv_sincos(Interval a, bool cosine, bool& nan) {
   return r;
 }
 
+/// iv_sincos(a, false, ...) and iv_sincos(a, true, ...) of a finite interval at once, bit for bit:
+/// the ends reduced once for both, the peaks between them found once.
+void iv_sin_and_cos(Interval a, Interval& sine, Interval& cosine) {
+  if (a.hi - a.lo >= kTwoPi || std::fabs(a.lo) > 1e15 || std::fabs(a.hi) > 1e15) {
+    sine = cosine = {-1.0, 1.0};
+    return;
+  }
+  if (std::fabs(a.lo) > kReducedMax || std::fabs(a.hi) > kReducedMax) {
+    sine = iv_sincos_libm(a, false), cosine = iv_sincos_libm(a, true);
+    return;
+  }
+  const double ul = a.lo * kTwoOverPi, uh = a.hi * kTwoOverPi;
+  const double slop = 1e-14 * (std::fabs(ul) + std::fabs(uh)) + 1e-12;
+  const int64_t first = ceil_small(ul - slop), last = floor_small(uh + slop);
+  if (last - first >= 3) {
+    sine = cosine = {-1.0, 1.0};
+    return;
+  }
+  double sl, cl, sh, ch;
+  sin_cos_kernel(a.lo, sl, cl);
+  sin_cos_kernel(a.hi, sh, ch);
+  sine = {std::max(-1.0, std::min(sl, sh) - kSinCosWiden), std::min(1.0, std::max(sl, sh) + kSinCosWiden)};
+  cosine = {std::max(-1.0, std::min(cl, ch) - kSinCosWiden), std::min(1.0, std::max(cl, ch) + kSinCosWiden)};
+  for (int64_t m = first; m <= last; ++m) {
+    // As iv_sincos: sin's maxima at m = 1 mod 4 and minima at 3, cos's at 0 and 2.
+    if ((m & 3) == 1) sine.hi = 1.0;
+    if ((m & 3) == 3) sine.lo = -1.0;
+    if ((m & 3) == 0) cosine.hi = 1.0;
+    if ((m & 3) == 2) cosine.lo = -1.0;
+  }
+}
+
 struct IntervalMemo {
   struct Entry {
     uint64_t lo = 0x7ff8000000000000ull, hi = 0x7ff8000000000000ull;  // [NaN, NaN]: never asked (not finite)
@@ -267,8 +319,8 @@ Interval iv_sincos_memo(Interval a, bool cosine, bool& nan) {
   const uint64_t lo = bits_of(a.lo), hi = bits_of(a.hi);
   IntervalMemo::Entry& e = interval_memo.e[memo_slot(lo ^ (hi * 0xC2B2AE3D27D4EB4Full))];
   if (e.lo != lo || e.hi != hi) {
-    bool unused = false;  // finite intervals raise no flag
-    e.lo = lo, e.hi = hi, e.value[0] = iv_sincos(a, false, unused), e.value[1] = iv_sincos(a, true, unused);
+    e.lo = lo, e.hi = hi;  // finite intervals raise no flag
+    iv_sin_and_cos(a, e.value[0], e.value[1]);
   }
   return e.value[cosine];
 }
