@@ -735,7 +735,6 @@ TEST(ExprEval, PassesOverAListEqualWholePasses) {
   EXPECT_GT(maybe_nan, 100);
 }
 
-
 /// Central difference of the tape along one axis.
 double central(const Tape& t, std::array<double, 3> p, int axis, double h) {
   std::vector<double> s;

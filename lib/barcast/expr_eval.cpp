@@ -196,44 +196,51 @@ constexpr double kPio2Hi = 0x1.921fb544p+0, kPio2Mid = 0x1.0b4611a6p-34, kPio2Lo
 constexpr double kReducedMax = 1e6;  // |k| <= 636620 < 2^20
 constexpr double kSinCosWiden = 8e-16;
 
-/// sin x (or with `cosine`, cos x = sin(x + pi/2): one quadrant on) for |x| <= kReducedMax, within
-/// 5e-16 of the exact value.
-double sin_kernel(double x, bool cosine) {
+/// x reduced by pi/2 as above: x = k pi/2 + r, |r| <= pi/4 (|x| <= kReducedMax).
+struct Reduced {
+  int64_t k;
+  double r, r2;
+};
+Reduced reduce(double x) {
   const double u = x * kTwoOverPi;
   const int64_t k = int64_t(u + (u < 0 ? -0.5 : 0.5));  // nearest (any neighbour would do)
   const double kd = double(k);
-  const double r = ((x - kd * kPio2Hi) - kd * kPio2Mid) - kd * kPio2Lo, r2 = r * r;
-  const int64_t q = (k + cosine) & 3;  // two's complement: -1 & 3 == 3
-  double v;
-  if (q & 1) {
-    v = 1 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 + r2 * (-1.0 / 3628800 +
-            r2 * (1.0 / 479001600 + r2 * (-1.0 / 87178291200 + r2 * (1.0 / 20922789888000))))))));
-  } else {
-    v = r + r * r2 *
-                (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 + r2 * (-1.0 / 39916800 +
-                                  r2 * (1.0 / 6227020800 + r2 * (-1.0 / 1307674368000)))))));
-  }
+  const double r = ((x - kd * kPio2Hi) - kd * kPio2Mid) - kd * kPio2Lo;
+  return {k, r, r * r};
+}
+/// The kernels: sin r and cos r for |r| <= pi/4 + 1e-15.
+double sin_poly(const Reduced& x) {
+  const double r = x.r, r2 = x.r2;
+  return r + r * r2 *
+                 (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 + r2 * (-1.0 / 39916800 +
+                                   r2 * (1.0 / 6227020800 + r2 * (-1.0 / 1307674368000)))))));
+}
+double cos_poly(const Reduced& x) {
+  const double r2 = x.r2;
+  return 1 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 + r2 * (-1.0 / 3628800 +
+             r2 * (1.0 / 479001600 + r2 * (-1.0 / 87178291200 + r2 * (1.0 / 20922789888000))))))));
+}
+/// sin of k pi/2 + r in quadrant q = k & 3 (cos: q = (k + 1) & 3) from the kernels' values.
+double in_quadrant(int64_t q, double sin_r, double cos_r) {
+  const double v = q & 1 ? cos_r : sin_r;
   return q & 2 ? -v : v;
 }
 
+/// sin x (or with `cosine`, cos x = sin(x + pi/2): one quadrant on) for |x| <= kReducedMax, within
+/// 5e-16 of the exact value.
+double sin_kernel(double x, bool cosine) {
+  const Reduced rx = reduce(x);
+  const int64_t q = (rx.k + cosine) & 3;  // two's complement: -1 & 3 == 3
+  return q & 1 ? in_quadrant(q, 0, cos_poly(rx)) : in_quadrant(q, sin_poly(rx), 0);  // only the kernel q needs
+}
+
 /// sin x and cos x at once, for |x| <= kReducedMax: sin_kernel(x, false) and sin_kernel(x, true)
-/// bit for bit, from one reduction (cos is sin one quadrant on, so the two share r and pick the
-/// other polynomial).
+/// bit for bit, from one reduction and each kernel once.
 void sin_cos_kernel(double x, double& sine, double& cosine) {
-  const double u = x * kTwoOverPi;
-  const int64_t k = int64_t(u + (u < 0 ? -0.5 : 0.5));
-  const double kd = double(k);
-  const double r = ((x - kd * kPio2Hi) - kd * kPio2Mid) - kd * kPio2Lo, r2 = r * r;
-  const double even = r + r * r2 *
-                              (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 + r2 * (-1.0 / 39916800 +
-                                                r2 * (1.0 / 6227020800 + r2 * (-1.0 / 1307674368000)))))));
-  const double odd = 1 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 + r2 * (-1.0 / 3628800 +
-                         r2 * (1.0 / 479001600 + r2 * (-1.0 / 87178291200 + r2 * (1.0 / 20922789888000))))))));
-  const int64_t qs = k & 3, qc = (k + 1) & 3;
-  sine = qs & 1 ? odd : even;
-  cosine = qc & 1 ? odd : even;
-  if (qs & 2) sine = -sine;
-  if (qc & 2) cosine = -cosine;
+  const Reduced rx = reduce(x);
+  const double s = sin_poly(rx), c = cos_poly(rx);
+  sine = in_quadrant(rx.k & 3, s, c);
+  cosine = in_quadrant((rx.k + 1) & 3, s, c);
 }
 
 /// Floor and ceiling of |v| < 2^52 without a libm call (baseline x86-64 has no rounding instruction).
@@ -246,6 +253,30 @@ int64_t ceil_small(double v) {
   return i + (double(i) < v);
 }
 
+/// How sin and cos of a finite interval are bounded, decided before its ends are evaluated:
+/// [-1, 1] (kWhole) when it spans a period or is too large to reduce, libm's bound when it lies
+/// beyond kReducedMax (kLibm), else from the ends and the peaks x 2/pi = m for m in [first, last]
+/// (kEnds; four consecutive m, every peak, count as kWhole).
+enum class SinCosBound { kWhole, kLibm, kEnds };
+SinCosBound sin_cos_bound(Interval a, int64_t& first, int64_t& last) {
+  if (a.hi - a.lo >= kTwoPi || std::fabs(a.lo) > 1e15 || std::fabs(a.hi) > 1e15) return SinCosBound::kWhole;
+  if (std::fabs(a.lo) > kReducedMax || std::fabs(a.hi) > kReducedMax) return SinCosBound::kLibm;
+  const double ul = a.lo * kTwoOverPi, uh = a.hi * kTwoOverPi;
+  const double slop = 1e-14 * (std::fabs(ul) + std::fabs(uh)) + 1e-12;
+  first = ceil_small(ul - slop), last = floor_small(uh + slop);
+  return last - first >= 3 ? SinCosBound::kWhole : SinCosBound::kEnds;
+}
+/// The kEnds bound: the end values fl, fh widened, and +-1 where a peak lies inside (maxima at
+/// m = max_at mod 4, minima two on).
+Interval with_peaks(double fl, double fh, int64_t first, int64_t last, int64_t max_at) {
+  Interval r{std::max(-1.0, std::min(fl, fh) - kSinCosWiden), std::min(1.0, std::max(fl, fh) + kSinCosWiden)};
+  for (int64_t m = first; m <= last; ++m) {
+    if ((m & 3) == max_at) r.hi = 1.0;
+    if ((m & 3) == ((max_at + 2) & 3)) r.lo = -1.0;
+  }
+  return r;
+}
+
 /// sin or cos over a finite interval: the end values from sin_kernel widened, and +-1 where a
 /// peak may lie inside. Peaks are where x 2/pi is an integer m: sin has its maxima at m = 1 mod 4 and
 /// minima at 3 mod 4, cos at 0 and 2. The slop exceeds the rounding of x 2/pi (an ulp of |x 2/pi|
@@ -256,52 +287,28 @@ Interval iv_sincos(Interval a, bool cosine, bool& nan) {
     if (a.lo == a.hi) return kNone;  // sin(+-inf) is NaN everywhere
     return nan = true, Interval{-1.0, 1.0};
   }
-  if (a.hi - a.lo >= kTwoPi || std::fabs(a.lo) > 1e15 || std::fabs(a.hi) > 1e15) return {-1.0, 1.0};
-  if (std::fabs(a.lo) > kReducedMax || std::fabs(a.hi) > kReducedMax) return iv_sincos_libm(a, cosine);
-  const double ul = a.lo * kTwoOverPi, uh = a.hi * kTwoOverPi;
-  const double slop = 1e-14 * (std::fabs(ul) + std::fabs(uh)) + 1e-12;
-  const int64_t first = ceil_small(ul - slop), last = floor_small(uh + slop);
-  if (last - first >= 3) return {-1.0, 1.0};  // four consecutive m: every peak
-  const double fl = sin_kernel(a.lo, cosine), fh = sin_kernel(a.hi, cosine);
-  Interval r{std::max(-1.0, std::min(fl, fh) - kSinCosWiden), std::min(1.0, std::max(fl, fh) + kSinCosWiden)};
-  const int64_t max_at = cosine ? 0 : 1;
-  for (int64_t m = first; m <= last; ++m) {
-    if ((m & 3) == max_at) r.hi = 1.0;
-    if ((m & 3) == ((max_at + 2) & 3)) r.lo = -1.0;
+  int64_t first = 0, last = 0;
+  switch (sin_cos_bound(a, first, last)) {
+    case SinCosBound::kWhole: return {-1.0, 1.0};
+    case SinCosBound::kLibm: return iv_sincos_libm(a, cosine);
+    case SinCosBound::kEnds: break;
   }
-  return r;
+  return with_peaks(sin_kernel(a.lo, cosine), sin_kernel(a.hi, cosine), first, last, cosine ? 0 : 1);
 }
 
 /// iv_sincos(a, false, ...) and iv_sincos(a, true, ...) of a finite interval at once, bit for bit:
 /// the ends reduced once for both, the peaks between them found once.
 void iv_sin_and_cos(Interval a, Interval& sine, Interval& cosine) {
-  if (a.hi - a.lo >= kTwoPi || std::fabs(a.lo) > 1e15 || std::fabs(a.hi) > 1e15) {
-    sine = cosine = {-1.0, 1.0};
-    return;
-  }
-  if (std::fabs(a.lo) > kReducedMax || std::fabs(a.hi) > kReducedMax) {
-    sine = iv_sincos_libm(a, false), cosine = iv_sincos_libm(a, true);
-    return;
-  }
-  const double ul = a.lo * kTwoOverPi, uh = a.hi * kTwoOverPi;
-  const double slop = 1e-14 * (std::fabs(ul) + std::fabs(uh)) + 1e-12;
-  const int64_t first = ceil_small(ul - slop), last = floor_small(uh + slop);
-  if (last - first >= 3) {
-    sine = cosine = {-1.0, 1.0};
-    return;
+  int64_t first = 0, last = 0;
+  switch (sin_cos_bound(a, first, last)) {
+    case SinCosBound::kWhole: sine = cosine = {-1.0, 1.0}; return;
+    case SinCosBound::kLibm: sine = iv_sincos_libm(a, false), cosine = iv_sincos_libm(a, true); return;
+    case SinCosBound::kEnds: break;
   }
   double sl, cl, sh, ch;
   sin_cos_kernel(a.lo, sl, cl);
   sin_cos_kernel(a.hi, sh, ch);
-  sine = {std::max(-1.0, std::min(sl, sh) - kSinCosWiden), std::min(1.0, std::max(sl, sh) + kSinCosWiden)};
-  cosine = {std::max(-1.0, std::min(cl, ch) - kSinCosWiden), std::min(1.0, std::max(cl, ch) + kSinCosWiden)};
-  for (int64_t m = first; m <= last; ++m) {
-    // As iv_sincos: sin's maxima at m = 1 mod 4 and minima at 3, cos's at 0 and 2.
-    if ((m & 3) == 1) sine.hi = 1.0;
-    if ((m & 3) == 3) sine.lo = -1.0;
-    if ((m & 3) == 0) cosine.hi = 1.0;
-    if ((m & 3) == 2) cosine.lo = -1.0;
-  }
+  sine = with_peaks(sl, sh, first, last, 1), cosine = with_peaks(cl, ch, first, last, 0);
 }
 
 struct IntervalMemo {
