@@ -299,7 +299,12 @@ void GridBounds::leaf(const LeafRange& l, const CoordBBox& box, Accumulator& acc
   acc.add(f_range(lo, hi));
 }
 
-GridBounds::Block GridBounds::block_at(const Coord& c) const {
+GridBounds::Block GridBounds::block_at(const Coord& c, int32_t* mid_hint) const {
+  if (mid_hint && *mid_hint >= 0) {
+    const Slots& mid = mid_[size_t(*mid_hint)];
+    constexpr int dim = MidT::DIM;
+    if (mid.origin == Coord(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1))) return mid_block(mid, c);
+  }
   for (const RootEntry& e : root_) {
     if (!e.box.isInside(c)) continue;
     if (e.child < 0) return {e.box.min(), TopT::DIM, f_range(e.lo, e.hi), nullptr, f(e.lo), nullptr, false};
@@ -314,22 +319,26 @@ GridBounds::Block GridBounds::block_at(const Coord& c) const {
       const float v = tile_value<1>(top, n);
       return {Coord(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1)), dim, f_range(v, v), nullptr, f(v), nullptr, false};
     }
-    const Slots& mid = mid_[size_t(mc)];
-    if (mid.lo == mid.hi) return {mid.origin, MidT::DIM, f_range(mid.lo, mid.hi), nullptr, f(mid.lo), nullptr, false};
-    const size_t k = MidT::coordToOffset(c);
-    const int32_t lc = mid.child[k];
-    constexpr int dim = LeafT::DIM;
-    const Coord origin(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1));
-    if (lc < 0) {
-      const float v = tile_value<2>(mid, k);
-      return {origin, dim, f_range(v, v), nullptr, f(v), nullptr, false, bool(mid.closed[k >> 6] >> (k & 63) & 1)};
-    }
-    const LeafRange& l = leaves_[size_t(lc)];
-    if (l.lo == l.hi) return {origin, dim, f_range(l.lo, l.hi), nullptr, f(l.lo), nullptr, false};
-    return {origin, dim, f_range(l.lo, l.hi), l.node, 0.0, l.cells, l.any_cell};
+    if (mid_hint) *mid_hint = mc;
+    return mid_block(mid_[size_t(mc)], c);
   }
   constexpr int dim = TopT::DIM;
   return {Coord(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1)), dim, Interval(background()), nullptr, background(), nullptr, false};
+}
+
+GridBounds::Block GridBounds::mid_block(const Slots& mid, const Coord& c) const {
+  if (mid.lo == mid.hi) return {mid.origin, MidT::DIM, f_range(mid.lo, mid.hi), nullptr, f(mid.lo), nullptr, false};
+  const size_t k = MidT::coordToOffset(c);
+  const int32_t lc = mid.child[k];
+  constexpr int dim = LeafT::DIM;
+  const Coord origin(c.x() & ~(dim - 1), c.y() & ~(dim - 1), c.z() & ~(dim - 1));
+  if (lc < 0) {
+    const float v = tile_value<2>(mid, k);
+    return {origin, dim, f_range(v, v), nullptr, f(v), nullptr, false, bool(mid.closed[k >> 6] >> (k & 63) & 1)};
+  }
+  const LeafRange& l = leaves_[size_t(lc)];
+  if (l.lo == l.hi) return {origin, dim, f_range(l.lo, l.hi), nullptr, f(l.lo), nullptr, false};
+  return {origin, dim, f_range(l.lo, l.hi), l.node, 0.0, l.cells, l.any_cell};
 }
 
 size_t GridBounds::memory_bytes() const {

@@ -61,7 +61,11 @@ class GridBounds {
     /// crossed at once.
     bool closed = false;
   };
-  Block block_at(const openvdb::Coord& c) const;
+  Block block_at(const openvdb::Coord& c) const { return block_at(c, nullptr); }
+  /// The same, with a hint kept by the caller between lookups: the node of the lowest internal
+  /// level (128^3 voxels) the last lookup ended in. Lookups that fall in it again, as a walk's do
+  /// for many blocks in a row, skip the root's entries and the upper internal level.
+  Block block_at(const openvdb::Coord& c, int32_t* mid_hint) const;
   /// F of the background: the value everywhere no node of the tree covers.
   double background() const { return f(background_); }
   /// Voxels covered by some root entry (child or tile); beyond them F is the background.
@@ -111,6 +115,9 @@ class GridBounds {
   template <int Level>
   void node_range(Slots& s) const;
 
+  /// block_at below a node of the lowest internal level.
+  Block mid_block(const Slots& mid, const openvdb::Coord& c) const;
+
   struct Accumulator;
   template <int Level>
   void descend(const Slots& node, const openvdb::CoordBBox& box, Accumulator& acc) const;
@@ -135,13 +142,14 @@ class BlockCache {
     // Direct-mapped by the parity of the 8^3 block in each axis: the up to 8 blocks a cell's
     // corners fall in (a 2x2x2 group) never evict each other, and a lookup is one comparison.
     const int k = ((o.x() >> 3) & 1) | ((o.y() >> 3) & 1) << 1 | ((o.z() >> 3) & 1) << 2;
-    if (!valid_[k] || !(origin_[k] == o)) origin_[k] = o, block_[k] = gb_.block_at(c), valid_[k] = true;
+    if (!valid_[k] || !(origin_[k] == o)) origin_[k] = o, block_[k] = gb_.block_at(c, &mid_), valid_[k] = true;
     return block_[k];
   }
 
  private:
   static constexpr int kSize = 8;
   const GridBounds& gb_;
+  int32_t mid_ = -1;  ///< GridBounds::block_at's hint
   openvdb::Coord origin_[kSize];
   GridBounds::Block block_[kSize];
   bool valid_[kSize] = {};

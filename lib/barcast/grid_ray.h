@@ -178,14 +178,17 @@ void GridRay::walk(double z0, double z1, Visit&& visit, BlockCache* shared) cons
         const int cross = (cell.x() >= top.x()) << 2 | (cell.y() >= top.y()) << 1 | int(cell.z() >= top.z());
         const float* data[8];
         double tile[8];
+        // Corner k's offset within its leaf node, by axis (LeafT::coordToOffset of the corner).
+        const int ox[2] = {(cell.x() & 7) << 6, ((cell.x() + 1) & 7) << 6};
+        const int oy[2] = {(cell.y() & 7) << 3, ((cell.y() + 1) & 7) << 3};
+        const int oz[2] = {cell.z() & 7, (cell.z() + 1) & 7};
         for (int k = 0; k < 8; ++k) {
           const int in = k & cross;
-          const Coord q = cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1);
           if (in == k) {
-            const GridBounds::Block& n = k == 0 ? blk : blocks.at(q);
+            const GridBounds::Block& n = k == 0 ? blk : blocks.at(cell.offsetBy(k >> 2, (k >> 1) & 1, k & 1));
             data[k] = n.leaf ? n.leaf->buffer().data() : nullptr, tile[k] = n.tile;
           }
-          v[k] = data[in] ? g_->f(data[in][GridBounds::LeafT::coordToOffset(q)]) : tile[in];
+          v[k] = data[in] ? g_->f(data[in][ox[k >> 2] | oy[(k >> 1) & 1] | oz[k & 1]]) : tile[in];
         }
       }
       if (maybe && *std::max_element(v, v + 8) >= 0 && visit(z, std::min(ze, z1), cell, static_cast<const double*>(v))) return;

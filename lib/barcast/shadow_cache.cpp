@@ -141,8 +141,9 @@ const float* ShadowCache::brick(const Coord& origin, Accessor& a) const {
 }
 
 double ShadowCache::path(const glm::dvec3& p, Accessor& a) const {
-  const glm::dvec3 l = lattice(p), f = glm::floor(l), t = l - f;
-  const Coord c(int(f.x), int(f.y), int(f.z));
+  const glm::dvec3 l = lattice(p);
+  const Coord c(floor_to_int(l.x), floor_to_int(l.y), floor_to_int(l.z));
+  const glm::dvec3 t = l - glm::dvec3(c.x(), c.y(), c.z());
   double v[8];
   constexpr int mc = kColumns - 1, ml = kLayers - 1;
   auto origin_of = [](const Coord& q) { return Coord(q.x() & ~mc, q.y() & ~mc, q.z() & ~ml); };
