@@ -50,6 +50,7 @@ VolumeIntegrator::VolumeIntegrator(const Volume& v, const std::vector<Light>& li
   box_lo_ = glm::dvec3(e.min().x(), e.min().y(), e.min().z()) - 1.0;
   box_hi_ = glm::dvec3(e.max().x(), e.max().y(), e.max().z()) + 2.0;
   if (!(step_ > 0)) throw Error(v.where + ": step must be a positive number of voxels");
+  paths_per_cell_ = step_ >= 1 && v.shadow_step >= 1 && !q.jittered_source;
   std::vector<glm::dvec3> cache_dirs;
   for (const Light& l : lights) {
     FogLight p(l);
@@ -69,6 +70,7 @@ VolumeIntegrator::VolumeIntegrator(const Volume& v, const std::vector<Light>& li
 std::unique_ptr<VolumeIntegrator::Scratch> VolumeIntegrator::scratch() const {
   auto s = std::make_unique<Scratch>(v_.density->bounds());
   for (const auto& c : caches_) s->caches.push_back(c->accessor());
+  s->entry_paths.resize(caches_.size()), s->exit_paths.resize(caches_.size()), s->paths.resize(caches_.size());
   if (v_.color) s->color = std::make_unique<openvdb::Vec3SGrid::ConstAccessor>(v_.color->getConstAccessor());
   if (v_.emission) s->emission = std::make_unique<openvdb::FloatGrid::ConstAccessor>(v_.emission->getConstAccessor());
   return s;
@@ -118,7 +120,12 @@ glm::dvec3 VolumeIntegrator::transmittance_to_light(size_t k, const glm::dvec3& 
   return exp3(-extinction_ * shadow_path(l, p, s, c));
 }
 
-glm::dvec3 VolumeIntegrator::source(const glm::dvec3& p, const glm::dvec3& ray_dir, Scratch& s, VolumeCounters& c) const {
+void VolumeIntegrator::cached_paths(const glm::dvec3& p, Scratch& s, double* out) const {
+  for (size_t k = 0; k < caches_.size(); ++k) out[k] = caches_[k]->path(p, s.caches[k]);
+}
+
+glm::dvec3 VolumeIntegrator::source(const glm::dvec3& p, const glm::dvec3& ray_dir, const double* cached_paths,
+                                    Scratch& s, VolumeCounters& c) const {
   glm::dvec3 albedo = albedo_;
   // The optional grids live in the density grid's world frame, each with its own transform.
   openvdb::Vec3d grid_world;
@@ -140,7 +147,7 @@ glm::dvec3 VolumeIntegrator::source(const glm::dvec3& p, const glm::dvec3& ray_d
       const double cos_theta = glm::dot(to_light, ray_dir);
       phase = (1 - g * g) / std::pow(1 + g * g - 2 * g * cos_theta, 1.5);
     }
-    const double path = shadow_path(l, p, s, c);
+    const double path = cached_paths && l.cache >= 0 ? cached_paths[size_t(l.cache)] : shadow_path(l, p, s, c);
     out += albedo * radiance * exp3(-extinction_ * path) * phase;
   }
   if (s.emission) {
@@ -166,10 +173,32 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
   // Linear source: S at both ends of each sub-step (the end of one is the start of the next).
   glm::dvec3 s_end(0);
   double t_end = -1;
+  // The cached lights' optical paths at the current cell's ends (the exit's is the next cell's
+  // entry when the cells touch), and interpolated between them.
+  const size_t nc = paths_per_cell_ ? caches_.size() : 0;
+  double *p_entry = s.entry_paths.data(), *p_exit = s.exit_paths.data(), *p_at = s.paths.data();
+  double t_exit = -1;
+  auto same = [](double t, double u) { return std::fabs(t - u) <= 1e-9 * (1 + std::fabs(t)); };
   line.walk(0, len, [&](double ta, double tb, const CellCubic& cubic) {
     ++c.cells;
     const double seg = tb - ta, path = cubic.integral(seg);
     if (!(path > 0)) return false;
+    if (nc > 0) {
+      if (same(ta, t_exit)) {
+        std::swap(p_entry, p_exit);
+      } else {
+        cached_paths(line.point(ta), s, p_entry);
+      }
+      cached_paths(line.point(tb), s, p_exit);
+      t_exit = tb;
+    }
+    // The source at depth t of the cell, from the paths interpolated between its ends (exactly
+    // the ends' at its ends).
+    auto source_at = [&](double t) {
+      const double f = (t - ta) / seg;
+      for (size_t k = 0; k < nc; ++k) p_at[k] = (1 - f) * p_entry[k] + f * p_exit[k];
+      return source(line.point(t), ray_dir, nc > 0 ? p_at : nullptr, s, c);
+    };
     const int n = int(std::clamp(std::ceil(std::max(seg / step_, max_extinction_ * path / q_.max_optical_step)), 1.0,
                                  double(kMaxSubsteps)));
     double before = 0;
@@ -183,13 +212,13 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
         const double ts = ta + s0 + offset * (s1 - s0);
         offset += kGolden;
         offset -= std::floor(offset);
-        L += T * (1.0 - dT) * source(line.point(ts), ray_dir, s, c);
+        L += T * (1.0 - dT) * source(line.point(ts), ray_dir, nullptr, s, c);
       } else {
         // With S linear over the sub-step and the extinction uniform in it, the emission-absorption
         // integral is T (S0 (1 - e^-tau) + (S1 - S0) ((1 - e^-tau) / tau - e^-tau)).
         const double t0 = ta + s0, t1 = ta + s1;
-        const glm::dvec3 s_start = std::fabs(t0 - t_end) <= 1e-9 * (1 + std::fabs(t0)) ? s_end : source(line.point(t0), ray_dir, s, c);
-        s_end = source(line.point(t1), ray_dir, s, c), t_end = t1;
+        const glm::dvec3 s_start = same(t0, t_end) ? s_end : source_at(t0);
+        s_end = source_at(t1), t_end = t1;
         // Grey media (the usual case) divide once.
         const glm::dvec3 w = tau.x == tau.y && tau.y == tau.z
                                  ? glm::dvec3(linear_source_weight(tau.x, dT.x))

@@ -13,8 +13,12 @@
 /// into noise several times larger.)
 ///
 /// Light reaching a point is attenuated by the optical path to the light: from a ShadowCache for
-/// directional lights (one lookup), by an exact march towards it for point lights (or for every
-/// light in reference renders).
+/// directional lights, by an exact march towards it for point lights (or for every light in
+/// reference renders). At the default spacings (sub-steps and cache lattice of a voxel or more) the
+/// cached paths are looked up where the ray enters and leaves each cell and taken as linear in
+/// between: a cell is about a lattice spacing long, across which lookups interpolate anyway, and
+/// the sub-steps a dense cell is cut into then cost no lookups of their own. Finer settings, asked
+/// for accuracy, look up at every sub-step's ends.
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -59,6 +63,8 @@ class VolumeIntegrator {
     BlockCache blocks;         ///< shared by this thread's primary walks: neighbours cross the same blocks
     BlockCache shadow_blocks;  ///< the same for shadow marches, which run inside a primary walk
     std::vector<ShadowCache::Accessor> caches;
+    /// Per cache: the optical paths at a cell's entry and exit, and in between (integrate's).
+    std::vector<double> entry_paths, exit_paths, paths;
     std::unique_ptr<openvdb::Vec3SGrid::ConstAccessor> color;
     std::unique_ptr<openvdb::FloatGrid::ConstAccessor> emission;
   };
@@ -88,7 +94,12 @@ class VolumeIntegrator {
     explicit FogLight(const Light& l) : PreparedLight(l) {}
     int cache = -1;  ///< index into caches_
   };
-  glm::dvec3 source(const glm::dvec3& p, const glm::dvec3& ray_dir, Scratch& s, VolumeCounters& c) const;
+  /// The source at index point p: `cached_paths`, when given, holds the optical path to each
+  /// cached light there (by FogLight::cache); without it they are looked up.
+  glm::dvec3 source(const glm::dvec3& p, const glm::dvec3& ray_dir, const double* cached_paths, Scratch& s,
+                    VolumeCounters& c) const;
+  /// The optical paths from index point p to every cached light, into out[cache].
+  void cached_paths(const glm::dvec3& p, Scratch& s, double* out) const;
   /// From index point p towards the light: a direction (directional) or the offset to it (point).
   glm::dvec3 to_light_index(const FogLight& l, const glm::dvec3& p) const;
   /// Optical path from index point p to the light.
@@ -101,6 +112,7 @@ class VolumeIntegrator {
   glm::dvec3 extinction_, albedo_;
   glm::dvec3 box_lo_, box_hi_;  ///< index box of the voxels that reach the cutoff, padded by a voxel
   double max_extinction_, step_;
+  bool paths_per_cell_ = false;  ///< cached paths looked up at cell ends only (see above)
   double dark_path_;  ///< optical path beyond which every channel's light is below kDark
   std::vector<FogLight> lights_;
   std::vector<std::unique_ptr<ShadowCache>> caches_;
