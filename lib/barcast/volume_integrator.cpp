@@ -60,6 +60,9 @@ VolumeIntegrator::VolumeIntegrator(const Volume& v, const std::vector<Light>& li
     }
     lights_.push_back(p);
   }
+  // Every light cached (so light k is cache k) and nothing sampled per point but the paths.
+  lights_only_ = paths_per_cell_ && !v.color && !v.emission &&
+                 std::all_of(lights_.begin(), lights_.end(), [](const FogLight& l) { return l.cache >= 0; });
   caches_.resize(cache_dirs.size());
   tbb::task_group g;
   for (size_t k = 0; k < cache_dirs.size(); ++k)
@@ -71,6 +74,7 @@ std::unique_ptr<VolumeIntegrator::Scratch> VolumeIntegrator::scratch() const {
   auto s = std::make_unique<Scratch>(v_.density->bounds());
   for (const auto& c : caches_) s->caches.push_back(c->accessor());
   s->entry_paths.resize(caches_.size()), s->exit_paths.resize(caches_.size()), s->paths.resize(caches_.size());
+  s->light_weight.resize(lights_.size()), s->light_phase.resize(lights_.size());
   if (v_.color) s->color = std::make_unique<openvdb::Vec3SGrid::ConstAccessor>(v_.color->getConstAccessor());
   if (v_.emission) s->emission = std::make_unique<openvdb::FloatGrid::ConstAccessor>(v_.emission->getConstAccessor());
   return s;
@@ -124,6 +128,14 @@ void VolumeIntegrator::cached_paths(const glm::dvec3& p, Scratch& s, double* out
   for (size_t k = 0; k < caches_.size(); ++k) out[k] = caches_[k]->path(p, s.caches[k]);
 }
 
+double VolumeIntegrator::phase(const glm::dvec3& to_light, const glm::dvec3& ray_dir) const {
+  // Henyey-Greenstein relative to the isotropic phase (which is what vdb_render's albedo assumes).
+  const double g = v_.phase_g;
+  if (g == 0) return 1;
+  const double cos_theta = glm::dot(to_light, ray_dir);
+  return (1 - g * g) / std::pow(1 + g * g - 2 * g * cos_theta, 1.5);
+}
+
 glm::dvec3 VolumeIntegrator::source(const glm::dvec3& p, const glm::dvec3& ray_dir, const double* cached_paths,
                                     Scratch& s, VolumeCounters& c) const {
   glm::dvec3 albedo = albedo_;
@@ -136,17 +148,11 @@ glm::dvec3 VolumeIntegrator::source(const glm::dvec3& p, const glm::dvec3& ray_d
     albedo *= glm::dvec3(tint.x(), tint.y(), tint.z());
   }
   glm::dvec3 out(0);
-  const double g = v_.phase_g;
   for (const FogLight& l : lights_) {
     glm::dvec3 to_light, radiance;
     // The world position matters for point lights only.
     if (!l.arriving(l.directional ? glm::dvec3(0) : glm::dvec3(index_to_world_ * glm::dvec4(p, 1)), to_light, radiance)) continue;
-    // Henyey-Greenstein relative to the isotropic phase (which is what vdb_render's albedo assumes).
-    double phase = 1;
-    if (g != 0) {
-      const double cos_theta = glm::dot(to_light, ray_dir);
-      phase = (1 - g * g) / std::pow(1 + g * g - 2 * g * cos_theta, 1.5);
-    }
+    const double phase = this->phase(to_light, ray_dir);
     const double path = cached_paths && l.cache >= 0 ? cached_paths[size_t(l.cache)] : shadow_path(l, p, s, c);
     out += albedo * radiance * exp3(-extinction_ * path) * phase;
   }
@@ -179,6 +185,11 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
   double *p_entry = s.entry_paths.data(), *p_exit = s.exit_paths.data(), *p_at = s.paths.data();
   double t_exit = -1;
   auto same = [](double t, double u) { return std::fabs(t - u) <= 1e-9 * (1 + std::fabs(t)); };
+  // With only cached lights and no grid sampled per point, S is each light's albedo * radiance *
+  // phase (fixed along the ray) times its transmittance: source()'s terms, in its order.
+  if (lights_only_)
+    for (size_t k = 0; k < lights_.size(); ++k)
+      s.light_weight[k] = albedo_ * lights_[k].radiance, s.light_phase[k] = phase(lights_[k].to_light, ray_dir);
   line.walk(0, len, [&](double ta, double tb, const CellCubic& cubic) {
     ++c.cells;
     const double seg = tb - ta, path = cubic.integral(seg);
@@ -197,6 +208,11 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
     auto source_at = [&](double t) {
       const double f = (t - ta) / seg;
       for (size_t k = 0; k < nc; ++k) p_at[k] = (1 - f) * p_entry[k] + f * p_exit[k];
+      if (lights_only_) {
+        glm::dvec3 out(0);
+        for (size_t k = 0; k < nc; ++k) out += s.light_weight[k] * exp3(-extinction_ * p_at[k]) * s.light_phase[k];
+        return out;
+      }
       return source(line.point(t), ray_dir, nc > 0 ? p_at : nullptr, s, c);
     };
     const int n = int(std::clamp(std::ceil(std::max(seg / step_, max_extinction_ * path / q_.max_optical_step)), 1.0,

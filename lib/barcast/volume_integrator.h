@@ -65,6 +65,9 @@ class VolumeIntegrator {
     std::vector<ShadowCache::Accessor> caches;
     /// Per cache: the optical paths at a cell's entry and exit, and in between (integrate's).
     std::vector<double> entry_paths, exit_paths, paths;
+    /// Per light, along the current ray (integrate's, with lights_only_): albedo * radiance, phase.
+    std::vector<glm::dvec3> light_weight;
+    std::vector<double> light_phase;
     std::unique_ptr<openvdb::Vec3SGrid::ConstAccessor> color;
     std::unique_ptr<openvdb::FloatGrid::ConstAccessor> emission;
   };
@@ -98,6 +101,8 @@ class VolumeIntegrator {
   /// cached light there (by FogLight::cache); without it they are looked up.
   glm::dvec3 source(const glm::dvec3& p, const glm::dvec3& ray_dir, const double* cached_paths, Scratch& s,
                     VolumeCounters& c) const;
+  /// The phase function's value (relative to the isotropic one) from a light to the ray.
+  double phase(const glm::dvec3& to_light, const glm::dvec3& ray_dir) const;
   /// The optical paths from index point p to every cached light, into out[cache].
   void cached_paths(const glm::dvec3& p, Scratch& s, double* out) const;
   /// From index point p towards the light: a direction (directional) or the offset to it (point).
@@ -113,6 +118,7 @@ class VolumeIntegrator {
   glm::dvec3 box_lo_, box_hi_;  ///< index box of the voxels that reach the cutoff, padded by a voxel
   double max_extinction_, step_;
   bool paths_per_cell_ = false;  ///< cached paths looked up at cell ends only (see above)
+  bool lights_only_ = false;     ///< and every light cached, no colour or emission grid
   double dark_path_;  ///< optical path beyond which every channel's light is below kDark
   std::vector<FogLight> lights_;
   std::vector<std::unique_ptr<ShadowCache>> caches_;
