@@ -427,16 +427,15 @@ void WorkScene::restrict_to_ray(const Tape& t, double x, double y, PixelProgram&
   out.projective_ = projective_;
   out.w0_ = w_[3] + w_[0] * x + w_[1] * y;
   out.w1_ = w_[2];
-  out.poly_.resize(t.code.size());
-  out.grid_.resize(t.code.size());
-  out.grid_index_.resize(t.code.size());
+  // One slot per instruction in each (resized together, so one size says whether any must change:
+  // neighbouring pixels usually run tapes of one length).
+  const size_t n = t.code.size();
+  if (out.v_.size() != n) {
+    out.poly_.resize(n), out.grid_.resize(n), out.grid_index_.resize(n), out.terms_at_.resize(n);
+    out.expr_ray_.resize(n), out.height_ray_.resize(n), out.iv_.resize(n), out.v_.resize(n);
+  }
   if (out.accessors_.size() < grid_.size()) out.accessors_.resize(grid_.size()), out.blocks_.resize(grid_.size());
-  out.terms_at_.resize(t.code.size());
-  out.expr_ray_.resize(t.code.size());
-  out.height_ray_.resize(t.code.size());
   out.terms_.clear();
-  out.iv_.resize(t.code.size());
-  out.v_.resize(t.code.size());
   for (size_t s = 0; s < t.code.size(); ++s) {
     const Instr& ins = t.code[s];
     if (ins.op == Op::Grid) {
