@@ -191,7 +191,7 @@ int main(int argc, char** argv) {
   auto row = [&](const char* name, double sec, const std::vector<float>& img) {
     std::printf("%-44s %10.4f %10.5f %10.3f\n", name, sec, rmse(img, ref), rmse(img, ref) / ref_mean);
   };
-  row("barcast (defaults: linear source)", t_ours, img_ours);
+  row("barcast (defaults)", t_ours, img_ours);
   row("barcast (jittered one-point source)", t_jitter, img_jitter);
   row("vdb_render (defaults: -gain 0.2)", t_peer, img_peer);
   row("vdb_render -gain 0 (barcast's shadow model)", t_peer0, img_peer0);

@@ -189,9 +189,11 @@ TEST(Fog, HomogeneousSlabLitFromTheEyeMatchesItsClosedForm) {
   l.direction = {0, 0, -1}, l.color = light;
   s.lights = {l};
   const double path = rho * 12;
-  // Default settings; 16 times finer with exact shadow marches; as fine with the shadow cache,
-  // whose linear interpolation of the path across the front face's ramp cell is what remains.
-  const double limit[3] = {1e-2, 2e-4, 4e-3};
+  // Default settings, where the source is exponential between sub-step ends, which is exact for
+  // the linear paths to a light along the view; 16 times finer (linear source) with exact shadow
+  // marches; as fine with the shadow cache, whose linear interpolation of the path across the
+  // front face's ramp cell is what remains.
+  const double limit[3] = {1e-6, 2e-4, 4e-3};
   for (int mode = 0; mode < 3; ++mode) {
     const bool fine = mode > 0;
     RenderOptions o = colour_only();
@@ -346,11 +348,19 @@ TEST(Fog, ColourGridTintsTheAlbedoAndEmissionGlowsByOpticalDepth) {
   Light l;
   l.direction = {0, 0, -1};
   lit.lights = {l};
-  Scene tinted = lit;
+  // A white colour grid leaves the albedo as it is, but a grid sampled per point takes the linear
+  // source instead of the exponential one of plain grey fog: the two agree to the linear one's error.
+  Scene white = lit, tinted = lit;
+  auto ones = openvdb::Vec3SGrid::create(openvdb::Vec3s(0));
+  ones->setTransform(tint->transform().copy());
+  ones->denseFill(openvdb::CoordBBox(openvdb::Coord(-90, -90, -20), openvdb::Coord(90, 90, 20)), openvdb::Vec3s(1), true);
+  white.volumes[0].color = ones;
   tinted.volumes[0].color = tint;
-  const FrameBuffer plain = render(lit, colour_only()), coloured = render(tinted, colour_only());
+  const FrameBuffer grey = render(lit, colour_only()), plain = render(white, colour_only()),
+                    coloured = render(tinted, colour_only());
   for (size_t k = 0; k < plain.r.size(); ++k) {
     EXPECT_GT(plain.r[k], 0.1f);
+    EXPECT_NEAR(plain.r[k], grey.r[k], 1e-2 * grey.r[k]);
     EXPECT_NEAR(coloured.r[k], plain.r[k], 1e-6);
     EXPECT_NEAR(coloured.g[k], 0.5 * plain.g[k], 1e-6);
     EXPECT_EQ(coloured.b[k], 0.0f);

@@ -22,10 +22,23 @@ constexpr double kGolden = 0.6180339887498949;
 constexpr int kMaxSubsteps = 256;
 // Shadow marches stop once the light is attenuated below this.
 constexpr double kDark = 1e-6;
+// How much thicker (optically) a sub-step may be under the exponential source than under the
+// linear one: the exponential form is exact for uniform extinction, so only the density's
+// variation within a sub-step is left (bench_fog: RMSE 0.00380 at 1 and at 2, 0.00385 at 0.25).
+constexpr double kExponentialOpticalScale = 4;
 
 /// The weight of S1 - S0 in a sub-step of optical depth tau and transmittance dT = e^-tau under a
 /// linear source: (1 - e^-tau) / tau - e^-tau, by its series where the difference would cancel.
 double linear_source_weight(double tau, double dT) { return tau > 1e-4 ? (1 - dT) / tau - dT : tau * (0.5 - tau / 3); }
+
+/// The emission-absorption integral of a sub-step, per unit of the transmittance before it, for a
+/// source that falls exponentially from s0 to s1 across it (its optical path to the light linear)
+/// while the extinction is uniform: the integral of s0 e^(-beta u) tau e^(-tau u) over u in [0, 1],
+/// with s1 = s0 e^-beta, is tau (s0 - e^-tau s1) / (tau + beta); its series near tau + beta = 0.
+double exponential_source(double tau, double dT, double beta, double s0, double s1) {
+  const double x = tau + beta;
+  return std::fabs(x) > 1e-4 ? tau * (s0 - dT * s1) / x : s0 * tau * (1 - x / 2 + x * x / 6);
+}
 
 /// e^v per channel; one exp when the channels agree (grey media, the usual case).
 glm::dvec3 exp3(const glm::dvec3& v) {
@@ -75,6 +88,7 @@ std::unique_ptr<VolumeIntegrator::Scratch> VolumeIntegrator::scratch() const {
   for (const auto& c : caches_) s->caches.push_back(c->accessor());
   s->entry_paths.resize(caches_.size()), s->exit_paths.resize(caches_.size()), s->paths.resize(caches_.size());
   s->light_weight.resize(lights_.size()), s->light_phase.resize(lights_.size());
+  s->light_path.resize(lights_.size()), s->light_source.resize(lights_.size());
   if (v_.color) s->color = std::make_unique<openvdb::Vec3SGrid::ConstAccessor>(v_.color->getConstAccessor());
   if (v_.emission) s->emission = std::make_unique<openvdb::FloatGrid::ConstAccessor>(v_.emission->getConstAccessor());
   return s;
@@ -208,14 +222,10 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
     auto source_at = [&](double t) {
       const double f = (t - ta) / seg;
       for (size_t k = 0; k < nc; ++k) p_at[k] = (1 - f) * p_entry[k] + f * p_exit[k];
-      if (lights_only_) {
-        glm::dvec3 out(0);
-        for (size_t k = 0; k < nc; ++k) out += s.light_weight[k] * exp3(-extinction_ * p_at[k]) * s.light_phase[k];
-        return out;
-      }
       return source(line.point(t), ray_dir, nc > 0 ? p_at : nullptr, s, c);
     };
-    const int n = int(std::clamp(std::ceil(std::max(seg / step_, max_extinction_ * path / q_.max_optical_step)), 1.0,
+    const double optical_step = q_.max_optical_step * (lights_only_ ? kExponentialOpticalScale : 1.0);
+    const int n = int(std::clamp(std::ceil(std::max(seg / step_, max_extinction_ * path / optical_step)), 1.0,
                                  double(kMaxSubsteps)));
     double before = 0;
     for (int m = 0; m < n; ++m) {
@@ -224,7 +234,27 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
       if (!(d > 0)) continue;
       ++c.substeps;
       const glm::dvec3 tau = extinction_ * d, dT = exp3(-tau);
-      if (q_.jittered_source) {
+      if (lights_only_) {
+        // Each light's path is linear across the cell, so its source falls exponentially along
+        // the sub-step: that integral in closed form, light by light (see exponential_source).
+        const double t0 = ta + s0, t1 = ta + s1, f1 = s1 / seg;
+        const bool reuse = same(t0, t_end);
+        const double f0 = s0 / seg;
+        glm::dvec3 add(0);
+        for (size_t k = 0; k < nc; ++k) {
+          if (!reuse) {
+            s.light_path[k] = (1 - f0) * p_entry[k] + f0 * p_exit[k];
+            s.light_source[k] = s.light_weight[k] * exp3(-extinction_ * s.light_path[k]) * s.light_phase[k];
+          }
+          const double p1 = (1 - f1) * p_entry[k] + f1 * p_exit[k];
+          const glm::dvec3 s1v = s.light_weight[k] * exp3(-extinction_ * p1) * s.light_phase[k];
+          const glm::dvec3 beta = extinction_ * (p1 - s.light_path[k]), &s0v = s.light_source[k];
+          for (int ch = 0; ch < 3; ++ch) add[ch] += exponential_source(tau[ch], dT[ch], beta[ch], s0v[ch], s1v[ch]);
+          s.light_path[k] = p1, s.light_source[k] = s1v;
+        }
+        t_end = t1;
+        L += T * add;
+      } else if (q_.jittered_source) {
         const double ts = ta + s0 + offset * (s1 - s0);
         offset += kGolden;
         offset -= std::floor(offset);

@@ -4,13 +4,13 @@
 /// The ray is walked cell by cell over the density's non-empty cells (tiles and empty leaves crossed
 /// whole). In each cell the density is a cubic along the ray, so the optical depth of any piece is
 /// exact; a cell is cut into sub-steps no longer than `step` voxels and no thicker than a quarter of
-/// optical depth. The source S (light scattered towards the eye, plus emission) is evaluated at the
-/// sub-steps' ends and taken as linear in between, which makes each sub-step's contribution a
-/// closed form (exact for a linear source in uniform extinction); what is left is second order in
-/// the sub-step and smooth. Sub-steps follow the cells the ray crosses, not a fixed spacing along
-/// it, so neighbouring pixels never sample in lock step: there is nothing to band. (A jittered
-/// one-point rule, VolumeQuality::jittered_source, is kept for comparison: it turns the same error
-/// into noise several times larger.)
+/// optical depth (a whole one under the exponential source below). The source S (light scattered
+/// towards the eye, plus emission) is evaluated at the sub-steps' ends and taken as linear in
+/// between, which makes each sub-step's contribution a closed form (exact for a linear source in
+/// uniform extinction); what is left is second order in the sub-step and smooth. Sub-steps follow
+/// the cells the ray crosses, not a fixed spacing along it, so neighbouring pixels never sample in
+/// lock step: there is nothing to band. (A jittered one-point rule, VolumeQuality::jittered_source,
+/// is kept for comparison: it turns the same error into noise several times larger.)
 ///
 /// Light reaching a point is attenuated by the optical path to the light: from a ShadowCache for
 /// directional lights, by an exact march towards it for point lights (or for every light in
@@ -18,7 +18,11 @@
 /// cached paths are looked up where the ray enters and leaves each cell and taken as linear in
 /// between: a cell is about a lattice spacing long, across which lookups interpolate anyway, and
 /// the sub-steps a dense cell is cut into then cost no lookups of their own. Finer settings, asked
-/// for accuracy, look up at every sub-step's ends.
+/// for accuracy, look up at every sub-step's ends. When every light is cached and no colour or
+/// emission grid is sampled, each light's source along a cell is then its fixed weight times
+/// e^-(extinction * a linear path): an exponential, whose integral against uniform extinction is
+/// again a closed form, exact where the linear one is not. That is the default for grey fog under
+/// directional lights; the linear source serves the rest.
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -65,9 +69,10 @@ class VolumeIntegrator {
     std::vector<ShadowCache::Accessor> caches;
     /// Per cache: the optical paths at a cell's entry and exit, and in between (integrate's).
     std::vector<double> entry_paths, exit_paths, paths;
-    /// Per light, along the current ray (integrate's, with lights_only_): albedo * radiance, phase.
-    std::vector<glm::dvec3> light_weight;
-    std::vector<double> light_phase;
+    /// Per light, along the current ray (integrate's, with lights_only_): albedo * radiance, phase,
+    /// and the optical path and source at the last sub-step's end.
+    std::vector<glm::dvec3> light_weight, light_source;
+    std::vector<double> light_phase, light_path;
     std::unique_ptr<openvdb::Vec3SGrid::ConstAccessor> color;
     std::unique_ptr<openvdb::FloatGrid::ConstAccessor> emission;
   };
