@@ -248,6 +248,36 @@ TEST(Fog, DefaultSettingsAreWithinTheTargetRmseOfAConvergedReference) {
   EXPECT_LT(e, 0.01);
 }
 
+TEST(Fog, TwoLightsWithAPhaseFunctionAddUpAndConverge) {
+  // Two cached suns of different colours and a forward-scattering phase: the default integrator
+  // takes each light's source as its own exponential, so the image of both is the sum of the
+  // images of each (the transmittance does not depend on the lights), and it converges to a
+  // reference 16 times finer with exact shadow marches as far as the cache's lattice allows.
+  Scene s = lit_ball();
+  s.volumes[0].phase_g = 0.5;
+  Light other;
+  other.direction = -glm::normalize(glm::dvec3(-0.2, 0.5, -0.6));
+  other.color = glm::dvec3(0.2, 0.4, 0.9);
+  Scene a = s, b = s;
+  b.lights = {other};
+  s.lights.push_back(other);
+  const FrameBuffer both = render(s, colour_only()), fa = render(a, colour_only()), fb = render(b, colour_only());
+  for (size_t k = 0; k < both.r.size(); ++k) {
+    EXPECT_NEAR(both.r[k], fa.r[k] + fb.r[k], 1e-5 * (1 + both.r[k]));
+    EXPECT_NEAR(both.b[k], fa.b[k] + fb.b[k], 1e-5 * (1 + both.b[k]));
+  }
+  RenderOptions fine = colour_only();
+  fine.volume_quality.cache_shadows = false;
+  fine.volume_quality.step_scale = 1.0 / 16, fine.volume_quality.max_optical_step = 0.02;
+  const FrameBuffer ref = render(s, fine);
+  double mean = 0;
+  for (float v : ref.b) mean += v / double(ref.b.size());
+  EXPECT_GT(mean, 0.01);
+  // Measured 0.0104 against a blue mean of 0.087 (a lookup at every sub-step end under the linear
+  // source, as before per-cell paths and the exponential source, measured 0.0113).
+  EXPECT_LT(rmse(both, ref), 0.011);
+}
+
 TEST(Fog, CullingNeverDropsAPixelWithDensity) {
   Scene s = lit_ball();
   s.camera.position = {0, 0, 6}, s.camera.look_at = {1.4, 0.9, 0}, s.camera.far = 10;  // the ball in a corner
