@@ -61,11 +61,10 @@ class GridBounds {
     /// crossed at once.
     bool closed = false;
   };
-  Block block_at(const openvdb::Coord& c) const { return block_at(c, nullptr); }
-  /// The same, with a hint kept by the caller between lookups: the node of the lowest internal
+  /// `mid_hint`, when given, is kept by the caller between lookups: the node of the lowest internal
   /// level (128^3 voxels) the last lookup ended in. Lookups that fall in it again, as a walk's do
   /// for many blocks in a row, skip the root's entries and the upper internal level.
-  Block block_at(const openvdb::Coord& c, int32_t* mid_hint) const;
+  Block block_at(const openvdb::Coord& c, int32_t* mid_hint = nullptr) const;
   /// F of the background: the value everywhere no node of the tree covers.
   double background() const { return f(background_); }
   /// Voxels covered by some root entry (child or tile); beyond them F is the background.

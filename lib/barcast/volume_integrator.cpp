@@ -67,6 +67,7 @@ VolumeIntegrator::VolumeIntegrator(const Volume& v, const std::vector<Light>& li
   std::vector<glm::dvec3> cache_dirs;
   for (const Light& l : lights) {
     FogLight p(l);
+    p.weight = albedo_ * p.radiance;
     if (p.directional && q.cache_shadows) {
       p.cache = int(cache_dirs.size());
       cache_dirs.push_back(dir_to_index_ * p.to_light);
@@ -87,8 +88,7 @@ std::unique_ptr<VolumeIntegrator::Scratch> VolumeIntegrator::scratch() const {
   auto s = std::make_unique<Scratch>(v_.density->bounds());
   for (const auto& c : caches_) s->caches.push_back(c->accessor());
   s->entry_paths.resize(caches_.size()), s->exit_paths.resize(caches_.size()), s->paths.resize(caches_.size());
-  s->light_weight.resize(lights_.size()), s->light_phase.resize(lights_.size());
-  s->light_path.resize(lights_.size()), s->light_source.resize(lights_.size());
+  s->light_phase.resize(lights_.size()), s->light_path.resize(lights_.size()), s->light_source.resize(lights_.size());
   if (v_.color) s->color = std::make_unique<openvdb::Vec3SGrid::ConstAccessor>(v_.color->getConstAccessor());
   if (v_.emission) s->emission = std::make_unique<openvdb::FloatGrid::ConstAccessor>(v_.emission->getConstAccessor());
   return s;
@@ -202,8 +202,10 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
   // With only cached lights and no grid sampled per point, S is each light's albedo * radiance *
   // phase (fixed along the ray) times its transmittance: source()'s terms, in its order.
   if (lights_only_)
-    for (size_t k = 0; k < lights_.size(); ++k)
-      s.light_weight[k] = albedo_ * lights_[k].radiance, s.light_phase[k] = phase(lights_[k].to_light, ray_dir);
+    for (size_t k = 0; k < lights_.size(); ++k) s.light_phase[k] = phase(lights_[k].to_light, ray_dir);
+  auto light_source = [&](size_t k, double path) {
+    return lights_[k].weight * exp3(-extinction_ * path) * s.light_phase[k];
+  };
   line.walk(0, len, [&](double ta, double tb, const CellCubic& cubic) {
     ++c.cells;
     const double seg = tb - ta, path = cubic.integral(seg);
@@ -217,11 +219,12 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
       cached_paths(line.point(tb), s, p_exit);
       t_exit = tb;
     }
-    // The source at depth t of the cell, from the paths interpolated between its ends (exactly
-    // the ends' at its ends).
+    // Cached light k's path at fraction f of the cell, interpolated between its ends (exactly the
+    // ends' at f = 0 and 1), and the source at depth t of the cell from those paths.
+    auto path_at = [&](size_t k, double f) { return (1 - f) * p_entry[k] + f * p_exit[k]; };
     auto source_at = [&](double t) {
       const double f = (t - ta) / seg;
-      for (size_t k = 0; k < nc; ++k) p_at[k] = (1 - f) * p_entry[k] + f * p_exit[k];
+      for (size_t k = 0; k < nc; ++k) p_at[k] = path_at(k, f);
       return source(line.point(t), ray_dir, nc > 0 ? p_at : nullptr, s, c);
     };
     const double optical_step = q_.max_optical_step * (lights_only_ ? kExponentialOpticalScale : 1.0);
@@ -237,22 +240,17 @@ VolumeSample VolumeIntegrator::integrate(const glm::dvec3& a, const glm::dvec3& 
       if (lights_only_) {
         // Each light's path is linear across the cell, so its source falls exponentially along
         // the sub-step: that integral in closed form, light by light (see exponential_source).
-        const double t0 = ta + s0, t1 = ta + s1, f1 = s1 / seg;
-        const bool reuse = same(t0, t_end);
-        const double f0 = s0 / seg;
+        const bool reuse = same(ta + s0, t_end);
         glm::dvec3 add(0);
         for (size_t k = 0; k < nc; ++k) {
-          if (!reuse) {
-            s.light_path[k] = (1 - f0) * p_entry[k] + f0 * p_exit[k];
-            s.light_source[k] = s.light_weight[k] * exp3(-extinction_ * s.light_path[k]) * s.light_phase[k];
-          }
-          const double p1 = (1 - f1) * p_entry[k] + f1 * p_exit[k];
-          const glm::dvec3 s1v = s.light_weight[k] * exp3(-extinction_ * p1) * s.light_phase[k];
+          if (!reuse) s.light_path[k] = path_at(k, s0 / seg), s.light_source[k] = light_source(k, s.light_path[k]);
+          const double p1 = path_at(k, s1 / seg);
+          const glm::dvec3 s1v = light_source(k, p1);
           const glm::dvec3 beta = extinction_ * (p1 - s.light_path[k]), &s0v = s.light_source[k];
           for (int ch = 0; ch < 3; ++ch) add[ch] += exponential_source(tau[ch], dT[ch], beta[ch], s0v[ch], s1v[ch]);
           s.light_path[k] = p1, s.light_source[k] = s1v;
         }
-        t_end = t1;
+        t_end = ta + s1;
         L += T * add;
       } else if (q_.jittered_source) {
         const double ts = ta + s0 + offset * (s1 - s0);

@@ -69,9 +69,9 @@ class VolumeIntegrator {
     std::vector<ShadowCache::Accessor> caches;
     /// Per cache: the optical paths at a cell's entry and exit, and in between (integrate's).
     std::vector<double> entry_paths, exit_paths, paths;
-    /// Per light, along the current ray (integrate's, with lights_only_): albedo * radiance, phase,
-    /// and the optical path and source at the last sub-step's end.
-    std::vector<glm::dvec3> light_weight, light_source;
+    /// Per light, along the current ray (integrate's, with lights_only_): the phase, and the
+    /// optical path and source at the last sub-step's end.
+    std::vector<glm::dvec3> light_source;
     std::vector<double> light_phase, light_path;
     std::unique_ptr<openvdb::Vec3SGrid::ConstAccessor> color;
     std::unique_ptr<openvdb::FloatGrid::ConstAccessor> emission;
@@ -100,7 +100,8 @@ class VolumeIntegrator {
  private:
   struct FogLight : PreparedLight {  ///< in world space
     explicit FogLight(const Light& l) : PreparedLight(l) {}
-    int cache = -1;  ///< index into caches_
+    int cache = -1;           ///< index into caches_
+    glm::dvec3 weight{0};     ///< albedo * radiance, what a directional light scatters without a colour grid
   };
   /// The source at index point p: `cached_paths`, when given, holds the optical path to each
   /// cached light there (by FogLight::cache); without it they are looked up.
