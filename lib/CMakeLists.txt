@@ -6,8 +6,10 @@ add_library(barcast
   barcast/contour_texture.cpp
   barcast/density_line.cpp
   barcast/expr_eval.cpp
+  barcast/expr_lanes.cpp
   barcast/expr_lower.cpp
   barcast/expr_parse.cpp
+  barcast/expr_slope.cpp
   barcast/expr_tape.cpp
   barcast/expr_vm.cpp
   barcast/expression_density.cpp
@@ -65,6 +67,8 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   # selects of the quadric rows' roots (a comparison might trap), and leaves them scalar. Nothing
   # here reads or traps floating-point exceptions; values are unchanged.
   set_source_files_properties(barcast/renderer.cpp PROPERTIES COMPILE_OPTIONS "-ftree-slp-vectorize;-fno-trapping-math")
+  # The lanes' min, max and comparisons vectorise only without trapping math too (values unchanged).
+  set_source_files_properties(barcast/expr_lanes.cpp barcast/expr_slope.cpp PROPERTIES COMPILE_OPTIONS "-fno-trapping-math")
 endif()
 # Where image_output finds barcast's OCIO config when $OCIO is unset: installed, else the source tree.
 target_compile_definitions(barcast PRIVATE

@@ -50,6 +50,7 @@ target_link_libraries(test_texture_filter PRIVATE OpenImageIO::OpenImageIO)
 # Expression objects (issue 3): parser, .vm import, evaluators, pruning, noise; exact checks with CGAL.
 barcast_test(test_expr test_expr.cpp)
 target_link_libraries(test_expr PRIVATE barcast_exact_reference)
+barcast_test(test_expr_lanes test_expr_lanes.cpp)
 barcast_test(test_expr_lower test_expr_lower.cpp)
 
 # ---- Expression reference (barcast::reference, tests/exact/expression_reference.h): the first

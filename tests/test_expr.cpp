@@ -27,6 +27,7 @@
 #include "barcast/expr_vm.h"
 #include "barcast/noise.h"
 #include "exact_reference.h"
+#include "random_expr.h"
 
 namespace {
 
@@ -215,36 +216,6 @@ TEST(ExprParse, GyroidInSphere) {
 }
 
 // ---------------------------------------------------------- random tapes ---
-
-struct Rng {
-  std::mt19937_64 g;
-  explicit Rng(uint64_t seed) : g(seed) {}
-  double uniform(double a, double b) { return std::uniform_real_distribution<double>(a, b)(g); }
-  int pick(int n) { return int(std::uniform_int_distribution<int>(0, n - 1)(g)); }
-  bool chance(double p) { return uniform(0, 1) < p; }
-};
-
-/// A random expression over every opcode (depth <= `depth`) in a builder.
-uint32_t random_expr(Builder& b, Rng& r, int depth) {
-  if (depth == 0 || r.chance(0.15)) {
-    switch (r.pick(5)) {
-      case 0: return b.x();
-      case 1: return b.y();
-      case 2: return b.z();
-      case 3: return b.constant(std::vector<double>{0, 1, -1, 0.5, 2, -3, kPi}[r.pick(7)]);
-      default: return b.constant(std::round(r.uniform(-4, 4) * 8) / 8);
-    }
-  }
-  static const Opcode ops[] = {Opcode::Add,  Opcode::Sub,    Opcode::Mul, Opcode::Div, Opcode::Neg, Opcode::Abs,
-                               Opcode::Min,  Opcode::Max,    Opcode::Sqrt, Opcode::Square, Opcode::Exp,
-                               Opcode::Log,  Opcode::Sin,    Opcode::Cos, Opcode::Tan, Opcode::Atan2,
-                               Opcode::Floor, Opcode::Noise};
-  Opcode op = ops[r.pick(int(std::size(ops)))];
-  uint32_t a = random_expr(b, r, depth - 1);
-  uint32_t c = arity(op) > 1 ? random_expr(b, r, depth - 1) : 0;
-  uint32_t d = arity(op) > 2 ? random_expr(b, r, depth - 1) : 0;
-  return b.op(op, a, c, d);
-}
 
 struct Box {
   Interval v[3];

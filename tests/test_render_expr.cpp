@@ -653,9 +653,44 @@ TEST(RenderExpr, GyroidSearchWorkStaysBounded) {
   EXPECT_EQ(a.stats.depth_steps, b.stats.depth_steps);
   EXPECT_EQ(a.stats.point_evals, b.stats.point_evals);
   const double px = double(a.stats.pixels);
-  EXPECT_LT(double(a.stats.bar_tests) / px, 1.8);
-  EXPECT_LT(double(a.stats.depth_steps) / px, 2.8);
-  EXPECT_LT(double(a.stats.point_evals) / px, 3.5);
+  // Bars of 4x4 pixels march their pixels together with point values half a tolerance apart
+  // (lone_expression_block): 0.37 bar tests, 0.23 depth steps (the pixels that search alone) and
+  // 52.8 point values a pixel (every lane of every step; the tolerance is a quarter of a pixel
+  // here, so a pixel-wide change of depth is eight steps).
+  EXPECT_LT(double(a.stats.bar_tests) / px, 0.45);
+  EXPECT_LT(double(a.stats.depth_steps) / px, 0.3);
+  EXPECT_LT(double(a.stats.point_evals) / px, 60);
+}
+
+TEST(RenderExpr, ThinSheetsAreNeverSteppedOver) {
+  // Two wavy sheets 2e-4 and 1e-4 thick, a fifth and a tenth of the half-tolerance steps the
+  // lockstep blocks take (lone_expression_block): a step is proved empty by the sheets' slopes,
+  // never assumed, so the step across a sheet stays unproved (no value inside it) and its pixel
+  // searches on alone. Every pixel finds the upper sheet's top face, z = g(x, y) + 1e-4, within
+  // the tolerance, with the same image on one thread as on two.
+  const json sheets = {{"type", "expression"}, {"inside", "negative"},
+                       {"formula", "min(abs(z - 0.3*sin(5*x)*cos(3*y)) - 0.0001, abs(z + 0.6 - 0.2*x) - 0.00005)"}};
+  const json doc = scene(ortho(), 128, 128, json::array({sheets}));
+  Rendered a = render(doc, 1), b = render(doc, 2);
+  ASSERT_EQ(a.fb.depth.size(), b.fb.depth.size());
+  for (size_t k = 0; k < a.fb.depth.size(); ++k) ASSERT_TRUE(same_bits(a.fb.depth[k], b.fb.depth[k])) << k;
+  const barcast::View view = a.view();
+  int hits = 0;
+  double worst = 0;
+  for (int j = 0; j < view.height(); ++j)
+    for (int i = 0; i < view.width(); ++i) {
+      const size_t k = a.fb.index(i, j);
+      ASSERT_TRUE(a.hit(k)) << i << " " << j;
+      const PixelRay ray = pixel_ray(view, i, j);
+      const double top = 0.3 * std::sin(5 * ray.o.x) * std::cos(3 * ray.o.y) + 0.0001;
+      worst = std::max(worst, std::fabs(a.fb.depth[k] - (1 - top)));
+      ++hits;
+    }
+  EXPECT_EQ(hits, 128 * 128);
+  EXPECT_LE(worst, kTol);
+  // The blocks marched (few bar tests), then the pixels searched alone (interval steps).
+  EXPECT_LT(double(a.stats.bar_tests) / hits, 0.5);
+  EXPECT_GT(double(a.stats.depth_steps) / hits, 1);
 }
 
 // ------------------------------------------------------------------------------- tape pruning ---
@@ -791,11 +826,14 @@ TEST(RenderExpr, OnlyExpressionsWhoseSignAloneMattersAreLowered) {
   }
   EXPECT_GT(hits, 500);
   EXPECT_EQ(on.stats.depth_steps, off.stats.depth_steps);
-  // In a plain union the same formula is lowered: a quadric's bar tests and closed-form rays (no
-  // interval steps along them), at the same depths within the tolerance.
+  // In a plain union the same formula is lowered: a quadric's bar tests and closed-form rays, at
+  // the same depths within the tolerance.
   const json plain = scene(ortho(), 64, 64, json::array({{{"type", "union"}, {"children", {formula, ball}}}}));
   Rendered lo = render(plain, 2, true), ex = render(plain, 2, false);
-  EXPECT_LT(lo.stats.depth_steps, ex.stats.depth_steps);
+  // (The formula's rays march in lockstep blocks: few interval steps, many point values; 50 bar
+  // tests and 7,776 point values lowered against 604 and 156,968.)
+  EXPECT_LT(lo.stats.bar_tests, ex.stats.bar_tests);
+  EXPECT_LT(lo.stats.point_evals, ex.stats.point_evals);
   int both = 0;
   for (size_t k = 0; k < lo.fb.depth.size(); ++k) {
     ASSERT_EQ(lo.hit(k), ex.hit(k)) << k;

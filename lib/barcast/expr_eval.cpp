@@ -65,6 +65,12 @@ inline double memo_sin_cos(double x, bool cosine) {
   return apply_with(op, a, b, c, memo_sin_cos);
 }
 
+}  // namespace
+
+double sin_cos_memo(double x, bool cosine) { return memo_sin_cos(x, cosine); }
+
+namespace {
+
 // ------------------------------------------------------------- interval ---
 //
 // Outward rounding as in interval.h, but safe at infinity (there, +inf - inf would be NaN): a bound
@@ -365,6 +371,12 @@ Interval iv_noise(Interval a, Interval b, Interval c, bool& nan) {
 }
 
 }  // namespace
+
+Interval sin_cos_interval(Interval a, bool cosine) {
+  bool nan = false;
+  const Interval r = iv_sincos(a, cosine, nan);
+  return nan || r.lo != r.lo ? Interval{-1.0, 1.0} : r;
+}
 
 // ------------------------------------------------------------------ eval ---
 

@@ -85,6 +85,10 @@ inline constexpr double kLibmUlps = 4;
 /// bars' depth slabs, sibling pixels' probes, a column of pixels' functions of x alone), and costs
 /// a few per cent where they do not (perspective views).
 
+/// std::sin(x) (or std::cos(x) with `cosine`) through the per-thread memo described above: the same
+/// double the call returns.
+double sin_cos_memo(double x, bool cosine);
+
 /// f(x, y, z). `scratch` is resized as needed (one double per instruction).
 double eval(const Tape& t, double x, double y, double z, std::vector<double>& scratch, bool memo = false);
 
@@ -111,6 +115,10 @@ void eval_batch(const Tape& t, const double* x, const double* y, const double* z
 /// the same values (so normals are unchanged), but not the same values elsewhere.
 Interval eval_interval(const Tape& t, Interval x, Interval y, Interval z, std::vector<Interval>& scratch,
                        std::vector<uint8_t>* choices = nullptr, bool sign_only = false, bool memo = false);
+
+/// An enclosure of sin (or with `cosine`, cos) over `a`, as eval_interval bounds them ([-1, 1]
+/// where an end is not finite).
+Interval sin_cos_interval(Interval a, bool cosine);
 
 /// The instructions of `t` that depend on the inputs in `varying` (bit 0: x, 1: y, 2: z), in tape
 /// order, into `out`. Along a pixel's ray in an axis-aligned view some local coordinates are

@@ -15,9 +15,12 @@
 #include <oneapi/tbb/task_group.h>
 
 #include "frame_tile.h"
+#include "lane_bits.h"
 #include "lanes2.h"
 #include "bracket.h"
 #include "depth_cells.h"
+#include "expr_lanes.h"
+#include "expr_slope.h"
 #include "pixel_footprint.h"
 #include "poly1_lanes.h"
 #include "rising_root.h"
@@ -85,6 +88,11 @@ constexpr int kPolynomialBlock = 4;
 // three quarters of the perspective tanglecube's bar tests (Z and N, one thread: 495.2M -> 414.7M
 // instructions a render).
 constexpr int kEyeBlock = 4;
+// Bars at most this wide over one expression leaf, in an orthographic view down a local axis, march
+// their pixels together (lone_expression_block()), and so many half-tolerance steps at most before
+// the pixels left search on alone.
+constexpr int kExprBlock = 4;
+constexpr int kExprBlockDivisions = 2;
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;
@@ -156,6 +164,15 @@ class BarCaster {
     /// Made on the first textured surface.
     std::unique_ptr<TextureShader::Thread, void (*)(TextureShader::Thread*)> textures{nullptr, nullptr};
     std::unique_ptr<FrameTile> tile;  ///< where this thread's pixels are written (see bar())
+    /// An expression block's lanes (lone_expression_block()), kept prepared for the tape and axes
+    /// of the last block, and its slope bound's scratch.
+    expr::LanePoints lanes;
+    expr::StepProof proof;
+    /// Held, so that no other tape takes its address while `lanes` are prepared for it.
+    std::shared_ptr<const expr::Tape> lanes_tape;
+    unsigned lanes_axes = 0;
+    std::vector<Interval> slope_values;
+    std::vector<expr::SlopeCell> slope_cells;
     /// A polynomial block's shared g (lone_polynomial_block()): its values at the probe depths from
     /// z0 and its bounds over the probe spans, kept for the next block of the same leaf from the same
     /// z0 (a bar's four children start from its front).
@@ -262,6 +279,7 @@ class BarCaster {
     const bool column_bounded = !lone_leaf && t == &tape;
     double z = front(box, z0, *t, c, scratch, lone_leaf, level_of(size), column_bounded);
     if (z >= 1) return culled(x0, y0, size, c);
+    if (size <= kExprBlock && lone_expression_block(x0, x1, y0, y1, z, *t, c, scratch)) return;
     const int h = size / 2;
     if (size >= kParallelSize) {
       tbb::task_group g;
@@ -350,6 +368,14 @@ class BarCaster {
     if (!h.found) return;
     ++c.hit_pixels;
     if (certify_ && c.unreachable == unreachable_before && !certified_hit(program(), x, y, h.z)) ++c.unreachable;
+    surfaces(i, j, x, y, h, tape, c, s, restricted);
+  }
+
+  /// A pixel's first surface, found at h, shaded and written, and where it is not opaque the layers
+  /// behind it composited front to back. `restricted`: whether the thread's pixel program holds
+  /// this pixel's ray already.
+  void surfaces(int i, int j, double x, double y, RayHit& h, const Tape& tape, Counters& c, ThreadScratch& s,
+                bool restricted) {
     Surface first = shade(x, y, h, tape, s);
     if (fb_.a.empty()) return write(i, j, first, s);  // without colour, only the first surface matters
     glm::dvec3 colour = first.alpha * first.colour;
@@ -358,7 +384,8 @@ class BarCaster {
     // object, where it enters the next) is a surface too, composited front to back.
     bool leaving = true;
     for (int layer = 1; layer < kMaxLayers && alpha < kOpaque && h.z < 1; ++layer, leaving = !leaving) {
-      search(program(), tape, x, y, step_past(x, y, h.z), leaving, c, s, h);
+      if (!restricted) ws_.restrict_to_ray(tape, x, y, s.pixel), restricted = true;
+      search(s.pixel, tape, x, y, step_past(x, y, h.z), leaving, c, s, h);
       if (!h.found) break;
       Surface next = shade(x, y, h, tape, s);
       colour += (1 - alpha) * next.alpha * next.colour;
@@ -512,6 +539,149 @@ class BarCaster {
   template <class Value>
   bool halve_to_tolerance(double len, double& za, double& zb, double& fa, double& fb, Value value) const {
     return halve_while(za, zb, fa, fb, value, [&](double a, double b) { return longer_than_tolerance(len, a, b); });
+  }
+
+  /// The pixels of a bar over one expression leaf marched together from the bar's front z0, in an
+  /// orthographic view where the pixels differ in some local axes and depth moves only the others
+  /// (expr::LanePoints evaluates what depends on one kind alone once). Every pixel takes point
+  /// values half a tolerance apart in lockstep; slope and rounding bounds over the block's column
+  /// (expr_slope.h), one per term of the formula's min/max structure (expr::StepProof), prove each
+  /// step between two outside values empty without bounding it. A pixel's first inside value ends
+  /// its march: its entry is then within the tolerance of the first point inside, refined by false
+  /// position in the last step, because everything before the step but one was proved outside (that
+  /// one step may stay unproved: two half steps make one tolerance). While every marching pixel is
+  /// proved, the steps double, as front()'s slabs do. A pixel whose steps cannot be proved (a ray
+  /// grazing the surface, a feature thinner than a step, NaN) searches on alone (pixel()) from where
+  /// it was proved outside. False (nothing done) where the view, the leaf's frame or the formula
+  /// does not allow it (not Lipschitz over the column: see expr_slope.h), or at tolerances fine
+  /// enough to need certificates (certify_).
+  [[gnu::noinline]] bool lone_expression_block(int x0, int x1, int y0, int y1, double z0, const Tape& tape,
+                                               Counters& c, ThreadScratch& s) {
+    if (tape.code.size() != 1 || tape.code[0].op != Op::Expr || view_.perspective() || certify_) return false;
+    const Instr& leaf = tape.code[0];
+    const glm::dmat4& g = ws_.expression_m_to_local(leaf);
+    if (g[0].w != 0 || g[1].w != 0 || g[2].w != 0 || g[3].w != 1) return false;
+    unsigned lane_axes = 0, step_axes = 0;
+    for (int k = 0; k < 3; ++k) {
+      if (g[0][k] != 0 || g[1][k] != 0) lane_axes |= 1u << k;
+      if (g[2][k] != 0) step_axes |= 1u << k;
+    }
+    if (lane_axes & step_axes) return false;
+    // The base step, a little under its share of the tolerance so that rounding cannot stretch it.
+    const double h = tol_ / ortho_distance_per_z_ / kExprBlockDivisions * (1 - 0x1p-40);
+    if (1 - z0 < 3 * h) return false;
+    const std::shared_ptr<const expr::Tape>& tape_of_leaf = tape.exprs[leaf.a];
+    const expr::Tape& et = *tape_of_leaf;
+    // The block's box in the leaf's frame (affine: each local axis a linear form of M's), its whole
+    // column from z0.
+    const Interval mx(view_.pixel_x(x0), view_.pixel_x(x1 - 1)), my(view_.pixel_y(y1 - 1), view_.pixel_y(y0)),
+        mz(z0, 1.0);
+    Interval local[3];
+    glm::dvec3 input_error;
+    for (int k = 0; k < 3; ++k) {
+      local[k] = Interval(g[3][k]) + g[0][k] * mx + g[1][k] * my + g[2][k] * mz;
+      // A lane's coordinate is base + z dir (glm: four products and three sums), each rounding by
+      // half an ulp of a partial sum no larger than `mag`.
+      const double mag = std::fabs(g[0][k]) * mx.magnitude() + std::fabs(g[1][k]) * my.magnitude() +
+                         std::fabs(g[2][k]) * mz.magnitude() + std::fabs(g[3][k]);
+      input_error[k] = mag * 0x1p-49 + 0x1p-1022;
+    }
+    const glm::dvec3 dir(g[2][0], g[2][1], g[2][2]);
+    const expr::SlopeBound sb = expr::slope_bound(et, local[0], local[1], local[2], dir, input_error, s.slope_values, s.slope_cells);
+    if (!sb.valid) return false;
+    const unsigned axes = lane_axes | step_axes << 3;
+    if (s.lanes_tape != tape_of_leaf || s.lanes_axes != axes) {
+      s.lanes_tape = nullptr;
+      if (!s.lanes.reset(et, lane_axes, step_axes)) return false;
+      s.proof.build(et);
+      for (uint32_t slot : s.proof.term_slots()) s.lanes.want(slot);
+      s.lanes_tape = tape_of_leaf, s.lanes_axes = axes;
+    }
+    const double* terms[expr::StepProof::kMaxTerms];
+    for (size_t k = 0; k < s.proof.term_slots().size(); ++k) terms[k] = s.lanes.values(s.proof.term_slots()[k]);
+    constexpr int kN = expr::LanePoints::kLanes;
+    static_assert(kExprBlock * kExprBlock <= kN);
+    const int w = x1 - x0, n = w * (y1 - y0);
+    double in[3][kN];
+    for (int l = 0; l < n; ++l) {
+      const glm::dvec4 b = g * glm::dvec4(view_.pixel_x(x0 + l % w), view_.pixel_y(y0 + l / w), 0, 1);
+      // As a pixel program forms it (base + z dir, / w): the lane axes do not move with z.
+      const glm::dvec4 p = b + z0 * g[2];
+      in[0][l] = p.x, in[1][l] = p.y, in[2][l] = p.z;
+    }
+    s.lanes.set_lanes(n, in[0], in[1], in[2]);
+    const glm::dvec4 step_base = g * glm::dvec4(view_.pixel_x(x0), view_.pixel_y(y0), 0, 1);
+    const int lanes = s.lanes.width();  // n rounded up: what the lane loops run over
+    const double* f = s.lanes.values(uint32_t(et.size() - 1));  // the root's values at the last step
+    auto values_at = [&](double z) {
+      const glm::dvec4 p = step_base + z * g[2];
+      s.lanes.step(p.x, p.y, p.z);
+      c.point_evals += uint64_t(n);
+    };
+    enum State : uint8_t { kMarching, kHit, kAlone };
+    State state[kN];
+    // Per pixel (bit l): marching; proved outside up to z (else up to proved[l], `unproved` base
+    // steps before z). fa: the values at z.
+    uint64_t live = 0, clean = ~uint64_t(0);
+    int unproved[kN];
+    double proved[kN], zhit[kN], fa[kN];
+    auto below_zero = [&](const double* v) { return below_zero_bits(v, lanes); };
+    values_at(z0);
+    std::copy_n(f, lanes, fa);
+    s.proof.keep(terms, lanes);
+    // Not outside at z0 (inside, or NaN): the pixel's own search decides.
+    live = below_zero(fa) & (n == 64 ? ~uint64_t(0) : (uint64_t(1) << n) - 1);
+    for (int l = 0; l < n; ++l) unproved[l] = 0, proved[l] = z0, state[l] = live >> l & 1 ? kMarching : kAlone;
+    // While every marching pixel is proved to z the step doubles (a gallop, taken only where it
+    // proves every marching pixel outside, else halved and tried again), as front()'s slabs do.
+    double z = z0, step = h, proof_span = -1;
+    while (live && z < 1) {
+      const double zb = std::min(1.0, z + step), span = zb - z;
+      values_at(zb);
+      if (span != proof_span) s.proof.set_step(s.slope_cells, span), proof_span = span;
+      const uint64_t outside = below_zero(f);
+      const uint64_t event = live & ~(outside & s.proof.prove(terms, lanes) & clean);
+      if (!event || step > h) {
+        if (event) {
+          step = std::max(h, 0.5 * step);  // a gallop too far: tried again shorter
+          continue;
+        }
+        std::copy_n(f, lanes, fa);
+        s.proof.keep(terms, lanes);
+        z = zb, step *= 2;
+        continue;
+      }
+      for (uint64_t e = event; e; e &= e - 1) {
+        const int l = std::countr_zero(e);
+        const uint64_t bit = uint64_t(1) << l;
+        if (f[l] >= 0) {
+          // The first point inside lies after `proved`, which is at most a tolerance before zb.
+          state[l] = kHit, zhit[l] = false_position(z, zb, fa[l], f[l]), live &= ~bit;
+          continue;
+        }
+        if (clean & bit) proved[l] = z, clean &= ~bit;
+        // NaN, or a tolerance unproved: searched alone from `proved`.
+        if (!(outside & bit) || unproved[l] == kExprBlockDivisions - 1) state[l] = kAlone, live &= ~bit;
+        else ++unproved[l];
+      }
+      std::copy_n(f, lanes, fa);
+      s.proof.keep(terms, lanes);
+      z = zb, step = (live & ~clean) ? h : 2 * h;
+    }
+    for (int l = 0; l < n; ++l)
+      if (state[l] == kMarching && (clean >> l & 1)) proved[l] = z;
+    for (int l = 0; l < n; ++l) {
+      const int i = x0 + l % w, j = y0 + l / w;
+      if (state[l] == kHit) {
+        RayHit hit;
+        hit.found = true, hit.z = zhit[l], hit.surface = &leaf;
+        ++c.hit_pixels;
+        surfaces(i, j, view_.pixel_x(i), view_.pixel_y(j), hit, tape, c, s, false);
+      } else if (proved[l] < 1) {
+        pixel(i, j, proved[l], tape, c, s);
+      }
+    }
+    return true;
   }
 
   /// Whether a tape reads a grid or a height grid: no probing there, where the trees and pyramids

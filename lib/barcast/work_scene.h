@@ -134,6 +134,10 @@ class WorkScene {
     const glm::dmat3& d = poly_[size_t(leaves_[leaf.leaf].index)].direction;
     return x * d[0] + y * d[1] + d[2];
   }
+  /// An expression leaf's map from M to its local frame: local = (m_to_local * m).xyz / w.
+  const glm::dmat4& expression_m_to_local(const Instr& leaf) const {
+    return expr_[size_t(leaves_[leaf.leaf].index)].m_to_local;
+  }
   size_t leaf_count() const { return leaves_.size(); }
   size_t grid_count() const { return grid_.size(); }
 

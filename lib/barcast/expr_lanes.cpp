@@ -1,0 +1,184 @@
+// Lockstep evaluation of an expression tape over lanes (expr_lanes.h).
+#include "expr_lanes.h"
+
+#include <cmath>
+
+#include "expr_eval.h"
+
+namespace barcast::expr {
+
+namespace {
+
+// An operation of the lane arithmetic: what apply() computes, inlined.
+template <Opcode Op>
+[[gnu::always_inline]] inline double arith(double a, double b) {
+  if constexpr (Op == Opcode::Add) return a + b;
+  if constexpr (Op == Opcode::Sub) return a - b;
+  if constexpr (Op == Opcode::Mul) return a * b;
+  if constexpr (Op == Opcode::Div) return a / b;
+  if constexpr (Op == Opcode::Neg) return -a;
+  if constexpr (Op == Opcode::Abs) return std::fabs(a);
+  if constexpr (Op == Opcode::Min) return min_op(a, b);
+  if constexpr (Op == Opcode::Max) return max_op(a, b);
+  if constexpr (Op == Opcode::Sqrt) return std::sqrt(a);
+  if constexpr (Op == Opcode::Square) return a * a;
+}
+
+/// One arithmetic instruction over W lanes (a constant trip count: the loop vectorises whole); an
+/// operand whose `Scalar` flag is set is the same in every lane and read once (a[0] or b[0]). The
+/// lanes from lanes() to W hold whatever they held.
+template <Opcode Op, int W, bool ScalarA, bool ScalarB>
+void arith_kernel(double* __restrict r, const double* __restrict a, const double* __restrict b) {
+  const double a0 = a[0], b0 = b[0];
+  for (int l = 0; l < W; ++l) r[l] = arith<Op>(ScalarA ? a0 : a[l], ScalarB ? b0 : b[l]);
+}
+
+template <Opcode Op, int W>
+LanePoints::Kernel kernel_of(bool scalar_a, bool scalar_b) {
+  if (scalar_a) return scalar_b ? nullptr : arith_kernel<Op, W, true, false>;
+  return scalar_b ? arith_kernel<Op, W, false, true> : arith_kernel<Op, W, false, false>;
+}
+
+template <int W>
+LanePoints::Kernel kernel_of(Opcode op, bool scalar_a, bool scalar_b) {
+  switch (op) {
+    case Opcode::Add: return kernel_of<Opcode::Add, W>(scalar_a, scalar_b);
+    case Opcode::Sub: return kernel_of<Opcode::Sub, W>(scalar_a, scalar_b);
+    case Opcode::Mul: return kernel_of<Opcode::Mul, W>(scalar_a, scalar_b);
+    case Opcode::Div: return kernel_of<Opcode::Div, W>(scalar_a, scalar_b);
+    case Opcode::Min: return kernel_of<Opcode::Min, W>(scalar_a, scalar_b);
+    case Opcode::Max: return kernel_of<Opcode::Max, W>(scalar_a, scalar_b);
+    // Unary: the operand is the lanes (a mixed or fixed instruction's only operand varies).
+    case Opcode::Neg: return scalar_a ? nullptr : arith_kernel<Opcode::Neg, W, false, true>;
+    case Opcode::Abs: return scalar_a ? nullptr : arith_kernel<Opcode::Abs, W, false, true>;
+    case Opcode::Sqrt: return scalar_a ? nullptr : arith_kernel<Opcode::Sqrt, W, false, true>;
+    case Opcode::Square: return scalar_a ? nullptr : arith_kernel<Opcode::Square, W, false, true>;
+    default: return nullptr;  // libm, floor and noise: lane by lane (run())
+  }
+}
+
+LanePoints::Kernel kernel_for(int width, Opcode op, bool scalar_a, bool scalar_b) {
+  switch (width) {
+    case 4: return kernel_of<4>(op, scalar_a, scalar_b);
+    case 8: return kernel_of<8>(op, scalar_a, scalar_b);
+    case 16: return kernel_of<16>(op, scalar_a, scalar_b);
+    case 32: return kernel_of<32>(op, scalar_a, scalar_b);
+    default: return kernel_of<LanePoints::kLanes>(op, scalar_a, scalar_b);
+  }
+}
+
+}  // namespace
+
+bool LanePoints::reset(const Tape& t, unsigned lane_axes, unsigned step_axes) {
+  tape_ = nullptr;
+  if ((lane_axes & step_axes) || t.inputs.size() != t.size() || t.empty()) return false;
+  tape_ = &t;
+  lane_axes_ = lane_axes, step_axes_ = step_axes;
+  const size_t n = t.size();
+  class_.resize(n);
+  fixed_.clear(), shared_.clear(), mixed_.clear(), constant_.clear(), wanted_.clear();
+  for (uint32_t i = 0; i < n; ++i) {
+    const bool lane = t.inputs[i] & lane_axes, step = t.inputs[i] & step_axes;
+    const Class c = lane ? (step ? kMixed : kFixed) : (step ? kShared : kConstant);
+    class_[i] = c;
+    (c == kConstant ? constant_ : c == kFixed ? fixed_ : c == kShared ? shared_ : mixed_).push_back(i);
+  }
+  slots_.assign(n * kLanes, 0.0);
+  width_ = 0;
+  want(uint32_t(n - 1));
+  return true;
+}
+
+void LanePoints::want(uint32_t i) {
+  if (class_[i] == kShared) wanted_.push_back(i);
+}
+
+void LanePoints::compile() {
+  // Shared operands stay in lane 0 of their slots (step() fills no other); constants are broadcast
+  // by set_lanes() but read as scalars too, which spares a load a lane.
+  auto scalar = [&](uint32_t s) { return class_[s] == kShared || class_[s] == kConstant; };
+  program_.clear();
+  for (uint32_t i : mixed_) {
+    const Instr& ins = tape_->code[i];
+    const bool sa = scalar(ins.a), sb = arity(ins.op) < 2 || scalar(ins.b);
+    program_.push_back({kernel_for(width_, ins.op, sa, sb), i});
+  }
+}
+
+void LanePoints::run(uint32_t i, int n) {
+  const Instr& ins = tape_->code[i];
+  double* r = slot(i);
+  // Lane by lane, an operand that is the same in every lane read from lane 0 (step() fills no
+  // other lane of a shared slot).
+  auto stride = [&](uint32_t s) { return class_[s] == kShared ? 0 : 1; };
+  const double *a = slot(ins.a), *b = slot(ins.b), *c = slot(ins.c);
+  const int ka = stride(ins.a), kb = stride(ins.b), kc = stride(ins.c);
+  switch (ins.op) {
+    case Opcode::Sin: for (int l = 0; l < n; ++l) r[l] = sin_cos_memo(a[ka * l], false); return;
+    case Opcode::Cos: for (int l = 0; l < n; ++l) r[l] = sin_cos_memo(a[ka * l], true); return;
+    default: for (int l = 0; l < n; ++l) r[l] = apply(ins.op, a[ka * l], b[kb * l], c[kc * l]); return;
+  }
+}
+
+void LanePoints::lanes_of(uint32_t i, int n) {
+  const Instr& ins = tape_->code[i];
+  const Kernel k = kernel_for(width_, ins.op, false, arity(ins.op) < 2);
+  if (k) k(slot(i), slot(ins.a), slot(ins.b));
+  else run(i, n);
+}
+
+void LanePoints::set_lanes(int n, const double* x, const double* y, const double* z) {
+  int width = 4;
+  while (width < n) width *= 2;
+  n_ = n;
+  if (width != width_) width_ = width, compile();
+  const double* in[3] = {x, y, z};
+  for (int k = 0; k < 3; ++k)
+    for (int l = 0; l < kLanes; ++l) in_[k][l] = (lane_axes_ >> k & 1) ? in[k][l < n ? l : 0] : in[k][0];
+  auto input = [&](uint32_t i, int k) {
+    double* r = slot(i);
+    for (int l = 0; l < kLanes; ++l) r[l] = in_[k][l];
+  };
+  // Constants and inputs that no lane or step moves: the same everywhere, broadcast.
+  for (uint32_t i : constant_) {
+    const Instr& ins = tape_->code[i];
+    switch (ins.op) {
+      case Opcode::Const: { double* r = slot(i); for (int l = 0; l < kLanes; ++l) r[l] = ins.value; break; }
+      case Opcode::X: input(i, 0); break;
+      case Opcode::Y: input(i, 1); break;
+      case Opcode::Z: input(i, 2); break;
+      default: lanes_of(i, kLanes); break;
+    }
+  }
+  // (A fixed instruction's operands are constants, broadcast, or fixed: lanes all.)
+  for (uint32_t i : fixed_) {
+    const Opcode op = tape_->code[i].op;
+    if (op == Opcode::X || op == Opcode::Y || op == Opcode::Z) input(i, int(op) - int(Opcode::X));
+    else lanes_of(i, n);
+  }
+}
+
+void LanePoints::step(double sx, double sy, double sz) {
+  const double s[3] = {sx, sy, sz};
+  for (uint32_t i : shared_) {
+    const Instr& ins = tape_->code[i];
+    double v;
+    switch (ins.op) {
+      case Opcode::X: case Opcode::Y: case Opcode::Z: v = s[int(ins.op) - int(Opcode::X)]; break;
+      case Opcode::Sin: case Opcode::Cos: v = sin_cos_memo(slot(ins.a)[0], ins.op == Opcode::Cos); break;
+      default: v = apply(ins.op, slot(ins.a)[0], slot(ins.b)[0], slot(ins.c)[0]); break;
+    }
+    slot(i)[0] = v;
+  }
+  for (const Step& p : program_) {
+    if (p.kernel) {
+      const Instr& ins = tape_->code[p.slot];
+      p.kernel(slot(p.slot), slot(ins.a), slot(ins.b));
+    } else {
+      run(p.slot, n_);
+    }
+  }
+  for (uint32_t i : wanted_) std::fill_n(slot(i) + 1, width_ - 1, slot(i)[0]);
+}
+
+}  // namespace barcast::expr

@@ -1,0 +1,42 @@
+#pragma once
+/// Bit masks of comparisons over lanes of doubles: bit l set where the comparison holds in lane l,
+/// for the lockstep marches (expr_lanes.h, expr_slope.h), which keep their per-lane states as bits.
+/// SSE2 (baseline x86-64) packs two lanes an instruction; elsewhere a plain loop.
+#include <cstdint>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+namespace barcast {
+
+/// Bits of (a[l] + b[l] + m < 0), or with `Above` of (a[l] + b[l] + m > 0), for l < w (w a
+/// multiple of 2, at most 64). NaN sets no bit.
+template <bool Above>
+inline uint64_t sum_sign_bits(const double* a, const double* b, double m, int w) {
+  uint64_t bits = 0;
+#if defined(__SSE2__)
+  const __m128d mm = _mm_set1_pd(m), zero = _mm_setzero_pd();
+  for (int l = 0; l < w; l += 2) {
+    const __m128d s = _mm_add_pd(_mm_add_pd(_mm_loadu_pd(a + l), _mm_loadu_pd(b + l)), mm);
+    bits |= uint64_t(_mm_movemask_pd(Above ? _mm_cmpgt_pd(s, zero) : _mm_cmplt_pd(s, zero))) << l;
+  }
+#else
+  for (int l = 0; l < w; ++l) bits |= uint64_t(Above ? a[l] + b[l] + m > 0 : a[l] + b[l] + m < 0) << l;
+#endif
+  return bits;
+}
+
+/// Bits of (a[l] < 0) for l < w (as above).
+inline uint64_t below_zero_bits(const double* a, int w) {
+  uint64_t bits = 0;
+#if defined(__SSE2__)
+  const __m128d zero = _mm_setzero_pd();
+  for (int l = 0; l < w; l += 2) bits |= uint64_t(_mm_movemask_pd(_mm_cmplt_pd(_mm_loadu_pd(a + l), zero))) << l;
+#else
+  for (int l = 0; l < w; ++l) bits |= uint64_t(a[l] < 0) << l;
+#endif
+  return bits;
+}
+
+}  // namespace barcast

@@ -1,0 +1,254 @@
+// The lockstep march's parts (issue 3): lanes evaluated together (expr_lanes.h) give eval()'s values
+// bit for bit; slope and rounding bounds (expr_slope.h) hold between any two points of their box and
+// against long double evaluation; a step StepProof proves outside is outside at every point of it.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <vector>
+
+#include "barcast/expr_eval.h"
+#include "barcast/expr_lanes.h"
+#include "barcast/expr_slope.h"
+#include "barcast/expr_tape.h"
+#include "random_expr.h"
+
+namespace {
+
+using barcast::Interval;
+using namespace barcast::expr;
+
+bool same(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0 || (std::isnan(a) && std::isnan(b)); }
+
+double ev(const Tape& t, double x, double y, double z) {
+  std::vector<double> s;
+  return eval(t, x, y, z, s);
+}
+
+TEST(ExprLanes, ValuesAreEvalsBitForBit) {
+  // Every split of the axes into lanes' and steps' (and neither), random tapes over every opcode,
+  // any lane count: each lane's value at each step is eval() at that lane's point.
+  Rng r(2026);
+  const unsigned splits[][2] = {{3, 4}, {1, 6}, {4, 3}, {0, 7}, {7, 0}, {1, 4}, {0, 0}};
+  int compared = 0;
+  for (int trial = 0; trial < 600; ++trial) {
+    Builder b;
+    const Tape t = b.finish(random_expr(b, r, 1 + r.pick(6)));
+    const unsigned lane_axes = splits[trial % 7][0], step_axes = splits[trial % 7][1];
+    LanePoints lanes;
+    ASSERT_TRUE(lanes.reset(t, lane_axes, step_axes));
+    const int n = 1 + r.pick(LanePoints::kLanes);
+    double in[3][LanePoints::kLanes];
+    for (int k = 0; k < 3; ++k)
+      for (int l = 0; l < n; ++l) in[k][l] = r.chance(0.1) ? 0.0 : r.uniform(-3, 3);
+    lanes.set_lanes(n, in[0], in[1], in[2]);
+    for (int step = 0; step < 3; ++step) {
+      const double s[3] = {r.uniform(-3, 3), r.uniform(-3, 3), r.uniform(-3, 3)};
+      lanes.step(s[0], s[1], s[2]);
+      const double* f = lanes.values(uint32_t(t.size() - 1));
+      for (int l = 0; l < n; ++l) {
+        double p[3];
+        for (int k = 0; k < 3; ++k) p[k] = (step_axes >> k & 1) ? s[k] : (lane_axes >> k & 1) ? in[k][l] : in[k][0];
+        ASSERT_TRUE(same(f[l], ev(t, p[0], p[1], p[2]))) << trial << " lane " << l << ": " << f[l];
+        ++compared;
+      }
+    }
+  }
+  EXPECT_GT(compared, 50000);
+  // Axes shared by lanes and steps cannot be split.
+  Builder b;
+  const Tape t = b.finish(b.add(b.x(), b.z()));
+  LanePoints lanes;
+  EXPECT_FALSE(lanes.reset(t, 5, 4));
+}
+
+/// f at (x, y, z) in long double (glibc's sinl and the rest), as a reference for the rounding bound.
+long double eval_long(const Tape& t, long double x, long double y, long double z) {
+  std::vector<long double> s(t.size());
+  for (size_t i = 0; i < t.size(); ++i) {
+    const Instr& ins = t.code[i];
+    const long double a = s[ins.a], b = s[ins.b];
+    long double v = 0;
+    switch (ins.op) {
+      case Opcode::X: v = x; break;
+      case Opcode::Y: v = y; break;
+      case Opcode::Z: v = z; break;
+      case Opcode::Const: v = ins.value; break;
+      case Opcode::Add: v = a + b; break;
+      case Opcode::Sub: v = a - b; break;
+      case Opcode::Mul: v = a * b; break;
+      case Opcode::Div: v = a / b; break;
+      case Opcode::Neg: v = -a; break;
+      case Opcode::Abs: v = fabsl(a); break;
+      case Opcode::Min: v = a < b ? a : b; break;
+      case Opcode::Max: v = a > b ? a : b; break;
+      case Opcode::Sqrt: v = sqrtl(a); break;
+      case Opcode::Square: v = a * a; break;
+      case Opcode::Exp: v = expl(a); break;
+      case Opcode::Log: v = logl(a); break;
+      case Opcode::Sin: v = sinl(a); break;
+      case Opcode::Cos: v = cosl(a); break;
+      case Opcode::Floor: v = floorl(a); break;
+      default: v = NAN; break;
+    }
+    s[i] = v;
+  }
+  return s.back();
+}
+
+const std::vector<Opcode> kLipschitzOps = {Opcode::Add, Opcode::Sub, Opcode::Mul, Opcode::Div,  Opcode::Neg,
+                                           Opcode::Abs, Opcode::Min, Opcode::Max, Opcode::Sqrt, Opcode::Square,
+                                           Opcode::Exp, Opcode::Log, Opcode::Sin, Opcode::Cos,  Opcode::Floor};
+
+TEST(ExprSlope, BoundsHoldBetweenPointsAndAgainstLongDouble) {
+  // For random tapes, boxes and directions: where the bound is valid, any two points p and
+  // p + t dir of the box differ in value by at most |slope| t + 2 rounding, and each value is
+  // within `rounding` of the long double one (whose own error is 2^-11 of double's).
+  Rng r(77);
+  int valid = 0, pairs = 0;
+  std::vector<Interval> values;
+  std::vector<SlopeCell> cells;
+  for (int trial = 0; trial < 3000; ++trial) {
+    Builder b;
+    const Tape t = b.finish(random_expr(b, r, 1 + r.pick(5), kLipschitzOps));
+    Interval box[3];
+    for (auto& v : box) {
+      const double c = r.uniform(-2, 2), h = std::pow(10.0, r.uniform(-4, 0));
+      v = {c - h, c + h};
+    }
+    // Along one axis at a time (as a view down a local axis moves its rays), at any speed: then a
+    // pair of points on the line differs in that coordinate only.
+    const int axis = r.pick(3);
+    glm::dvec3 dir(0.0);
+    dir[axis] = r.uniform(0.1, 3) * (r.chance(0.5) ? 1 : -1);
+    const SlopeBound sb = slope_bound(t, box[0], box[1], box[2], dir, glm::dvec3(0), values, cells);
+    if (!sb.valid) continue;
+    ++valid;
+    const double L = sb.slope.magnitude(), E = sb.rounding;
+    ASSERT_TRUE(std::isfinite(L) && std::isfinite(E) && E >= 0);
+    for (int k = 0; k < 40; ++k) {
+      double p[3], q[3];
+      for (int a = 0; a < 3; ++a) p[a] = q[a] = r.uniform(box[a].lo, box[a].hi);
+      q[axis] = r.uniform(box[axis].lo, box[axis].hi);
+      const double fp = ev(t, p[0], p[1], p[2]), fq = ev(t, q[0], q[1], q[2]);
+      ASSERT_FALSE(std::isnan(fp)) << trial;
+      // t = |q - p| / |dir| along the axis, rounded up.
+      const double tq = std::fabs(q[axis] - p[axis]) / std::fabs(dir[axis]) * (1 + 0x1p-50);
+      EXPECT_LE(std::fabs(fq - fp), L * tq * (1 + 0x1p-50) + 2 * E + 1e-300) << trial << " " << k;
+      const long double exact = eval_long(t, p[0], p[1], p[2]);
+      EXPECT_LE(std::fabs(double(fp - exact)), E * 1.001 + 1e-300) << trial << " " << k << " " << fp;
+      ++pairs;
+    }
+  }
+  EXPECT_GT(valid, 800);
+  EXPECT_GT(pairs, 30000);
+}
+
+TEST(ExprSlope, InvalidWhereTheFormulaIsNotLipschitz) {
+  std::vector<Interval> values;
+  std::vector<SlopeCell> cells;
+  auto bound = [&](uint32_t (*make)(Builder&), Interval x, Interval y, glm::dvec3 dir) {
+    Builder b;
+    const Tape t = b.finish(make(b));
+    return slope_bound(t, x, y, Interval(0.0), dir, glm::dvec3(0), values, cells);
+  };
+  const glm::dvec3 along_x(1, 0, 0), along_y(0, 1, 0);
+  // sqrt at 0: an infinite slope along x, none along y.
+  auto sqrt_x = [](Builder& b) { return b.op(Opcode::Sqrt, b.x()); };
+  EXPECT_FALSE(bound(sqrt_x, {0.0, 1.0}, {0.0, 1.0}, along_x).valid);
+  SlopeBound s = bound(sqrt_x, {0.0, 1.0}, {0.0, 1.0}, along_y);
+  ASSERT_TRUE(s.valid);
+  EXPECT_EQ(s.slope.lo, 0);
+  EXPECT_EQ(s.slope.hi, 0);
+  s = bound(sqrt_x, {0.25, 1.0}, {0.0, 1.0}, along_x);
+  ASSERT_TRUE(s.valid);
+  EXPECT_GE(s.slope.hi, 1.0);  // 1 / (2 sqrt(0.25))
+  EXPECT_LE(s.slope.hi, 1.0 + 1e-12);
+  // floor across an integer jumps; within one it is constant.
+  auto floor_x = [](Builder& b) { return b.op(Opcode::Floor, b.x()); };
+  EXPECT_FALSE(bound(floor_x, {0.5, 1.5}, {0.0, 0.0}, along_x).valid);
+  s = bound(floor_x, {0.25, 0.75}, {0.0, 0.0}, along_x);
+  ASSERT_TRUE(s.valid);
+  EXPECT_EQ(s.slope.magnitude(), 0);
+  // Division by an interval holding 0; by one that does not.
+  auto inv_y = [](Builder& b) { return b.div(b.x(), b.y()); };
+  EXPECT_FALSE(bound(inv_y, {1.0, 2.0}, {-1.0, 1.0}, along_y).valid);
+  s = bound(inv_y, {1.0, 2.0}, {1.0, 2.0}, along_y);
+  ASSERT_TRUE(s.valid);
+  EXPECT_GE(s.slope.magnitude(), 2.0);  // |d(x/y)/dy| = x / y^2 <= 2
+  // A formula that may be NaN in the box (log of a negative), or is not bounded here (noise, tan).
+  auto log_x = [](Builder& b) { return b.op(Opcode::Log, b.x()); };
+  EXPECT_FALSE(bound(log_x, {-1.0, 1.0}, {0.0, 0.0}, along_x).valid);
+  auto noise = [](Builder& b) { return b.op(Opcode::Noise, b.x(), b.y(), b.x()); };
+  EXPECT_FALSE(bound(noise, {0.0, 1.0}, {0.0, 1.0}, along_x).valid);
+  // min and max keep a slope: that of the branch chosen, or the hull of both.
+  auto min_xy = [](Builder& b) { return b.op(Opcode::Min, b.mul(b.constant(3), b.x()), b.y()); };
+  s = bound(min_xy, {0.0, 1.0}, {5.0, 6.0}, along_x);  // 3x < y throughout: slope 3
+  ASSERT_TRUE(s.valid);
+  EXPECT_NEAR(s.slope.lo, 3, 1e-12);
+  EXPECT_NEAR(s.slope.hi, 3, 1e-12);
+  s = bound(min_xy, {0.0, 1.0}, {0.0, 1.0}, along_x);  // undecided: [0, 3]
+  ASSERT_TRUE(s.valid);
+  EXPECT_EQ(s.slope.lo, 0);
+  EXPECT_NEAR(s.slope.hi, 3, 1e-12);
+}
+
+TEST(StepProof, ProvedStepsAreOutsideEverywhere) {
+  // Random min / max / negation trees over random smooth formulas, lanes in x and y stepping in z:
+  // every step proved outside has f < 0 at 200 points along it, in every lane whose bit is set.
+  Rng r(5);
+  const std::vector<Opcode> smooth = {Opcode::Add, Opcode::Sub, Opcode::Mul, Opcode::Square, Opcode::Sin, Opcode::Cos};
+  int proved = 0, steps = 0;
+  std::vector<Interval> values;
+  std::vector<SlopeCell> cells;
+  for (int trial = 0; trial < 300; ++trial) {
+    Builder b;
+    std::vector<uint32_t> terms;
+    for (int k = 0; k < 1 + r.pick(5); ++k) terms.push_back(b.sub(random_expr(b, r, 1 + r.pick(4), smooth), b.constant(r.uniform(-1, 1))));
+    while (terms.size() > 1) {
+      const uint32_t a = terms.back();
+      terms.pop_back();
+      uint32_t c = terms.back();
+      if (r.chance(0.3)) c = b.neg(c);
+      terms.back() = b.op(r.chance(0.5) ? Opcode::Min : Opcode::Max, a, c);
+    }
+    const Tape t = b.finish(r.chance(0.3) ? b.neg(terms[0]) : terms[0]);
+    LanePoints lanes;
+    ASSERT_TRUE(lanes.reset(t, 3, 4));
+    StepProof proof;
+    proof.build(t);
+    for (uint32_t s : proof.term_slots()) lanes.want(s);
+    const int n = 16;
+    const double x0 = r.uniform(-1, 1), y0 = r.uniform(-1, 1), w = 0.05, z0 = r.uniform(-1, 1), depth = 0.5;
+    double in[3][LanePoints::kLanes];
+    for (int l = 0; l < n; ++l) in[0][l] = x0 + w * (l % 4) / 3, in[1][l] = y0 + w * (l / 4) / 3, in[2][l] = 0;
+    lanes.set_lanes(n, in[0], in[1], in[2]);
+    const SlopeBound sb = slope_bound(t, {x0, x0 + w}, {y0, y0 + w}, {z0, z0 + depth}, glm::dvec3(0, 0, 1), glm::dvec3(0), values, cells);
+    ASSERT_TRUE(sb.valid);
+    const double* term_values[StepProof::kMaxTerms];
+    for (size_t k = 0; k < proof.term_slots().size(); ++k) term_values[k] = lanes.values(proof.term_slots()[k]);
+    const double h = depth / 64 * (1 + r.pick(4));
+    proof.set_step(cells, h);
+    lanes.step(0, 0, z0);
+    proof.keep(term_values, lanes.width());
+    for (double z = z0; z + h <= z0 + depth; z += h) {
+      lanes.step(0, 0, z + h);
+      const uint64_t bits = proof.prove(term_values, lanes.width());
+      proof.keep(term_values, lanes.width());
+      for (int l = 0; l < n; ++l) {
+        ++steps;
+        if (!(bits >> l & 1)) continue;
+        ++proved;
+        for (int k = 0; k <= 200; ++k) {
+          const double zk = z + h * k / 200;
+          ASSERT_LT(ev(t, in[0][l], in[1][l], zk), 0) << trial << " lane " << l << " at " << zk;
+        }
+      }
+    }
+  }
+  EXPECT_GT(proved, steps / 10);
+}
+
+}  // namespace
