@@ -64,6 +64,34 @@ TEST(ExprLanes, ValuesAreEvalsBitForBit) {
   EXPECT_FALSE(lanes.reset(t, 5, 4));
 }
 
+TEST(ExprLanes, GradientsAreEvalGradientsBitForBit) {
+  // eval_gradients at up to 64 points: each is eval_gradient's value and derivatives, bit for bit,
+  // over every opcode (NaN and infinite derivatives included), with and without the memo.
+  Rng r(404);
+  int compared = 0;
+  std::vector<double> scratch;
+  std::vector<Gradient> one;
+  for (int trial = 0; trial < 600; ++trial) {
+    Builder b;
+    const Tape t = b.finish(random_expr(b, r, 1 + r.pick(6)));
+    const int n = 1 + r.pick(LanePoints::kLanes);
+    const bool memo = trial % 2;
+    double in[3][LanePoints::kLanes];
+    for (int k = 0; k < 3; ++k)
+      for (int l = 0; l < n; ++l) in[k][l] = r.chance(0.1) ? 0.0 : r.uniform(-3, 3);
+    Gradient out[LanePoints::kLanes];
+    eval_gradients(t, n, in[0], in[1], in[2], memo, out, scratch);
+    for (int l = 0; l < n; ++l) {
+      const Gradient e = eval_gradient(t, in[0][l], in[1][l], in[2][l], one, memo);
+      ASSERT_TRUE(same(out[l].value, e.value) && same(out[l].dx, e.dx) && same(out[l].dy, e.dy) && same(out[l].dz, e.dz))
+          << trial << " lane " << l << ": " << out[l].value << " " << out[l].dx << " " << out[l].dy << " " << out[l].dz
+          << " against " << e.value << " " << e.dx << " " << e.dy << " " << e.dz;
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 15000);
+}
+
 /// f at (x, y, z) in long double (glibc's sinl and the rest), as a reference for the rounding bound.
 long double eval_long(const Tape& t, long double x, long double y, long double z) {
   std::vector<long double> s(t.size());

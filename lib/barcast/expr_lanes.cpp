@@ -1,9 +1,12 @@
 // Lockstep evaluation of an expression tape over lanes (expr_lanes.h).
 #include "expr_lanes.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "expr_eval.h"
+#include "noise.h"
 
 namespace barcast::expr {
 
@@ -179,6 +182,111 @@ void LanePoints::step(double sx, double sy, double sz) {
     }
   }
   for (uint32_t i : wanted_) std::fill_n(slot(i) + 1, width_ - 1, slot(i)[0]);
+}
+
+void eval_gradients(const Tape& t, int n, const double* x, const double* y, const double* z, bool memo,
+                    Gradient* out, std::vector<double>& scratch) {
+  constexpr int K = LanePoints::kLanes;
+  if (t.empty() || n <= 0) return;
+  // Per instruction four blocks of K lanes: value, d/dx, d/dy, d/dz. The arithmetic runs over the
+  // used lanes rounded up to even (the extra lane's inputs are lane 0's).
+  const int m = (n + 1) & ~1;
+  scratch.resize(t.size() * 4 * K);
+  auto cell = [&](uint32_t i) { return scratch.data() + size_t(i) * 4 * K; };
+  auto sin_of = [&](double v) { return memo ? sin_cos_memo(v, false) : std::sin(v); };
+  auto cos_of = [&](double v) { return memo ? sin_cos_memo(v, true) : std::cos(v); };
+  // As gradient_pass(): terms with a zero factor are skipped, so an infinite derivative elsewhere
+  // cannot make 0 * inf.
+  auto term = [](double k, double d) { return k == 0 ? 0.0 : k * d; };
+  const double* in[3] = {x, y, z};
+  double ka[K], kb[K];
+  for (uint32_t i = 0; i < t.size(); ++i) {
+    const Instr& ins = t.code[i];
+    double* __restrict v = cell(i);
+    double* __restrict d = v + K;  // d[a * K + l]: the derivative along axis a
+    const double* __restrict av = cell(ins.a);
+    const double* __restrict bv = cell(ins.b);
+    const double* ad = av + K;
+    const double* bd = bv + K;
+    auto constant = [&](double c) {
+      for (int l = 0; l < m; ++l) v[l] = c;
+      for (int a = 0; a < 3; ++a) std::fill_n(d + a * K, m, 0.0);
+    };
+    switch (ins.op) {
+      case Opcode::X: case Opcode::Y: case Opcode::Z: {
+        const int axis = int(ins.op) - int(Opcode::X);
+        for (int l = 0; l < m; ++l) v[l] = in[axis][l < n ? l : 0];
+        for (int a = 0; a < 3; ++a) std::fill_n(d + a * K, m, a == axis ? 1.0 : 0.0);
+        continue;
+      }
+      case Opcode::Const: constant(ins.value); continue;
+      case Opcode::Add:
+        for (int l = 0; l < m; ++l) v[l] = av[l] + bv[l];
+        for (int a = 0; a < 3; ++a)
+          for (int l = 0; l < m; ++l) d[a * K + l] = ad[a * K + l] + bd[a * K + l];
+        continue;
+      case Opcode::Sub:
+        for (int l = 0; l < m; ++l) v[l] = av[l] - bv[l];
+        for (int a = 0; a < 3; ++a)
+          for (int l = 0; l < m; ++l) d[a * K + l] = ad[a * K + l] - bd[a * K + l];
+        continue;
+      case Opcode::Noise: {
+        const double* cv = cell(ins.c);
+        const double* cd = cv + K;
+        for (int l = 0; l < m; ++l) {
+          const NoiseGradient g = noise_gradient(av[l], bv[l], cv[l]);
+          v[l] = g.value;
+          for (int a = 0; a < 3; ++a)
+            d[a * K + l] = g.dx * ad[a * K + l] + g.dy * bd[a * K + l] + g.dz * cd[a * K + l];
+        }
+        continue;
+      }
+      default: break;
+    }
+    // The value and the chain rule's factors (r' = ka a' + kb b'), as gradient_pass() forms them.
+    switch (ins.op) {
+      case Opcode::Neg: for (int l = 0; l < m; ++l) v[l] = -av[l], ka[l] = -1, kb[l] = 0; break;
+      case Opcode::Mul: for (int l = 0; l < m; ++l) v[l] = av[l] * bv[l], ka[l] = bv[l], kb[l] = av[l]; break;
+      case Opcode::Div:
+        for (int l = 0; l < m; ++l) v[l] = av[l] / bv[l], ka[l] = 1 / bv[l], kb[l] = -av[l] / (bv[l] * bv[l]);
+        break;
+      case Opcode::Abs: for (int l = 0; l < m; ++l) v[l] = std::fabs(av[l]), ka[l] = av[l] < 0 ? -1 : 1, kb[l] = 0; break;
+      case Opcode::Min:
+        for (int l = 0; l < m; ++l) {
+          const bool first = av[l] < bv[l];
+          v[l] = min_op(av[l], bv[l]), ka[l] = first ? 1 : 0, kb[l] = first ? 0 : 1;
+        }
+        break;
+      case Opcode::Max:
+        for (int l = 0; l < m; ++l) {
+          const bool first = av[l] > bv[l];
+          v[l] = max_op(av[l], bv[l]), ka[l] = first ? 1 : 0, kb[l] = first ? 0 : 1;
+        }
+        break;
+      case Opcode::Sqrt:
+        for (int l = 0; l < m; ++l) v[l] = std::sqrt(av[l]), ka[l] = v[l] == 0 ? 0 : 0.5 / v[l], kb[l] = 0;
+        break;
+      case Opcode::Square: for (int l = 0; l < m; ++l) v[l] = av[l] * av[l], ka[l] = 2 * av[l], kb[l] = 0; break;
+      case Opcode::Exp: for (int l = 0; l < m; ++l) v[l] = std::exp(av[l]), ka[l] = v[l], kb[l] = 0; break;
+      case Opcode::Log: for (int l = 0; l < m; ++l) v[l] = std::log(av[l]), ka[l] = 1 / av[l], kb[l] = 0; break;
+      case Opcode::Sin: for (int l = 0; l < m; ++l) v[l] = sin_of(av[l]), ka[l] = cos_of(av[l]), kb[l] = 0; break;
+      case Opcode::Cos: for (int l = 0; l < m; ++l) v[l] = cos_of(av[l]), ka[l] = -sin_of(av[l]), kb[l] = 0; break;
+      case Opcode::Tan: for (int l = 0; l < m; ++l) v[l] = std::tan(av[l]), ka[l] = 1 + v[l] * v[l], kb[l] = 0; break;
+      case Opcode::Atan2:
+        for (int l = 0; l < m; ++l) {
+          v[l] = std::atan2(av[l], bv[l]), ka[l] = 0, kb[l] = 0;
+          const double q = av[l] * av[l] + bv[l] * bv[l];
+          if (q != 0 && std::isfinite(q)) ka[l] = bv[l] / q, kb[l] = -av[l] / q;
+        }
+        break;
+      case Opcode::Floor: for (int l = 0; l < m; ++l) v[l] = std::floor(av[l]), ka[l] = 0, kb[l] = 0; break;
+      default: for (int l = 0; l < m; ++l) v[l] = std::numeric_limits<double>::quiet_NaN(), ka[l] = 0, kb[l] = 0; break;
+    }
+    for (int a = 0; a < 3; ++a)
+      for (int l = 0; l < m; ++l) d[a * K + l] = term(ka[l], ad[a * K + l]) + term(kb[l], bd[a * K + l]);
+  }
+  const double* r = cell(uint32_t(t.size() - 1));
+  for (int l = 0; l < n; ++l) out[l] = {r[l], r[K + l], r[2 * K + l], r[3 * K + l]};
 }
 
 }  // namespace barcast::expr

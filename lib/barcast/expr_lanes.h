@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "expr_eval.h"
 #include "expr_tape.h"
 
 namespace barcast::expr {
@@ -69,5 +70,11 @@ class LanePoints {
   int n_ = 0, width_ = 0;  ///< lanes used, and the power of two from 4 up that holds them
   double in_[3][kLanes];       ///< the lane inputs, per axis
 };
+
+/// eval_gradient() at n points (n <= LanePoints::kLanes), an operation at a time over all of them:
+/// out[k] is eval_gradient(t, x[k], y[k], z[k], ..., memo) bit for bit. `scratch` is resized as
+/// needed (four lanes of doubles per instruction).
+void eval_gradients(const Tape& t, int n, const double* x, const double* y, const double* z, bool memo,
+                    Gradient* out, std::vector<double>& scratch);
 
 }  // namespace barcast::expr

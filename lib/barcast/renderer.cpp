@@ -670,17 +670,31 @@ class BarCaster {
     }
     for (int l = 0; l < n; ++l)
       if (state[l] == kMarching && (clean >> l & 1)) proved[l] = z;
-    for (int l = 0; l < n; ++l) {
-      const int i = x0 + l % w, j = y0 + l / w;
-      if (state[l] == kHit) {
-        RayHit hit;
-        hit.found = true, hit.z = zhit[l], hit.surface = &leaf;
-        ++c.hit_pixels;
-        surfaces(i, j, view_.pixel_x(i), view_.pixel_y(j), hit, tape, c, s, false);
-      } else if (proved[l] < 1) {
-        pixel(i, j, proved[l], tape, c, s);
+    if (scene_.materials[size_t(ws_.leaf(int(leaf.leaf)).material)].may_be_translucent()) {
+      // Layers behind the first surface: pixel by pixel.
+      for (int l = 0; l < n; ++l) {
+        const int i = x0 + l % w, j = y0 + l / w;
+        if (state[l] == kHit) {
+          RayHit hit;
+          hit.found = true, hit.z = zhit[l], hit.surface = &leaf;
+          ++c.hit_pixels;
+          surfaces(i, j, view_.pixel_x(i), view_.pixel_y(j), hit, tape, c, s, false);
+        } else if (proved[l] < 1) {
+          pixel(i, j, proved[l], tape, c, s);
+        }
       }
+      return true;
     }
+    // Opaque: the hits' geometry together (their gradients in one pass over the tape), then each
+    // pixel lit and written, or searched alone.
+    double px[kN], py[kN];
+    int batch_state[kN];
+    for (int l = 0; l < n; ++l) {
+      px[l] = view_.pixel_x(x0 + l % w), py[l] = view_.pixel_y(y0 + l / w);
+      batch_state[l] = state[l] == kHit ? 1 : proved[l] < 1 ? -1 : 0;
+    }
+    finish_batch<kN>(x0, y0, w, n, px, py, zhit, batch_state, tape, c, s,
+                     [&](int k, int i, int j) { pixel(i, j, proved[k], tape, c, s); });
     return true;
   }
 

@@ -8,6 +8,7 @@
 #include <glm/matrix.hpp>
 
 #include "expr_eval.h"
+#include "expr_lanes.h"
 #include "expr_lower.h"
 #include "expr_tape.h"
 
@@ -654,6 +655,26 @@ void WorkScene::gradients_world(const Tape& t, const Instr& leaf, const glm::dve
         g[k][a] = ga[0];
         if (k + 1 < n) g[k + 1][a] = ga[1];
       }
+    }
+    return;
+  }
+  if (leaf.op == Op::Expr) {
+    // An expression block's hits: the tape's gradients at all of them at once
+    // (expr::eval_gradients, sample_leaf()'s values bit for bit), in batches of the lanes' width.
+    const Leaf& l = leaves_[leaf.leaf];
+    const bool memo = expr_[size_t(l.index)].depth_axes != 7;
+    thread_local std::vector<double> scratch;
+    constexpr int K = expr::LanePoints::kLanes;
+    for (int k0 = 0; k0 < n; k0 += K) {
+      const int m = std::min(K, n - k0);
+      double x[3][K];
+      expr::Gradient e[K];
+      for (int k = 0; k < m; ++k) {
+        const glm::dvec3 local = glm::dvec3(l.world_to_local * glm::dvec4(p[k0 + k], 1));
+        x[0][k] = local.x, x[1][k] = local.y, x[2][k] = local.z;
+      }
+      expr::eval_gradients(*t.exprs[leaf.a], m, x[0], x[1], x[2], memo, e, scratch);
+      for (int k = 0; k < m; ++k) g[k0 + k] = l.gradient_to_world * glm::dvec3(e[k].dx, e[k].dy, e[k].dz);
     }
     return;
   }
