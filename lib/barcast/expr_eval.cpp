@@ -1,5 +1,6 @@
 // Point, batch, interval and gradient evaluation of expression tapes (the rules are in expr_eval.h).
 #include "expr_eval.h"
+#include "expr_memo.h"
 
 #include <algorithm>
 #include <cfloat>
@@ -17,59 +18,16 @@ constexpr double kPi = 3.141592653589793;          // fl(pi), below pi by 1.2e-1
 constexpr double kHalfPi = 1.5707963267948966;     // fl(pi/2)
 constexpr double kTwoPi = 6.283185307179586;       // fl(2 pi)
 
-// ------------------------------------------------------------ trig memo ---
-//
-// Neighbouring bars and pixels ask for the same sines and cosines: in an orthographic view along
-// an axis, sibling bars start their depth slabs at their parent's front and sibling pixels probe
-// at the same depths, so sin(10 z) over a slab, or at a probe, recurs bit for bit; a column of
-// pixels shares every function of x alone. A small per-thread table keyed by the argument's bits
-// returns what the same call returned before: the values are identical by construction (so images
-// and thread counts are unaffected), a hit costs a hash and a compare, a miss ~3 ns on top of the
-// call it makes. Direct-mapped; the point tables start valid (the argument +0 and its value), the
-// interval table with a key no finite interval has. Where nothing recurs (perspective views) the
-// misses cost more than the hits save, so the evaluators come in two variants (kMemo) and the
-// caller says which (`memo`): the one without is the code as it was before the table.
-
-constexpr int kMemoBits = 7;
-
-inline uint32_t memo_slot(uint64_t key) { return uint32_t((key * 0x9E3779B97F4A7C15ull) >> (64 - kMemoBits)); }
-
-inline uint64_t bits_of(double v) {
-  uint64_t b;
-  std::memcpy(&b, &v, sizeof b);
-  return b;
-}
-
-struct PointMemo {
-  struct Entry {
-    uint64_t arg = 0;  // +0.0, whose sine is 0 and cosine 1
-    double value = 0;
-  };
-  Entry e[2][1 << kMemoBits];  // sin, cos
-  constexpr PointMemo() {
-    for (Entry& c : e[1]) c.value = 1;
-  }
-};
-thread_local constinit PointMemo point_memo;
-
-/// std::sin or std::cos of x, through the memo: the same double the call returns.
-inline double memo_sin_cos(double x, bool cosine) {
-  const uint64_t b = bits_of(x);
-  PointMemo::Entry& e = point_memo.e[cosine][memo_slot(b)];
-  if (e.arg != b) e.arg = b, e.value = cosine ? std::cos(x) : std::sin(x);
-  return e.value;
-}
+// The point memo of sines and cosines is in expr_memo.h (the lane evaluators share it).
+using memo::bits_of;
+using memo::kMemoBits;
+using memo::memo_slot;
+inline double memo_sin_cos(double x, bool cosine) { return sin_cos_memo(x, cosine); }
 
 /// apply() with sin and cos through the memo (the same values: see above).
 [[gnu::always_inline]] inline double apply_memo(Opcode op, double a, double b, double c) {
   return apply_with(op, a, b, c, memo_sin_cos);
 }
-
-}  // namespace
-
-double sin_cos_memo(double x, bool cosine) { return memo_sin_cos(x, cosine); }
-
-namespace {
 
 // ------------------------------------------------------------- interval ---
 //

@@ -85,10 +85,6 @@ inline constexpr double kLibmUlps = 4;
 /// bars' depth slabs, sibling pixels' probes, a column of pixels' functions of x alone), and costs
 /// a few per cent where they do not (perspective views).
 
-/// std::sin(x) (or std::cos(x) with `cosine`) through the per-thread memo described above: the same
-/// double the call returns.
-double sin_cos_memo(double x, bool cosine);
-
 /// f(x, y, z). `scratch` is resized as needed (one double per instruction).
 double eval(const Tape& t, double x, double y, double z, std::vector<double>& scratch, bool memo = false);
 

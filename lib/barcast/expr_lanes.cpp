@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "expr_eval.h"
+#include "expr_memo.h"
 #include "noise.h"
 
 namespace barcast::expr {
@@ -206,8 +207,8 @@ void eval_gradients(const Tape& t, int n, const double* x, const double* y, cons
     double* __restrict d = v + K;  // d[a * K + l]: the derivative along axis a
     const double* __restrict av = cell(ins.a);
     const double* __restrict bv = cell(ins.b);
-    const double* ad = av + K;
-    const double* bd = bv + K;
+    const double* __restrict ad = av + K;
+    const double* __restrict bd = bv + K;
     auto constant = [&](double c) {
       for (int l = 0; l < m; ++l) v[l] = c;
       for (int a = 0; a < 3; ++a) std::fill_n(d + a * K, m, 0.0);

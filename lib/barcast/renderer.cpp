@@ -280,6 +280,18 @@ class BarCaster {
     double z = front(box, z0, *t, c, scratch, lone_leaf, level_of(size), column_bounded);
     if (z >= 1) return culled(x0, y0, size, c);
     if (size <= kExprBlock && lone_expression_block(x0, x1, y0, y1, z, *t, c, scratch)) return;
+    if (size == 2 * kExprBlock && lone_expression(*t)) {
+      // Its quarters march from this bar's front: their own bar tests and fronts cost more than the
+      // steps they would save (gyroid: 4.78G -> 4.69G instructions a render).
+      const int q = kExprBlock;
+      for (int k = 0; k < 4; ++k) {
+        const int qx = x0 + (k & 1) * q, qy = y0 + (k >> 1) * q;
+        if (qx >= x1 || qy >= y1) continue;
+        if (!lone_expression_block(qx, std::min(qx + q, x1), qy, std::min(qy + q, y1), z, *t, c, scratch))
+          bar(qx, qy, q, z, *t, depth + 1, w);
+      }
+      return;
+    }
     const int h = size / 2;
     if (size >= kParallelSize) {
       tbb::task_group g;
@@ -557,7 +569,7 @@ class BarCaster {
   /// enough to need certificates (certify_).
   [[gnu::noinline]] bool lone_expression_block(int x0, int x1, int y0, int y1, double z0, const Tape& tape,
                                                Counters& c, ThreadScratch& s) {
-    if (tape.code.size() != 1 || tape.code[0].op != Op::Expr || view_.perspective() || certify_) return false;
+    if (!lone_expression(tape)) return false;
     const Instr& leaf = tape.code[0];
     const glm::dmat4& g = ws_.expression_m_to_local(leaf);
     if (g[0].w != 0 || g[1].w != 0 || g[2].w != 0 || g[3].w != 1) return false;
@@ -696,6 +708,12 @@ class BarCaster {
     finish_batch<kN>(x0, y0, w, n, px, py, zhit, batch_state, tape, c, s,
                      [&](int k, int i, int j) { pixel(i, j, proved[k], tape, c, s); });
     return true;
+  }
+
+  /// Whether lone_expression_block() may take a bar over `t`: one expression leaf, orthographic, at
+  /// a tolerance without certificates (the leaf's frame and formula it checks itself).
+  bool lone_expression(const Tape& t) const {
+    return t.code.size() == 1 && t.code[0].op == Op::Expr && !view_.perspective() && !certify_;
   }
 
   /// Whether a tape reads a grid or a height grid: no probing there, where the trees and pyramids
