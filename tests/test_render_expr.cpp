@@ -654,12 +654,12 @@ TEST(RenderExpr, GyroidSearchWorkStaysBounded) {
   EXPECT_EQ(a.stats.point_evals, b.stats.point_evals);
   const double px = double(a.stats.pixels);
   // Bars of 4x4 pixels march their pixels together with point values half a tolerance apart
-  // (lone_expression_block): 0.37 bar tests, 0.23 depth steps (the pixels that search alone) and
-  // 52.8 point values a pixel (every lane of every step; the tolerance is a quarter of a pixel
-  // here, so a pixel-wide change of depth is eight steps).
-  EXPECT_LT(double(a.stats.bar_tests) / px, 0.45);
+  // (lone_expression_block), from their 8x8 parent's front: 0.085 bar tests, 0.23 depth steps (the
+  // pixels that search alone) and 61.1 point values a pixel (every lane of every step; the
+  // tolerance is a quarter of a pixel here, so a pixel-wide change of depth is eight steps).
+  EXPECT_LT(double(a.stats.bar_tests) / px, 0.15);
   EXPECT_LT(double(a.stats.depth_steps) / px, 0.3);
-  EXPECT_LT(double(a.stats.point_evals) / px, 60);
+  EXPECT_LT(double(a.stats.point_evals) / px, 70);
 }
 
 TEST(RenderExpr, ThinSheetsAreNeverSteppedOver) {
