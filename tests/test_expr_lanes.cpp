@@ -258,12 +258,12 @@ TEST(StepProof, ProvedStepsAreOutsideEverywhere) {
     const double* term_values[StepProof::kMaxTerms];
     for (size_t k = 0; k < proof.term_slots().size(); ++k) term_values[k] = lanes.values(proof.term_slots()[k]);
     const double h = depth / 64 * (1 + r.pick(4));
-    proof.set_step(cells, h);
+    proof.set_bounds(cells);
     lanes.step(0, 0, z0);
     proof.keep(term_values, lanes.width());
     for (double z = z0; z + h <= z0 + depth; z += h) {
       lanes.step(0, 0, z + h);
-      const uint64_t bits = proof.prove(term_values, lanes.width());
+      const uint64_t bits = proof.prove(term_values, lanes.width(), h);
       proof.keep(term_values, lanes.width());
       for (int l = 0; l < n; ++l) {
         ++steps;

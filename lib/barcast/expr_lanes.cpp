@@ -105,7 +105,7 @@ void LanePoints::compile() {
   for (uint32_t i : mixed_) {
     const Instr& ins = tape_->code[i];
     const bool sa = scalar(ins.a), sb = arity(ins.op) < 2 || scalar(ins.b);
-    program_.push_back({kernel_for(width_, ins.op, sa, sb), i});
+    program_.push_back({kernel_for(width_, ins.op, sa, sb), slot(i), slot(ins.a), slot(ins.b), i});
   }
 }
 
@@ -175,12 +175,8 @@ void LanePoints::step(double sx, double sy, double sz) {
     slot(i)[0] = v;
   }
   for (const Step& p : program_) {
-    if (p.kernel) {
-      const Instr& ins = tape_->code[p.slot];
-      p.kernel(slot(p.slot), slot(ins.a), slot(ins.b));
-    } else {
-      run(p.slot, n_);
-    }
+    if (p.kernel) p.kernel(p.r, p.a, p.b);
+    else run(p.slot, n_);
   }
   for (uint32_t i : wanted_) std::fill_n(slot(i) + 1, width_ - 1, slot(i)[0]);
 }

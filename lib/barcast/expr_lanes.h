@@ -63,6 +63,8 @@ class LanePoints {
   std::vector<uint32_t> fixed_, shared_, mixed_, constant_, wanted_;
   struct Step {
     Kernel kernel;  ///< null: run()
+    double* r;      ///< the slots of the instruction and its operands
+    const double *a, *b;
     uint32_t slot;
   };
   std::vector<Step> program_;  ///< the mixed instructions, for width_

@@ -117,12 +117,9 @@ int StepProof::add(const Tape& t, uint32_t slot, bool positive, int budget) {
   return int(nodes_.size() - 1);
 }
 
-void StepProof::set_step(const std::vector<SlopeCell>& cells, double h) {
-  margin_.resize(slot_.size());
-  for (size_t k = 0; k < slot_.size(); ++k) {
-    const SlopeCell& c = cells[slot_[k]];
-    margin_[k] = (c.d.magnitude() * h + 2 * c.e) * (1 + 0x1p-40) + 0x1p-1022;
-  }
+void StepProof::set_bounds(const std::vector<SlopeCell>& cells) {
+  slope_.resize(slot_.size()), rounding_.resize(slot_.size());
+  for (size_t k = 0; k < slot_.size(); ++k) slope_[k] = cells[slot_[k]].d.magnitude(), rounding_[k] = 2 * cells[slot_[k]].e;
 }
 
 void StepProof::keep(const double* const* values, int width) {
@@ -130,7 +127,7 @@ void StepProof::keep(const double* const* values, int width) {
 }
 
 template <int W>
-uint64_t StepProof::prove_lanes(const double* const* values) const {
+uint64_t StepProof::prove_lanes(const double* const* values, double h) const {
   uint64_t ok[kMaxNodes];
   for (size_t i = 0; i < nodes_.size(); ++i) {
     const Node& node = nodes_[i];
@@ -138,7 +135,9 @@ uint64_t StepProof::prove_lanes(const double* const* values) const {
       const double* fa = before_[node.term];
       const double* fb = values[node.term];
       // (A NaN value proves nothing: both comparisons are false.)
-      const double m = margin_[size_t(node.term)];
+      // The margin L h + 2E, rounded up.
+      const size_t k = size_t(node.term);
+      const double m = (slope_[k] * h + rounding_[k]) * (1 + 0x1p-40) + 0x1p-1022;
       const uint64_t bits = node.positive ? sum_sign_bits<true>(fa, fb, -m, W) : sum_sign_bits<false>(fa, fb, m, W);
       ok[i] = bits;
     } else {
@@ -148,13 +147,13 @@ uint64_t StepProof::prove_lanes(const double* const* values) const {
   return ok[nodes_.size() - 1];
 }
 
-uint64_t StepProof::prove(const double* const* values, int width) const {
+uint64_t StepProof::prove(const double* const* values, int width, double h) const {
   switch (width) {
-    case 4: return prove_lanes<4>(values);
-    case 8: return prove_lanes<8>(values);
-    case 16: return prove_lanes<16>(values);
-    case 32: return prove_lanes<32>(values);
-    default: return prove_lanes<kLanes>(values);
+    case 4: return prove_lanes<4>(values, h);
+    case 8: return prove_lanes<8>(values, h);
+    case 16: return prove_lanes<16>(values, h);
+    case 32: return prove_lanes<32>(values, h);
+    default: return prove_lanes<kLanes>(values, h);
   }
 }
 

@@ -58,13 +58,13 @@ class StepProof {
   void build(const Tape& t);
   /// The instructions whose values the terms are: prove() takes their lanes in this order.
   const std::vector<uint32_t>& term_slots() const { return slot_; }
-  /// Each term's margin for steps `h` long, from slope_bound()'s cells over the box of the steps.
-  void set_step(const std::vector<SlopeCell>& cells, double h);
+  /// Each term's slope and rounding, from slope_bound()'s cells over the box of the steps.
+  void set_bounds(const std::vector<SlopeCell>& cells);
   /// The terms' values where a step starts (per term, `width` lanes: a power of two, 4 to kLanes).
   void keep(const double* const* values, int width);
-  /// Bit l (l < width) set where the step from the values kept to `values` (as for keep()) is proved
-  /// outside in lane l.
-  uint64_t prove(const double* const* values, int width) const;
+  /// Bit l (l < width) set where the step, `h` long, from the values kept to `values` (as for
+  /// keep()) is proved outside in lane l.
+  uint64_t prove(const double* const* values, int width, double h) const;
 
  private:
   struct Node {
@@ -75,11 +75,11 @@ class StepProof {
   };
   int add(const Tape& t, uint32_t slot, bool positive, int budget);
   template <int W>
-  uint64_t prove_lanes(const double* const* values) const;
+  uint64_t prove_lanes(const double* const* values, double h) const;
   static constexpr int kMaxNodes = 2 * kMaxTerms;
   std::vector<Node> nodes_;  ///< postfix: the root last
   std::vector<uint32_t> slot_;
-  std::vector<double> margin_;
+  std::vector<double> slope_, rounding_;  ///< per term: |slope| and 2 * rounding
   double before_[kMaxTerms][kLanes];
 };
 

@@ -609,6 +609,7 @@ class BarCaster {
       for (uint32_t slot : s.proof.term_slots()) s.lanes.want(slot);
       s.lanes_tape = tape_of_leaf, s.lanes_axes = axes;
     }
+    s.proof.set_bounds(s.slope_cells);
     const double* terms[expr::StepProof::kMaxTerms];
     for (size_t k = 0; k < s.proof.term_slots().size(); ++k) terms[k] = s.lanes.values(s.proof.term_slots()[k]);
     constexpr int kN = expr::LanePoints::kLanes;
@@ -646,13 +647,12 @@ class BarCaster {
     for (int l = 0; l < n; ++l) unproved[l] = 0, proved[l] = z0, state[l] = live >> l & 1 ? kMarching : kAlone;
     // While every marching pixel is proved to z the step doubles (a gallop, taken only where it
     // proves every marching pixel outside, else halved and tried again), as front()'s slabs do.
-    double z = z0, step = h, proof_span = -1;
+    double z = z0, step = h;
     while (live && z < 1) {
       const double zb = std::min(1.0, z + step), span = zb - z;
       values_at(zb);
-      if (span != proof_span) s.proof.set_step(s.slope_cells, span), proof_span = span;
       const uint64_t outside = below_zero(f);
-      const uint64_t event = live & ~(outside & s.proof.prove(terms, lanes) & clean);
+      const uint64_t event = live & ~(outside & s.proof.prove(terms, lanes, span) & clean);
       if (!event || step > h) {
         if (event) {
           step = std::max(h, 0.5 * step);  // a gallop too far: tried again shorter
