@@ -39,7 +39,7 @@ struct RenderStats {
   uint64_t pixels = 0, hit_pixels = 0;
   uint64_t bar_tests = 0;     ///< box bounds of the scene over bars (columns and depth slabs)
   uint64_t depth_steps = 0;   ///< 1-D bounds along one-pixel bars
-  uint64_t point_evals = 0;   ///< point values along rays
+  uint64_t point_evals = 0;   ///< point values along rays (an expression block: every pixel at every step)
   uint64_t bars_culled = 0;   ///< bars dropped with all their pixels
   uint64_t tape_instructions = 0;  ///< sum of the tape lengths of all bar tests
   std::map<int, double> tape_length_by_bar_size;  ///< mean tape length of the bar tests at each bar size
