@@ -93,6 +93,10 @@ constexpr int kEyeBlock = 4;
 // the pixels left search on alone.
 constexpr int kExprBlock = 4;
 constexpr int kExprBlockDivisions = 2;
+// Base steps a block takes after a gallop failed before it gallops again: most failures come right
+// after a pixel's hit, while its neighbours near their surfaces too (gyroid, Z and N, one thread,
+// instructions a render: 0: 4,214M; 1: 3,988M; 2: 3,944M; 3: 3,928M; 4: 3,922M; 6: 3,919M).
+constexpr int kCalm = 4;
 // Surfaces composited behind translucent ones, and the alpha at which a pixel counts as opaque.
 constexpr int kMaxLayers = 16;
 constexpr double kOpaque = 0.999;
@@ -648,6 +652,7 @@ class BarCaster {
     // While every marching pixel is proved to z the step doubles (a gallop, taken only where it
     // proves every marching pixel outside, else halved and tried again), as front()'s slabs do.
     double z = z0, step = h;
+    int calm = 0;  // base steps to take before galloping again, after a gallop that failed
     while (live && z < 1) {
       const double zb = std::min(1.0, z + step), span = zb - z;
       values_at(zb);
@@ -656,11 +661,14 @@ class BarCaster {
       if (!event || step > h) {
         if (event) {
           step = std::max(h, 0.5 * step);  // a gallop too far: tried again shorter
+          if (step == h) calm = kCalm;
           continue;
         }
         std::copy_n(f, lanes, fa);
         s.proof.keep(terms, lanes);
-        z = zb, step *= 2;
+        z = zb;
+        if (step > h || calm == 0) step *= 2;
+        else --calm;
         continue;
       }
       for (uint64_t e = event; e; e &= e - 1) {
@@ -678,7 +686,7 @@ class BarCaster {
       }
       std::copy_n(f, lanes, fa);
       s.proof.keep(terms, lanes);
-      z = zb, step = (live & ~clean) ? h : 2 * h;
+      z = zb, step = (live & ~clean) || calm > 0 ? h : 2 * h;
     }
     for (int l = 0; l < n; ++l)
       if (state[l] == kMarching && (clean >> l & 1)) proved[l] = z;
