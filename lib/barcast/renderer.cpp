@@ -1,6 +1,7 @@
 #include "renderer.h"
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <chrono>
 #include <cmath>
@@ -177,6 +178,15 @@ class BarCaster {
     unsigned lanes_axes = 0;
     std::vector<Interval> slope_values;
     std::vector<expr::SlopeCell> slope_cells;
+    /// What slope_cells are the bounds of (a tape's leaf over a bar's column from z0), and whether
+    /// they were valid: a bar's quarters share their parent's.
+    struct SlopeKey {
+      const void* tape = nullptr;
+      int x0 = 0, x1 = 0, y0 = 0, y1 = 0;
+      double z0 = 0;
+      bool operator==(const SlopeKey&) const = default;
+    } slope_key;
+    bool slope_valid = false;
     /// A polynomial block's shared g (lone_polynomial_block()): its values at the probe depths from
     /// z0 and its bounds over the probe spans, kept for the next block of the same leaf from the same
     /// z0 (a bar's four children start from its front).
@@ -286,12 +296,14 @@ class BarCaster {
     if (size <= kExprBlock && lone_expression_block(x0, x1, y0, y1, z, *t, c, scratch)) return;
     if (size == 2 * kExprBlock && lone_expression(*t)) {
       // Its quarters march from this bar's front: their own bar tests and fronts cost more than the
-      // steps they would save (gyroid: 4.78G -> 4.69G instructions a render).
+      // steps they would save (gyroid: 4.78G -> 4.69G instructions a render); and they share one
+      // slope bound, over this bar's column.
       const int q = kExprBlock;
+      const int whole[4] = {x0, x1, y0, y1};
       for (int k = 0; k < 4; ++k) {
         const int qx = x0 + (k & 1) * q, qy = y0 + (k >> 1) * q;
         if (qx >= x1 || qy >= y1) continue;
-        if (!lone_expression_block(qx, std::min(qx + q, x1), qy, std::min(qy + q, y1), z, *t, c, scratch))
+        if (!lone_expression_block(qx, std::min(qx + q, x1), qy, std::min(qy + q, y1), z, *t, c, scratch, whole))
           bar(qx, qy, q, z, *t, depth + 1, w);
       }
       return;
@@ -572,7 +584,7 @@ class BarCaster {
   /// does not allow it (not Lipschitz over the column: see expr_slope.h), or at tolerances fine
   /// enough to need certificates (certify_).
   [[gnu::noinline]] bool lone_expression_block(int x0, int x1, int y0, int y1, double z0, const Tape& tape,
-                                               Counters& c, ThreadScratch& s) {
+                                               Counters& c, ThreadScratch& s, const int* bound_box = nullptr) {
     if (!lone_expression(tape)) return false;
     const Instr& leaf = tape.code[0];
     const glm::dmat4& g = ws_.expression_m_to_local(leaf);
@@ -590,21 +602,28 @@ class BarCaster {
     const expr::Tape& et = *tape_of_leaf;
     // The block's box in the leaf's frame (affine: each local axis a linear form of M's), its whole
     // column from z0.
-    const Interval mx(view_.pixel_x(x0), view_.pixel_x(x1 - 1)), my(view_.pixel_y(y1 - 1), view_.pixel_y(y0)),
-        mz(z0, 1.0);
-    Interval local[3];
-    glm::dvec3 input_error;
-    for (int k = 0; k < 3; ++k) {
-      local[k] = Interval(g[3][k]) + g[0][k] * mx + g[1][k] * my + g[2][k] * mz;
-      // A lane's coordinate is base + z dir (glm: four products and three sums), each rounding by
-      // half an ulp of a partial sum no larger than `mag`.
-      const double mag = std::fabs(g[0][k]) * mx.magnitude() + std::fabs(g[1][k]) * my.magnitude() +
-                         std::fabs(g[2][k]) * mz.magnitude() + std::fabs(g[3][k]);
-      input_error[k] = mag * 0x1p-49 + 0x1p-1022;
+    // (Over `bound_box` when given, a box that holds this one: the quarters of a bar share theirs.)
+    const std::array<int, 4> own_box{x0, x1, y0, y1};
+    const int* bb = bound_box ? bound_box : own_box.data();
+    const ThreadScratch::SlopeKey key{tape_of_leaf.get(), bb[0], bb[1], bb[2], bb[3], z0};
+    if (!(s.slope_key == key)) {
+      const Interval mx(view_.pixel_x(bb[0]), view_.pixel_x(bb[1] - 1)), my(view_.pixel_y(bb[3] - 1), view_.pixel_y(bb[2])),
+          mz(z0, 1.0);
+      Interval local[3];
+      glm::dvec3 input_error;
+      for (int k = 0; k < 3; ++k) {
+        local[k] = Interval(g[3][k]) + g[0][k] * mx + g[1][k] * my + g[2][k] * mz;
+        // A lane's coordinate is base + z dir (glm: four products and three sums), each rounding by
+        // half an ulp of a partial sum no larger than `mag`.
+        const double mag = std::fabs(g[0][k]) * mx.magnitude() + std::fabs(g[1][k]) * my.magnitude() +
+                           std::fabs(g[2][k]) * mz.magnitude() + std::fabs(g[3][k]);
+        input_error[k] = mag * 0x1p-49 + 0x1p-1022;
+      }
+      const glm::dvec3 dir(g[2][0], g[2][1], g[2][2]);
+      s.slope_valid = expr::slope_bound(et, local[0], local[1], local[2], dir, input_error, s.slope_values, s.slope_cells).valid;
+      s.slope_key = key;
     }
-    const glm::dvec3 dir(g[2][0], g[2][1], g[2][2]);
-    const expr::SlopeBound sb = expr::slope_bound(et, local[0], local[1], local[2], dir, input_error, s.slope_values, s.slope_cells);
-    if (!sb.valid) return false;
+    if (!s.slope_valid) return false;
     const unsigned axes = lane_axes | step_axes << 3;
     if (s.lanes_tape != tape_of_leaf || s.lanes_axes != axes) {
       s.lanes_tape = nullptr;
