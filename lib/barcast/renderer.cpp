@@ -90,8 +90,9 @@ constexpr int kPolynomialBlock = 4;
 // instructions a render).
 constexpr int kEyeBlock = 4;
 // Bars at most this wide over one expression leaf, in an orthographic view down a local axis, march
-// their pixels together (lone_expression_block()), and so many half-tolerance steps at most before
-// the pixels left search on alone.
+// their pixels together (lone_expression_block()), in steps of this share of the tolerance (8x8
+// blocks: 5,484M instructions a gyroid render against 5,183M at 4x4; thirds and quarters of the
+// tolerance: 6,814M and 7,562M against 6,104M at halves).
 constexpr int kExprBlock = 4;
 constexpr int kExprBlockDivisions = 2;
 // Base steps a block takes after a gallop failed before it gallops again: most failures come right
