@@ -130,29 +130,49 @@ const std::vector<Opcode> kLipschitzOps = {Opcode::Add, Opcode::Sub, Opcode::Mul
                                            Opcode::Abs, Opcode::Min, Opcode::Max, Opcode::Sqrt, Opcode::Square,
                                            Opcode::Exp, Opcode::Log, Opcode::Sin, Opcode::Cos,  Opcode::Floor};
 
+/// A random Lipschitz tape, a box (half-widths 10^min_exponent to 1 about centres in [-2, 2]) and a
+/// direction along one axis at a time (as a view down a local axis moves its rays), at any speed:
+/// then points on a line differ in that coordinate only.
+struct RandomBox {
+  Tape t;
+  Interval box[3];
+  int axis;
+  glm::dvec3 dir{0.0};
+  RandomBox(Rng& r, double min_exponent) {
+    Builder b;
+    t = b.finish(random_expr(b, r, 1 + r.pick(5), kLipschitzOps));
+    for (auto& v : box) {
+      const double c = r.uniform(-2, 2), h = std::pow(10.0, r.uniform(min_exponent, 0));
+      v = {c - h, c + h};
+    }
+    axis = r.pick(3);
+    dir[axis] = r.uniform(0.1, 3) * (r.chance(0.5) ? 1 : -1);
+  }
+};
+
+/// `check(trial, box, bound, cells)` for each of `trials` random boxes whose slope bound is valid.
+template <class Check>
+void for_valid_boxes(Rng& r, int trials, double min_exponent, Check check) {
+  std::vector<Interval> values;
+  std::vector<SlopeCell> cells;
+  for (int trial = 0; trial < trials; ++trial) {
+    const RandomBox rb(r, min_exponent);
+    const SlopeBound sb = slope_bound(rb.t, rb.box[0], rb.box[1], rb.box[2], rb.dir, glm::dvec3(0), values, cells);
+    if (sb.valid) check(trial, rb, sb, cells);
+  }
+}
+
 TEST(ExprSlope, BoundsHoldBetweenPointsAndAgainstLongDouble) {
   // For random tapes, boxes and directions: where the bound is valid, any two points p and
   // p + t dir of the box differ in value by at most |slope| t + 2 rounding, and each value is
   // within `rounding` of the long double one (whose own error is 2^-11 of double's).
   Rng r(77);
   int valid = 0, pairs = 0;
-  std::vector<Interval> values;
-  std::vector<SlopeCell> cells;
-  for (int trial = 0; trial < 3000; ++trial) {
-    Builder b;
-    const Tape t = b.finish(random_expr(b, r, 1 + r.pick(5), kLipschitzOps));
-    Interval box[3];
-    for (auto& v : box) {
-      const double c = r.uniform(-2, 2), h = std::pow(10.0, r.uniform(-4, 0));
-      v = {c - h, c + h};
-    }
-    // Along one axis at a time (as a view down a local axis moves its rays), at any speed: then a
-    // pair of points on the line differs in that coordinate only.
-    const int axis = r.pick(3);
-    glm::dvec3 dir(0.0);
-    dir[axis] = r.uniform(0.1, 3) * (r.chance(0.5) ? 1 : -1);
-    const SlopeBound sb = slope_bound(t, box[0], box[1], box[2], dir, glm::dvec3(0), values, cells);
-    if (!sb.valid) continue;
+  for_valid_boxes(r, 3000, -4, [&](int trial, const RandomBox& rb, const SlopeBound& sb, const std::vector<SlopeCell>&) {
+    const Tape& t = rb.t;
+    const Interval* box = rb.box;
+    const int axis = rb.axis;
+    const glm::dvec3 dir = rb.dir;
     ++valid;
     const double L = sb.slope.magnitude(), E = sb.rounding;
     ASSERT_TRUE(std::isfinite(L) && std::isfinite(E) && E >= 0);
@@ -169,7 +189,7 @@ TEST(ExprSlope, BoundsHoldBetweenPointsAndAgainstLongDouble) {
       EXPECT_LE(std::fabs(double(fp - exact)), E * 1.001 + 1e-300) << trial << " " << k << " " << fp;
       ++pairs;
     }
-  }
+  });
   EXPECT_GT(valid, 800);
   EXPECT_GT(pairs, 30000);
 }
@@ -223,18 +243,149 @@ TEST(ExprSlope, InvalidWhereTheFormulaIsNotLipschitz) {
   EXPECT_NEAR(s.slope.hi, 3, 1e-12);
 }
 
+TEST(ExprSlope, SecondDerivativeBoundsTheChord) {
+  // For random tapes, boxes and lines along an axis: where no kink may make the slope jump down,
+  // f lies below its chord between any two points plus K/2 (t - a)(b - t), K = -dd.lo (and above it
+  // minus the mirror term where no kink jumps up), up to the three values' rounding.
+  Rng r(78);
+  int below = 0, above = 0;
+  for_valid_boxes(r, 3000, -3, [&](int trial, const RandomBox& rb, const SlopeBound& sb, const std::vector<SlopeCell>& cells) {
+    const Tape& t = rb.t;
+    const Interval* box = rb.box;
+    const int axis = rb.axis;
+    const glm::dvec3 dir = rb.dir;
+    const SlopeCell& root = cells[t.size() - 1];
+    ASSERT_TRUE(std::isfinite(root.dd.lo) && std::isfinite(root.dd.hi)) << trial;
+    if (root.kinks_up && root.kinks_down) return;
+    const double E = sb.rounding;
+    for (int k = 0; k < 40; ++k) {
+      double p[3];
+      for (int a = 0; a < 3; ++a) p[a] = r.uniform(box[a].lo, box[a].hi);
+      double u[3];  // the three points' coordinates along the axis, sorted
+      for (double& v : u) v = r.uniform(box[axis].lo, box[axis].hi);
+      std::sort(u, u + 3);
+      if (!(u[0] < u[2])) continue;
+      double f[3];
+      for (int i = 0; i < 3; ++i) {
+        double q[3] = {p[0], p[1], p[2]};
+        q[axis] = u[i];
+        f[i] = ev(t, q[0], q[1], q[2]);
+      }
+      const double s = std::fabs(dir[axis]);  // t = coordinate / |dir| along the line
+      const double w = (u[1] - u[0]) / (u[2] - u[0]);
+      const double chord = (1 - w) * f[0] + w * f[2];
+      const double bulge = 0.5 * ((u[1] - u[0]) / s) * ((u[2] - u[1]) / s) * (1 + 1e-12);
+      const double slack = 3 * E + 1e-12 * (std::fabs(f[0]) + std::fabs(f[2])) + 1e-300;
+      if (!root.kinks_down) {
+        EXPECT_LE(f[1], chord + std::max(0.0, -root.dd.lo) * bulge + slack) << trial << " " << k;
+        ++below;
+      }
+      if (!root.kinks_up) {
+        EXPECT_GE(f[1], chord - std::max(0.0, root.dd.hi) * bulge - slack) << trial << " " << k;
+        ++above;
+      }
+    }
+  });
+  EXPECT_GT(below, 20000);
+  EXPECT_GT(above, 20000);
+}
+
+TEST(ExprSlope, KinksSayWhichWayTheSlopeJumps) {
+  std::vector<Interval> values;
+  std::vector<SlopeCell> cells;
+  auto root = [&](uint32_t (*make)(Builder&), Interval x) {
+    Builder b;
+    const Tape t = b.finish(make(b));
+    EXPECT_TRUE(slope_bound(t, x, Interval(0.0), Interval(0.0), glm::dvec3(1, 0, 0), glm::dvec3(0), values, cells).valid);
+    return cells[t.size() - 1];
+  };
+  // |x| and max(x, -x) across 0: the slope jumps up; min(x, -x) and -|x|: down.
+  auto abs_x = [](Builder& b) { return b.op(Opcode::Abs, b.x()); };
+  auto max_x = [](Builder& b) { return b.op(Opcode::Max, b.x(), b.neg(b.x())); };
+  auto min_x = [](Builder& b) { return b.op(Opcode::Min, b.x(), b.neg(b.x())); };
+  auto neg_abs_x = [](Builder& b) { return b.neg(b.op(Opcode::Abs, b.x())); };
+  SlopeCell c = root(abs_x, {-1.0, 1.0});
+  EXPECT_TRUE(c.kinks_up && !c.kinks_down);
+  c = root(max_x, {-1.0, 1.0});
+  EXPECT_TRUE(c.kinks_up && !c.kinks_down);
+  c = root(min_x, {-1.0, 1.0});
+  EXPECT_TRUE(!c.kinks_up && c.kinks_down);
+  c = root(neg_abs_x, {-1.0, 1.0});
+  EXPECT_TRUE(!c.kinks_up && c.kinks_down);
+  // Away from the kink: none, and a straight line bends by nothing.
+  c = root(abs_x, {0.5, 1.0});
+  EXPECT_TRUE(!c.kinks_up && !c.kinks_down);
+  EXPECT_EQ(c.dd.lo, 0);
+  EXPECT_EQ(c.dd.hi, 0);
+  // x^2 bends by 2; sin x by -sin x; a kink scaled by a negative factor jumps the other way.
+  auto square_x = [](Builder& b) { return b.op(Opcode::Square, b.x()); };
+  c = root(square_x, {-1.0, 1.0});
+  EXPECT_NEAR(c.dd.lo, 2, 1e-12);
+  EXPECT_NEAR(c.dd.hi, 2, 1e-12);
+  auto sin_x = [](Builder& b) { return b.op(Opcode::Sin, b.x()); };
+  c = root(sin_x, {0.5, 1.0});
+  EXPECT_LE(c.dd.lo, -std::sin(1.0));
+  EXPECT_GE(c.dd.hi, -std::sin(0.5));
+  EXPECT_GT(c.dd.lo, -1.01);
+  auto scaled_abs = [](Builder& b) { return b.mul(b.constant(-2), b.op(Opcode::Abs, b.x())); };
+  c = root(scaled_abs, {-1.0, 1.0});
+  EXPECT_TRUE(!c.kinks_up && c.kinks_down);
+}
+
+TEST(StepProof, ChordProvesStepsThatGrazeASurface) {
+  // f = -z^2 - 1e-3 peaks just below zero at z = 0: along z its slope over [-1, 1] is up to 2, so
+  // the cone test cannot prove a step of 0.01 across the peak (fa + fb + 2 h = 0.018 > 0), but
+  // f'' = -2 bounds the bulge above the chord by 2 h^2 / 8 = 2.5e-5, well under 1e-3. Raised to
+  // +1e-6 at the peak (inside for |z| < 1e-3) the same step must stay unproved.
+  for (double top : {-1e-3, 1e-6}) {
+    Builder b;
+    const Tape t = b.finish(b.sub(b.neg(b.op(Opcode::Square, b.z())), b.constant(-top)));
+    LanePoints lanes;
+    ASSERT_TRUE(lanes.reset(t, 3, 4));
+    StepProof proof;
+    proof.build(t);
+    for (uint32_t s : proof.term_slots()) lanes.want(s);
+    double in[3][LanePoints::kLanes] = {};
+    lanes.set_lanes(4, in[0], in[1], in[2]);
+    std::vector<Interval> values;
+    std::vector<SlopeCell> cells;
+    ASSERT_TRUE(slope_bound(t, Interval(0.0), Interval(0.0), {-1.0, 1.0}, glm::dvec3(0, 0, 1), glm::dvec3(0), values, cells).valid);
+    proof.set_bounds(cells);
+    const double* term_values[StepProof::kMaxTerms];
+    for (size_t k = 0; k < proof.term_slots().size(); ++k) term_values[k] = lanes.values(proof.term_slots()[k]);
+    const double h = 0.01;
+    lanes.step(0, 0, -0.005);
+    proof.keep(term_values, lanes.width());
+    lanes.step(0, 0, 0.005);
+    const uint64_t bits = proof.prove(term_values, lanes.width(), h);
+    EXPECT_EQ(bits & 15, top < 0 ? 15u : 0u) << top;
+  }
+}
+
 TEST(StepProof, ProvedStepsAreOutsideEverywhere) {
-  // Random min / max / negation trees over random smooth formulas, lanes in x and y stepping in z:
-  // every step proved outside has f < 0 at 200 points along it, in every lane whose bit is set.
+  // Random min / max / negation trees over random formulas (smooth, and with kinks: abs, min and
+  // max inside a term), each term shifted by a constant (some under abs, as a shell |g| - c), lanes
+  // in x and y stepping in z: every step proved outside has f < 0 at 200 points along it, in every
+  // lane whose bit is set.
   Rng r(5);
   const std::vector<Opcode> smooth = {Opcode::Add, Opcode::Sub, Opcode::Mul, Opcode::Square, Opcode::Sin, Opcode::Cos};
+  const std::vector<Opcode> kinked = {Opcode::Add, Opcode::Sub, Opcode::Mul, Opcode::Sin, Opcode::Abs, Opcode::Min, Opcode::Max};
   int proved = 0, steps = 0;
   std::vector<Interval> values;
   std::vector<SlopeCell> cells;
-  for (int trial = 0; trial < 300; ++trial) {
+  for (int trial = 0; trial < 400; ++trial) {
     Builder b;
     std::vector<uint32_t> terms;
-    for (int k = 0; k < 1 + r.pick(5); ++k) terms.push_back(b.sub(random_expr(b, r, 1 + r.pick(4), smooth), b.constant(r.uniform(-1, 1))));
+    for (int k = 0; k < 1 + r.pick(5); ++k) {
+      const uint32_t g = random_expr(b, r, 1 + r.pick(4), r.chance(0.3) ? kinked : smooth);
+      const uint32_t c = b.constant(r.uniform(-1, 1));
+      switch (r.pick(4)) {
+        case 0: terms.push_back(b.sub(g, c)); break;
+        case 1: terms.push_back(b.add(c, g)); break;
+        case 2: terms.push_back(b.sub(c, g)); break;
+        default: terms.push_back(b.sub(b.op(Opcode::Abs, g), c)); break;
+      }
+    }
     while (terms.size() > 1) {
       const uint32_t a = terms.back();
       terms.pop_back();
@@ -257,7 +408,7 @@ TEST(StepProof, ProvedStepsAreOutsideEverywhere) {
     ASSERT_TRUE(sb.valid);
     const double* term_values[StepProof::kMaxTerms];
     for (size_t k = 0; k < proof.term_slots().size(); ++k) term_values[k] = lanes.values(proof.term_slots()[k]);
-    const double h = depth / 64 * (1 + r.pick(4));
+    const double h = depth / 64 * (1 + r.pick(8));
     proof.set_bounds(cells);
     lanes.step(0, 0, z0);
     proof.keep(term_values, lanes.width());

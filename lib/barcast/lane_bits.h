@@ -27,6 +27,28 @@ inline uint64_t sum_sign_bits(const double* a, const double* b, double m, int w)
   return bits;
 }
 
+/// Bits of (a[l] + b[l] + m < 0 or both a[l] + k < 0 and b[l] + k < 0), or with `Above` of the
+/// same with > 0, for l < w (as above): StepProof's cone and chord tests in one pass.
+template <bool Above>
+inline uint64_t sum_or_both_sign_bits(const double* a, const double* b, double m, double k, int w) {
+  uint64_t bits = 0;
+#if defined(__SSE2__)
+  const __m128d mm = _mm_set1_pd(m), kk = _mm_set1_pd(k), zero = _mm_setzero_pd();
+  for (int l = 0; l < w; l += 2) {
+    const __m128d va = _mm_loadu_pd(a + l), vb = _mm_loadu_pd(b + l);
+    const __m128d s = _mm_add_pd(_mm_add_pd(va, vb), mm), sa = _mm_add_pd(va, kk), sb = _mm_add_pd(vb, kk);
+    const __m128d ok = Above ? _mm_or_pd(_mm_cmpgt_pd(s, zero), _mm_and_pd(_mm_cmpgt_pd(sa, zero), _mm_cmpgt_pd(sb, zero)))
+                             : _mm_or_pd(_mm_cmplt_pd(s, zero), _mm_and_pd(_mm_cmplt_pd(sa, zero), _mm_cmplt_pd(sb, zero)));
+    bits |= uint64_t(_mm_movemask_pd(ok)) << l;
+  }
+#else
+  for (int l = 0; l < w; ++l)
+    bits |= uint64_t(Above ? a[l] + b[l] + m > 0 || (a[l] + k > 0 && b[l] + k > 0)
+                           : a[l] + b[l] + m < 0 || (a[l] + k < 0 && b[l] + k < 0)) << l;
+#endif
+  return bits;
+}
+
 /// Bits of (a[l] < 0) for l < w (as above).
 inline uint64_t below_zero_bits(const double* a, int w) {
   uint64_t bits = 0;

@@ -187,6 +187,7 @@ class BarCaster {
       double z0 = 0;
       bool operator==(const SlopeKey&) const = default;
     } slope_key;
+    std::shared_ptr<const expr::Tape> slope_tape;  ///< held, so that no other tape takes slope_key's address
     bool slope_valid = false;
     /// A polynomial block's shared g (lone_polynomial_block()): its values at the probe depths from
     /// z0 and its bounds over the probe spans, kept for the next block of the same leaf from the same
@@ -622,7 +623,7 @@ class BarCaster {
       }
       const glm::dvec3 dir(g[2][0], g[2][1], g[2][2]);
       s.slope_valid = expr::slope_bound(et, local[0], local[1], local[2], dir, input_error, s.slope_values, s.slope_cells).valid;
-      s.slope_key = key;
+      s.slope_key = key, s.slope_tape = tape_of_leaf;
     }
     if (!s.slope_valid) return false;
     const unsigned axes = lane_axes | step_axes << 3;
