@@ -91,10 +91,14 @@ constexpr int kPolynomialBlock = 4;
 constexpr int kEyeBlock = 4;
 // Bars at most this wide over one expression leaf, in an orthographic view down a local axis, march
 // their pixels together (lone_expression_block()), in steps of this share of the tolerance (8x8
-// blocks: 5,484M instructions a gyroid render against 5,183M at 4x4; thirds and quarters of the
-// tolerance: 6,814M and 7,562M against 6,104M at halves).
+// blocks: 5,484M instructions a gyroid render against 5,183M at 4x4, and 3,138M against 2,786M since
+// the chord test; thirds and quarters of the tolerance: 6,814M and 7,562M against 6,104M at halves
+// before the chord test, which proves most steps a half step left unproved: whole tolerances since,
+// 2,786M against 3,220M at halves, point values 10.4M against 15.6M, the depth error against the
+// dense reference mean 2.05e-5 and max 1.77e-3 (of the tolerance's 1.95e-3) against 5.2e-6 and
+// 8.4e-4).
 constexpr int kExprBlock = 4;
-constexpr int kExprBlockDivisions = 2;
+constexpr int kExprBlockDivisions = 1;
 // Base steps a block takes after a gallop failed before it gallops again: most failures come right
 // after a pixel's hit, while its neighbours near their surfaces too (gyroid, Z and N, one thread,
 // instructions a render: 0: 4,214M; 1: 3,988M; 2: 3,944M; 3: 3,928M; 4: 3,922M; 6: 3,919M).
@@ -574,12 +578,13 @@ class BarCaster {
   /// The pixels of a bar over one expression leaf marched together from the bar's front z0, in an
   /// orthographic view where the pixels differ in some local axes and depth moves only the others
   /// (expr::LanePoints evaluates what depends on one kind alone once). Every pixel takes point
-  /// values half a tolerance apart in lockstep; slope and rounding bounds over the block's column
-  /// (expr_slope.h), one per term of the formula's min/max structure (expr::StepProof), prove each
-  /// step between two outside values empty without bounding it. A pixel's first inside value ends
-  /// its march: its entry is then within the tolerance of the first point inside, refined by false
-  /// position in the last step, because everything before the step but one was proved outside (that
-  /// one step may stay unproved: two half steps make one tolerance). While every marching pixel is
+  /// values a tolerance apart (1 / kExprBlockDivisions of it) in lockstep; slope, bend and rounding
+  /// bounds over the block's column (expr_slope.h), one per term of the formula's min/max/abs
+  /// structure (expr::StepProof), prove each step between two outside values empty without
+  /// bounding it. A pixel's first inside value ends its march: its entry is then within the
+  /// tolerance of the first point inside, refined by false position in the last step, because
+  /// everything before the tolerance that ends there was proved outside (with steps of a fraction
+  /// of the tolerance, all but one of them may stay unproved). While every marching pixel is
   /// proved, the steps double, as front()'s slabs do. A pixel whose steps cannot be proved (a ray
   /// grazing the surface, a feature thinner than a step, NaN) searches on alone (pixel()) from where
   /// it was proved outside. False (nothing done) where the view, the leaf's frame or the formula
