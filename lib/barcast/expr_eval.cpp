@@ -601,11 +601,23 @@ Gradient gradient_pass(const Tape& t, double x, double y, double z, Gradient* s)
   auto cos_of = [](double v) { return kMemo ? memo_sin_cos(v, true) : std::cos(v); };
   // Terms with a zero factor are skipped, so an infinite derivative elsewhere cannot make 0*inf.
   auto term = [](double k, double d) { return k == 0 ? 0.0 : k * d; };
+  // Along an axis a value does not depend on (Tape::inputs) its derivative is 0, exactly: not the
+  // -0 or NaN that a chain of factors (a negative, an infinite one) would make of operands' zeros.
+  const bool masked = t.inputs.size() == t.size();
   for (size_t i = 0; i < t.size(); ++i) {
     const Instr& ins = t.code[i];
     const Gradient& a = s[ins.a];
     const Gradient& b = s[ins.b];
     double v, ka = 0, kb = 0;
+    struct Masked {  // zeroes s[i]'s derivatives along the axes its value does not depend on
+      Gradient& g;
+      unsigned mask;
+      ~Masked() {
+        if (!(mask & 1)) g.dx = 0;
+        if (!(mask & 2)) g.dy = 0;
+        if (!(mask & 4)) g.dz = 0;
+      }
+    } zeroed{s[i], masked ? t.inputs[i] : 7u};
     switch (ins.op) {
       case Opcode::X: s[i] = {x, 1, 0, 0}; continue;
       case Opcode::Y: s[i] = {y, 0, 1, 0}; continue;

@@ -181,7 +181,7 @@ void LanePoints::step(double sx, double sy, double sz) {
   for (uint32_t i : wanted_) std::fill_n(slot(i) + 1, width_ - 1, slot(i)[0]);
 }
 
-void eval_gradients(const Tape& t, int n, const double* x, const double* y, const double* z, bool memo,
+__attribute__((target_clones("avx2", "default"))) void eval_gradients(const Tape& t, int n, const double* x, const double* y, const double* z, bool memo,
                     Gradient* out, std::vector<double>& scratch) {
   constexpr int K = LanePoints::kLanes;
   if (t.empty() || n <= 0) return;
@@ -197,14 +197,24 @@ void eval_gradients(const Tape& t, int n, const double* x, const double* y, cons
   auto term = [](double k, double d) { return k == 0 ? 0.0 : k * d; };
   const double* in[3] = {x, y, z};
   double ka[K], kb[K];
+  const bool masked = t.inputs.size() == t.size();
   for (uint32_t i = 0; i < t.size(); ++i) {
     const Instr& ins = t.code[i];
+    // The axes the value depends on: the others' derivatives are 0 (gradient_pass() sets them so).
+    const unsigned mask = masked ? t.inputs[i] : 7u;
     double* __restrict v = cell(i);
     double* __restrict d = v + K;  // d[a * K + l]: the derivative along axis a
     const double* __restrict av = cell(ins.a);
     const double* __restrict bv = cell(ins.b);
     const double* __restrict ad = av + K;
     const double* __restrict bd = bv + K;
+    // f(a) for the axes in the mask, zeros for the others.
+    auto along = [&](auto f) {
+      for (int a = 0; a < 3; ++a) {
+        if (mask >> a & 1) f(a);
+        else std::fill_n(d + a * K, m, 0.0);
+      }
+    };
     auto constant = [&](double c) {
       for (int l = 0; l < m; ++l) v[l] = c;
       for (int a = 0; a < 3; ++a) std::fill_n(d + a * K, m, 0.0);
@@ -219,13 +229,15 @@ void eval_gradients(const Tape& t, int n, const double* x, const double* y, cons
       case Opcode::Const: constant(ins.value); continue;
       case Opcode::Add:
         for (int l = 0; l < m; ++l) v[l] = av[l] + bv[l];
-        for (int a = 0; a < 3; ++a)
+        along([&](int a) {
           for (int l = 0; l < m; ++l) d[a * K + l] = ad[a * K + l] + bd[a * K + l];
+        });
         continue;
       case Opcode::Sub:
         for (int l = 0; l < m; ++l) v[l] = av[l] - bv[l];
-        for (int a = 0; a < 3; ++a)
+        along([&](int a) {
           for (int l = 0; l < m; ++l) d[a * K + l] = ad[a * K + l] - bd[a * K + l];
+        });
         continue;
       case Opcode::Noise: {
         const double* cv = cell(ins.c);
@@ -234,7 +246,7 @@ void eval_gradients(const Tape& t, int n, const double* x, const double* y, cons
           const NoiseGradient g = noise_gradient(av[l], bv[l], cv[l]);
           v[l] = g.value;
           for (int a = 0; a < 3; ++a)
-            d[a * K + l] = g.dx * ad[a * K + l] + g.dy * bd[a * K + l] + g.dz * cd[a * K + l];
+            d[a * K + l] = mask >> a & 1 ? g.dx * ad[a * K + l] + g.dy * bd[a * K + l] + g.dz * cd[a * K + l] : 0.0;
         }
         continue;
       }
@@ -279,8 +291,9 @@ void eval_gradients(const Tape& t, int n, const double* x, const double* y, cons
       case Opcode::Floor: for (int l = 0; l < m; ++l) v[l] = std::floor(av[l]), ka[l] = 0, kb[l] = 0; break;
       default: for (int l = 0; l < m; ++l) v[l] = std::numeric_limits<double>::quiet_NaN(), ka[l] = 0, kb[l] = 0; break;
     }
-    for (int a = 0; a < 3; ++a)
+    along([&](int a) {
       for (int l = 0; l < m; ++l) d[a * K + l] = term(ka[l], ad[a * K + l]) + term(kb[l], bd[a * K + l]);
+    });
   }
   const double* r = cell(uint32_t(t.size() - 1));
   for (int l = 0; l < n; ++l) out[l] = {r[l], r[K + l], r[2 * K + l], r[3 * K + l]};
