@@ -7,6 +7,7 @@
 
 #include "expr_eval.h"
 #include "expr_memo.h"
+#include "lane_bits.h"
 #include "noise.h"
 
 namespace barcast::expr {
@@ -32,7 +33,7 @@ template <Opcode Op>
 /// operand whose `Scalar` flag is set is the same in every lane and read once (a[0] or b[0]). The
 /// lanes from lanes() to W hold whatever they held.
 template <Opcode Op, int W, bool ScalarA, bool ScalarB>
-void arith_kernel(double* __restrict r, const double* __restrict a, const double* __restrict b) {
+BARCAST_AVX2_CLONES void arith_kernel(double* __restrict r, const double* __restrict a, const double* __restrict b) {
   const double a0 = a[0], b0 = b[0];
   for (int l = 0; l < W; ++l) r[l] = arith<Op>(ScalarA ? a0 : a[l], ScalarB ? b0 : b[l]);
 }
@@ -181,7 +182,7 @@ void LanePoints::step(double sx, double sy, double sz) {
   for (uint32_t i : wanted_) std::fill_n(slot(i) + 1, width_ - 1, slot(i)[0]);
 }
 
-__attribute__((target_clones("avx2", "default"))) void eval_gradients(const Tape& t, int n, const double* x, const double* y, const double* z, bool memo,
+BARCAST_AVX2_CLONES void eval_gradients(const Tape& t, int n, const double* x, const double* y, const double* z, bool memo,
                     Gradient* out, std::vector<double>& scratch) {
   constexpr int K = LanePoints::kLanes;
   if (t.empty() || n <= 0) return;

@@ -256,38 +256,42 @@ void StepProof::keep(const double* const* values, int width) {
 }
 
 template <int W>
-uint64_t StepProof::prove_lanes(const double* const* values, double h) const {
-  uint64_t ok[kMaxNodes];
-  for (size_t i = 0; i < nodes_.size(); ++i) {
-    const Node& node = nodes_[i];
-    if (node.kind == Node::kTerm) {
-      const double* fa = before_[node.term];
-      const double* fb = values[node.term];
-      // (A NaN value proves nothing: every comparison is false.)
-      const size_t k = size_t(node.term);
-      const double o = offset_[k], m = cone_margin(slope_[k], rounding_[k], h);
-      const double bend = node.positive ? bend_above_[k] : bend_below_[k];
-      if (bend < kInf) {
-        const double mc = chord_margin(bend, rounding_[k], h);
-        ok[i] = node.positive ? sum_or_both_sign_bits<true>(fa, fb, 2 * o - m, o - mc, W)
-                              : sum_or_both_sign_bits<false>(fa, fb, 2 * o + m, o + mc, W);
-      } else {
-        ok[i] = node.positive ? sum_sign_bits<true>(fa, fb, 2 * o - m, W) : sum_sign_bits<false>(fa, fb, 2 * o + m, W);
-      }
-    } else {
-      ok[i] = node.kind == Node::kAny ? ok[node.a] | ok[node.b] : ok[node.a] & ok[node.b];
+uint64_t StepProof::prove_node(int i, const double* const* values, double h, uint64_t need) const {
+  const Node& node = nodes_[size_t(i)];
+  if (node.kind == Node::kTerm) {
+    const double* fa = before_[node.term];
+    const double* fb = values[node.term];
+    // (A NaN value proves nothing: every comparison is false.)
+    const size_t k = size_t(node.term);
+    const double o = offset_[k], m = cone_margin(slope_[k], rounding_[k], h);
+    const double bend = node.positive ? bend_above_[k] : bend_below_[k];
+    if (bend < kInf) {
+      const double mc = chord_margin(bend, rounding_[k], h);
+      return node.positive ? sum_or_both_sign_bits<true>(fa, fb, 2 * o - m, o - mc, W)
+                           : sum_or_both_sign_bits<false>(fa, fb, 2 * o + m, o + mc, W);
     }
+    return node.positive ? sum_sign_bits<true>(fa, fb, 2 * o - m, W) : sum_sign_bits<false>(fa, fb, 2 * o + m, W);
   }
-  return ok[nodes_.size() - 1];
+  // The second operand only for the lanes the first leaves open: either proves an `any`, both an
+  // `all`. (Every bit returned is a proof; lanes outside `need` may miss theirs.)
+  const uint64_t a = prove_node<W>(node.a, values, h, need);
+  if (node.kind == Node::kAny) {
+    const uint64_t open = need & ~a;
+    return open ? a | prove_node<W>(node.b, values, h, open) : a;
+  }
+  const uint64_t open = need & a;
+  return open ? a & prove_node<W>(node.b, values, h, open) : 0;
 }
 
-uint64_t StepProof::prove(const double* const* values, int width, double h) const {
+uint64_t StepProof::prove(const double* const* values, int width, double h, uint64_t need) const {
+  if (nodes_.empty()) return 0;
+  const int root = int(nodes_.size() - 1);
   switch (width) {
-    case 4: return prove_lanes<4>(values, h);
-    case 8: return prove_lanes<8>(values, h);
-    case 16: return prove_lanes<16>(values, h);
-    case 32: return prove_lanes<32>(values, h);
-    default: return prove_lanes<kLanes>(values, h);
+    case 4: return prove_node<4>(root, values, h, need);
+    case 8: return prove_node<8>(root, values, h, need);
+    case 16: return prove_node<16>(root, values, h, need);
+    case 32: return prove_node<32>(root, values, h, need);
+    default: return prove_node<kLanes>(root, values, h, need);
   }
 }
 

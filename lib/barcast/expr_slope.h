@@ -80,8 +80,9 @@ class StepProof {
   /// The terms' values where a step starts (per term, `width` lanes: a power of two, 4 to kLanes).
   void keep(const double* const* values, int width);
   /// Bit l (l < width) set where the step, `h` long, from the values kept to `values` (as for
-  /// keep()) is proved outside in lane l.
-  uint64_t prove(const double* const* values, int width, double h) const;
+  /// keep()) is proved outside in lane l; lanes outside `need` may be left unproved (terms that
+  /// only they would need are not tested).
+  uint64_t prove(const double* const* values, int width, double h, uint64_t need = ~uint64_t(0)) const;
 
  private:
   struct Node {
@@ -92,8 +93,7 @@ class StepProof {
   };
   int add(const Tape& t, uint32_t slot, bool positive, double offset, double error, int budget);
   template <int W>
-  uint64_t prove_lanes(const double* const* values, double h) const;
-  static constexpr int kMaxNodes = 2 * kMaxTerms;
+  uint64_t prove_node(int i, const double* const* values, double h, uint64_t need) const;
   std::vector<Node> nodes_;  ///< postfix: the root last
   std::vector<uint32_t> slot_;
   /// Per term: the constant added to its slot's value (a formula's `- 0.9`), and that sum's rounding.

@@ -8,6 +8,15 @@
 #include <emmintrin.h>
 #endif
 
+/// On x86-64 a function marked so is compiled twice, for AVX2 and the baseline, and the loader
+/// picks the one the CPU runs (ifunc): the lane loops go four doubles an instruction instead of
+/// two. No FMA is enabled, so the two compute the same IEEE operations bit for bit.
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__ELF__)
+#define BARCAST_AVX2_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define BARCAST_AVX2_CLONES
+#endif
+
 namespace barcast {
 
 /// Bits of (a[l] + b[l] + m < 0), or with `Above` of (a[l] + b[l] + m > 0), for l < w (w a

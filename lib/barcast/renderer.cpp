@@ -683,7 +683,7 @@ class BarCaster {
       const double zb = std::min(1.0, z + step), span = zb - z;
       values_at(zb);
       const uint64_t outside = below_zero(f);
-      const uint64_t event = live & ~(outside & s.proof.prove(terms, lanes, span) & clean);
+      const uint64_t event = live & ~(outside & s.proof.prove(terms, lanes, span, live & outside & clean) & clean);
       if (!event || step > h) {
         if (event) {
           step = std::max(h, 0.5 * step);  // a gallop too far: tried again shorter
