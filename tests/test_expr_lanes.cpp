@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -13,6 +14,7 @@
 #include "barcast/expr_lanes.h"
 #include "barcast/expr_slope.h"
 #include "barcast/expr_tape.h"
+#include "barcast/lane_bits.h"
 #include "random_expr.h"
 
 namespace {
@@ -428,6 +430,35 @@ TEST(StepProof, ProvedStepsAreOutsideEverywhere) {
     }
   }
   EXPECT_GT(proved, steps / 10);
+}
+
+TEST(LaneBits, Avx2VariantsGiveTheBaselineBits) {
+  // Random lanes, zeros, NaN and sums that land exactly on zero: the same bits both ways.
+#if BARCAST_AVX2_LANE_BITS
+  if (!barcast::cpu_has_avx2()) GTEST_SKIP() << "no AVX2 on this CPU";
+  Rng r(9);
+  double a[64], b[64];
+  int set = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    for (int l = 0; l < 64; ++l) {
+      const int kind = r.pick(8);
+      a[l] = kind == 0 ? 0.0 : kind == 1 ? NAN : r.uniform(-1, 1);
+      b[l] = kind == 2 ? -a[l] : r.uniform(-1, 1);
+    }
+    const double m = r.chance(0.2) ? 0.0 : r.uniform(-1, 1), k = r.uniform(-1, 1);
+    for (int w : {4, 8, 16, 32, 64}) {
+      const uint64_t below = barcast::sum_sign_bits<false>(a, b, m, w), above = barcast::sum_sign_bits<true>(a, b, m, w);
+      ASSERT_EQ(below, barcast::sum_sign_bits_avx2<false>(a, b, m, w)) << trial;
+      ASSERT_EQ(above, barcast::sum_sign_bits_avx2<true>(a, b, m, w)) << trial;
+      ASSERT_EQ(barcast::sum_or_both_sign_bits<false>(a, b, m, k, w), barcast::sum_or_both_sign_bits_avx2<false>(a, b, m, k, w));
+      ASSERT_EQ(barcast::sum_or_both_sign_bits<true>(a, b, m, k, w), barcast::sum_or_both_sign_bits_avx2<true>(a, b, m, k, w));
+      set += std::popcount(below) + std::popcount(above);
+    }
+  }
+  EXPECT_GT(set, 100000);
+#else
+  GTEST_SKIP() << "no AVX2 variants on this platform";
+#endif
 }
 
 }  // namespace

@@ -255,7 +255,7 @@ void StepProof::keep(const double* const* values, int width) {
   for (size_t k = 0; k < slot_.size(); ++k) std::copy_n(values[k], width, before_[k]);
 }
 
-template <int W>
+template <int W, bool Avx2>
 uint64_t StepProof::prove_node(int i, const double* const* values, double h, uint64_t need) const {
   const Node& node = nodes_[size_t(i)];
   if (node.kind == Node::kTerm) {
@@ -265,6 +265,16 @@ uint64_t StepProof::prove_node(int i, const double* const* values, double h, uin
     const size_t k = size_t(node.term);
     const double o = offset_[k], m = cone_margin(slope_[k], rounding_[k], h);
     const double bend = node.positive ? bend_above_[k] : bend_below_[k];
+#if BARCAST_AVX2_LANE_BITS
+    if constexpr (Avx2) {
+      if (bend < kInf) {
+        const double mc = chord_margin(bend, rounding_[k], h);
+        return node.positive ? sum_or_both_sign_bits_avx2<true>(fa, fb, 2 * o - m, o - mc, W)
+                             : sum_or_both_sign_bits_avx2<false>(fa, fb, 2 * o + m, o + mc, W);
+      }
+      return node.positive ? sum_sign_bits_avx2<true>(fa, fb, 2 * o - m, W) : sum_sign_bits_avx2<false>(fa, fb, 2 * o + m, W);
+    }
+#endif
     if (bend < kInf) {
       const double mc = chord_margin(bend, rounding_[k], h);
       return node.positive ? sum_or_both_sign_bits<true>(fa, fb, 2 * o - m, o - mc, W)
@@ -274,24 +284,32 @@ uint64_t StepProof::prove_node(int i, const double* const* values, double h, uin
   }
   // The second operand only for the lanes the first leaves open: either proves an `any`, both an
   // `all`. (Every bit returned is a proof; lanes outside `need` may miss theirs.)
-  const uint64_t a = prove_node<W>(node.a, values, h, need);
+  const uint64_t a = prove_node<W, Avx2>(node.a, values, h, need);
   if (node.kind == Node::kAny) {
     const uint64_t open = need & ~a;
-    return open ? a | prove_node<W>(node.b, values, h, open) : a;
+    return open ? a | prove_node<W, Avx2>(node.b, values, h, open) : a;
   }
   const uint64_t open = need & a;
-  return open ? a & prove_node<W>(node.b, values, h, open) : 0;
+  return open ? a & prove_node<W, Avx2>(node.b, values, h, open) : 0;
 }
 
 uint64_t StepProof::prove(const double* const* values, int width, double h, uint64_t need) const {
   if (nodes_.empty()) return 0;
   const int root = int(nodes_.size() - 1);
+#if BARCAST_AVX2_LANE_BITS
+  if (cpu_has_avx2()) return prove_width<true>(root, values, width, h, need);
+#endif
+  return prove_width<false>(root, values, width, h, need);
+}
+
+template <bool Avx2>
+uint64_t StepProof::prove_width(int root, const double* const* values, int width, double h, uint64_t need) const {
   switch (width) {
-    case 4: return prove_node<4>(root, values, h, need);
-    case 8: return prove_node<8>(root, values, h, need);
-    case 16: return prove_node<16>(root, values, h, need);
-    case 32: return prove_node<32>(root, values, h, need);
-    default: return prove_node<kLanes>(root, values, h, need);
+    case 4: return prove_node<4, Avx2>(root, values, h, need);
+    case 8: return prove_node<8, Avx2>(root, values, h, need);
+    case 16: return prove_node<16, Avx2>(root, values, h, need);
+    case 32: return prove_node<32, Avx2>(root, values, h, need);
+    default: return prove_node<kLanes, Avx2>(root, values, h, need);
   }
 }
 

@@ -92,8 +92,10 @@ class StepProof {
     int a, b;       ///< kAny, kAll: the nodes combined (earlier in `nodes_`)
   };
   int add(const Tape& t, uint32_t slot, bool positive, double offset, double error, int budget);
-  template <int W>
+  template <int W, bool Avx2>
   uint64_t prove_node(int i, const double* const* values, double h, uint64_t need) const;
+  template <bool Avx2>
+  uint64_t prove_width(int root, const double* const* values, int width, double h, uint64_t need) const;
   std::vector<Node> nodes_;  ///< postfix: the root last
   std::vector<uint32_t> slot_;
   /// Per term: the constant added to its slot's value (a formula's `- 0.9`), and that sum's rounding.
