@@ -653,20 +653,21 @@ TEST(RenderExpr, GyroidSearchWorkStaysBounded) {
   EXPECT_EQ(a.stats.depth_steps, b.stats.depth_steps);
   EXPECT_EQ(a.stats.point_evals, b.stats.point_evals);
   const double px = double(a.stats.pixels);
-  // Bars of 4x4 pixels march their pixels together with point values half a tolerance apart
-  // (lone_expression_block), from their 8x8 parent's front: 0.085 bar tests, 0.23 depth steps (the
-  // pixels that search alone) and 61.1 point values a pixel (every lane of every step; the
-  // tolerance is a quarter of a pixel here, so a pixel-wide change of depth is eight steps).
+  // Bars of 4x4 pixels march their pixels together with point values a tolerance apart
+  // (lone_expression_block), from their 8x8 parent's front: 0.085 bar tests, 0.061 depth steps (the
+  // pixels that search alone) and 29.2 point values a pixel (every lane of every step; the
+  // tolerance is a quarter of a pixel here, so a pixel-wide change of depth is four steps). With
+  // the slope's cone alone, half-tolerance steps: 0.23 depth steps and 61.1 point values.
   EXPECT_LT(double(a.stats.bar_tests) / px, 0.15);
-  EXPECT_LT(double(a.stats.depth_steps) / px, 0.3);
-  EXPECT_LT(double(a.stats.point_evals) / px, 70);
+  EXPECT_LT(double(a.stats.depth_steps) / px, 0.1);
+  EXPECT_LT(double(a.stats.point_evals) / px, 35);
 }
 
 TEST(RenderExpr, ThinSheetsAreNeverSteppedOver) {
-  // Two wavy sheets 2e-4 and 1e-4 thick, a fifth and a tenth of the half-tolerance steps the
-  // lockstep blocks take (lone_expression_block): a step is proved empty by the sheets' slopes,
-  // never assumed, so the step across a sheet stays unproved (no value inside it) and its pixel
-  // searches on alone. Every pixel finds the upper sheet's top face, z = g(x, y) + 1e-4, within
+  // Two wavy sheets 2e-4 and 1e-4 thick, a tenth and a twentieth of the tolerance-long steps the
+  // lockstep blocks take (lone_expression_block): a step is proved empty by the sheets' slopes and
+  // bends, never assumed, so the step across a sheet stays unproved (no value inside it) and its
+  // pixel searches on alone. Every pixel finds the upper sheet's top face, z = g(x, y) + 1e-4, within
   // the tolerance, with the same image on one thread as on two.
   const json sheets = {{"type", "expression"}, {"inside", "negative"},
                        {"formula", "min(abs(z - 0.3*sin(5*x)*cos(3*y)) - 0.0001, abs(z + 0.6 - 0.2*x) - 0.00005)"}};
