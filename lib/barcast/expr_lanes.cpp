@@ -137,22 +137,20 @@ void LanePoints::set_lanes(int n, const double* x, const double* y, const double
   while (width < n) width *= 2;
   n_ = n;
   if (width != width_) width_ = width, compile();
+  // (Every loop over the lanes runs over width_ of them: no lane past it is read.)
   const double* in[3] = {x, y, z};
   for (int k = 0; k < 3; ++k)
-    for (int l = 0; l < kLanes; ++l) in_[k][l] = (lane_axes_ >> k & 1) ? in[k][l < n ? l : 0] : in[k][0];
-  auto input = [&](uint32_t i, int k) {
-    double* r = slot(i);
-    for (int l = 0; l < kLanes; ++l) r[l] = in_[k][l];
-  };
+    for (int l = 0; l < width_; ++l) in_[k][l] = (lane_axes_ >> k & 1) ? in[k][l < n ? l : 0] : in[k][0];
+  auto input = [&](uint32_t i, int k) { std::copy_n(in_[k], width_, slot(i)); };
   // Constants and inputs that no lane or step moves: the same everywhere, broadcast.
   for (uint32_t i : constant_) {
     const Instr& ins = tape_->code[i];
     switch (ins.op) {
-      case Opcode::Const: { double* r = slot(i); for (int l = 0; l < kLanes; ++l) r[l] = ins.value; break; }
+      case Opcode::Const: std::fill_n(slot(i), width_, ins.value); break;
       case Opcode::X: input(i, 0); break;
       case Opcode::Y: input(i, 1); break;
       case Opcode::Z: input(i, 2); break;
-      default: lanes_of(i, kLanes); break;
+      default: lanes_of(i, width_); break;
     }
   }
   // (A fixed instruction's operands are constants, broadcast, or fixed: lanes all.)
