@@ -334,6 +334,29 @@ TEST(ExprSlope, KinksSayWhichWayTheSlopeJumps) {
   EXPECT_TRUE(!c.kinks_up && c.kinks_down);
 }
 
+/// The bits StepProof proves for one step from z = za to zb along the ray x = y = 0 (four lanes,
+/// all on it), with the bounds over z in `column`; 0 with a failure where the tape is refused.
+uint64_t prove_along_z(const Tape& t, Interval column, double za, double zb) {
+  LanePoints lanes;
+  StepProof proof;
+  std::vector<Interval> values;
+  std::vector<SlopeCell> cells;
+  EXPECT_TRUE(lanes.reset(t, 3, 4));
+  EXPECT_TRUE(slope_bound(t, Interval(0.0), Interval(0.0), column, glm::dvec3(0, 0, 1), glm::dvec3(0), values, cells).valid);
+  if (::testing::Test::HasFailure()) return 0;
+  proof.build(t);
+  for (uint32_t s : proof.term_slots()) lanes.want(s);
+  double in[3][LanePoints::kLanes] = {};
+  lanes.set_lanes(4, in[0], in[1], in[2]);
+  proof.set_bounds(cells);
+  const double* term_values[StepProof::kMaxTerms];
+  for (size_t k = 0; k < proof.term_slots().size(); ++k) term_values[k] = lanes.values(proof.term_slots()[k]);
+  lanes.step(0, 0, za);
+  proof.keep(term_values, lanes.width());
+  lanes.step(0, 0, zb);
+  return proof.prove(term_values, lanes.width(), zb - za) & 15;
+}
+
 TEST(StepProof, ChordProvesStepsThatGrazeASurface) {
   // f = -z^2 - 1e-3 peaks just below zero at z = 0: along z its slope over [-1, 1] is up to 2, so
   // the cone test cannot prove a step of 0.01 across the peak (fa + fb + 2 h = 0.018 > 0), but
@@ -342,26 +365,18 @@ TEST(StepProof, ChordProvesStepsThatGrazeASurface) {
   for (double top : {-1e-3, 1e-6}) {
     Builder b;
     const Tape t = b.finish(b.sub(b.neg(b.op(Opcode::Square, b.z())), b.constant(-top)));
-    LanePoints lanes;
-    ASSERT_TRUE(lanes.reset(t, 3, 4));
-    StepProof proof;
-    proof.build(t);
-    for (uint32_t s : proof.term_slots()) lanes.want(s);
-    double in[3][LanePoints::kLanes] = {};
-    lanes.set_lanes(4, in[0], in[1], in[2]);
-    std::vector<Interval> values;
-    std::vector<SlopeCell> cells;
-    ASSERT_TRUE(slope_bound(t, Interval(0.0), Interval(0.0), {-1.0, 1.0}, glm::dvec3(0, 0, 1), glm::dvec3(0), values, cells).valid);
-    proof.set_bounds(cells);
-    const double* term_values[StepProof::kMaxTerms];
-    for (size_t k = 0; k < proof.term_slots().size(); ++k) term_values[k] = lanes.values(proof.term_slots()[k]);
-    const double h = 0.01;
-    lanes.step(0, 0, -0.005);
-    proof.keep(term_values, lanes.width());
-    lanes.step(0, 0, 0.005);
-    const uint64_t bits = proof.prove(term_values, lanes.width(), h);
-    EXPECT_EQ(bits & 15, top < 0 ? 15u : 0u) << top;
+    EXPECT_EQ(prove_along_z(t, {-1.0, 1.0}, -0.005, 0.005), top < 0 ? 15u : 0u) << top;
   }
+}
+
+TEST(StepProof, HugeConstantsProveNothingFalse) {
+  // f = 0.5e308 (1 + sin(pi z)) - 0.9e308 is -4e307 at z = 0 and 1 but +1e307 at 0.5: a term whose
+  // offset were folded as -0.9e308 would form 2 o = -inf and prove the step [0, 1].
+  Builder b;
+  const uint32_t wave = b.mul(b.constant(0.5e308), b.add(b.constant(1.0), b.op(Opcode::Sin, b.mul(b.constant(3.141592653589793), b.z()))));
+  const Tape t = b.finish(b.sub(wave, b.constant(0.9e308)));
+  EXPECT_GT(ev(t, 0, 0, 0.5), 0);
+  EXPECT_EQ(prove_along_z(t, {0.0, 1.0}, 0.0, 1.0), 0u);
 }
 
 TEST(StepProof, ProvedStepsAreOutsideEverywhere) {

@@ -175,7 +175,11 @@ int StepProof::add(const Tape& t, uint32_t slot, bool positive, double offset, d
   // This node's condition: the slot's exact value + offset < 0 (> 0 where positive); `offset` is
   // the formula's constants summed in doubles, within `error` of their exact sum.
   const Instr& ins = t.code[slot];
-  auto constant = [&](uint32_t s, double& c) { return t.code[s].op == Opcode::Const && (c = t.code[s].value, true); };
+  // (A constant is folded only while the offset stays far from overflow: the tests form 2 o and
+  // o + margin, and an infinite one would prove anything.)
+  auto constant = [&](uint32_t s, double& c) {
+    return t.code[s].op == Opcode::Const && (c = t.code[s].value, std::fabs(offset + c) <= 0x1p1000);
+  };
   auto shifted = [&](double o) { return error + std::fabs(o) * 0x1p-52 + 0x1p-1022; };
   double c = 0;
   switch (ins.op) {

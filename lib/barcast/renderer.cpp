@@ -187,6 +187,7 @@ class BarCaster {
     /// they were valid: a bar's quarters share their parent's.
     struct SlopeKey {
       const void* tape = nullptr;
+      uint32_t leaf = 0;  ///< (leaves may share a tape in different frames)
       int x0 = 0, x1 = 0, y0 = 0, y1 = 0;
       double z0 = 0;
       bool operator==(const SlopeKey&) const = default;
@@ -612,7 +613,7 @@ class BarCaster {
     // (Over `bound_box` when given, a box that holds this one: the quarters of a bar share theirs.)
     const std::array<int, 4> own_box{x0, x1, y0, y1};
     const int* bb = bound_box ? bound_box : own_box.data();
-    const ThreadScratch::SlopeKey key{tape_of_leaf.get(), bb[0], bb[1], bb[2], bb[3], z0};
+    const ThreadScratch::SlopeKey key{tape_of_leaf.get(), leaf.leaf, bb[0], bb[1], bb[2], bb[3], z0};
     if (!(s.slope_key == key)) {
       const Interval mx(view_.pixel_x(bb[0]), view_.pixel_x(bb[1] - 1)), my(view_.pixel_y(bb[3] - 1), view_.pixel_y(bb[2])),
           mz(z0, 1.0);
