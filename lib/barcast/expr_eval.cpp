@@ -592,7 +592,7 @@ Interval eval_interval_only(const Tape& t, const std::vector<uint32_t>& only, In
 namespace {
 
 /// eval_gradient's pass, for kMemo (sines and cosines through the memo) or not. Inputs, constants,
-/// sums, differences and noise write their slot at once; every other operation forms its value as
+/// sums, differences and noise form their gradient whole; every other operation forms its value as
 /// apply() does and the chain rule's factors ka, kb (r' = ka a' + kb b'), calling each libm
 /// function once for both.
 template <bool kMemo>
@@ -608,23 +608,16 @@ Gradient gradient_pass(const Tape& t, double x, double y, double z, Gradient* s)
     const Instr& ins = t.code[i];
     const Gradient& a = s[ins.a];
     const Gradient& b = s[ins.b];
-    double v, ka = 0, kb = 0;
-    struct Masked {  // zeroes s[i]'s derivatives along the axes its value does not depend on
-      Gradient& g;
-      unsigned mask;
-      ~Masked() {
-        if (!(mask & 1)) g.dx = 0;
-        if (!(mask & 2)) g.dy = 0;
-        if (!(mask & 4)) g.dz = 0;
-      }
-    } zeroed{s[i], masked ? t.inputs[i] : 7u};
+    double v = 0, ka = 0, kb = 0;
+    Gradient r;
+    bool chain = true;  // r from v and the chain rule's factors (else formed whole in the switch)
     switch (ins.op) {
-      case Opcode::X: s[i] = {x, 1, 0, 0}; continue;
-      case Opcode::Y: s[i] = {y, 0, 1, 0}; continue;
-      case Opcode::Z: s[i] = {z, 0, 0, 1}; continue;
-      case Opcode::Const: s[i] = {ins.value, 0, 0, 0}; continue;
-      case Opcode::Add: s[i] = {a.value + b.value, a.dx + b.dx, a.dy + b.dy, a.dz + b.dz}; continue;
-      case Opcode::Sub: s[i] = {a.value - b.value, a.dx - b.dx, a.dy - b.dy, a.dz - b.dz}; continue;
+      case Opcode::X: r = {x, 1, 0, 0}, chain = false; break;
+      case Opcode::Y: r = {y, 0, 1, 0}, chain = false; break;
+      case Opcode::Z: r = {z, 0, 0, 1}, chain = false; break;
+      case Opcode::Const: r = {ins.value, 0, 0, 0}, chain = false; break;
+      case Opcode::Add: r = {a.value + b.value, a.dx + b.dx, a.dy + b.dy, a.dz + b.dz}, chain = false; break;
+      case Opcode::Sub: r = {a.value - b.value, a.dx - b.dx, a.dy - b.dy, a.dz - b.dz}, chain = false; break;
       case Opcode::Neg: v = -a.value, ka = -1; break;
       case Opcode::Mul: v = a.value * b.value, ka = b.value, kb = a.value; break;
       case Opcode::Div: v = a.value / b.value, ka = 1 / b.value, kb = -a.value / (b.value * b.value); break;
@@ -651,13 +644,19 @@ Gradient gradient_pass(const Tape& t, double x, double y, double z, Gradient* s)
       case Opcode::Noise: {
         const Gradient& c = s[ins.c];
         const NoiseGradient g = noise_gradient(a.value, b.value, c.value);
-        s[i] = {g.value, g.dx * a.dx + g.dy * b.dx + g.dz * c.dx, g.dx * a.dy + g.dy * b.dy + g.dz * c.dy,
-                g.dx * a.dz + g.dy * b.dz + g.dz * c.dz};
-        continue;
+        r = {g.value, g.dx * a.dx + g.dy * b.dx + g.dz * c.dx, g.dx * a.dy + g.dy * b.dy + g.dz * c.dy,
+             g.dx * a.dz + g.dy * b.dz + g.dz * c.dz};
+        chain = false;
+        break;
       }
       default: v = kNaN; break;
     }
-    s[i] = {v, term(ka, a.dx) + term(kb, b.dx), term(ka, a.dy) + term(kb, b.dy), term(ka, a.dz) + term(kb, b.dz)};
+    if (chain) r = {v, term(ka, a.dx) + term(kb, b.dx), term(ka, a.dy) + term(kb, b.dy), term(ka, a.dz) + term(kb, b.dz)};
+    const unsigned mask = masked ? t.inputs[i] : 7u;
+    if (!(mask & 1)) r.dx = 0;
+    if (!(mask & 2)) r.dy = 0;
+    if (!(mask & 4)) r.dz = 0;
+    s[i] = r;
   }
   return s[t.size() - 1];
 }
