@@ -243,6 +243,17 @@ double term_rounding2(const SlopeCell& c, double offset, double offset_error) {
   return 2 * c.e + 2 * offset_error + std::fabs(offset) * 0x1p-48;
 }
 
+/// A term's proof bits: the cone test (fa + fb + cone vs 0), or with `chord` it or the chord test
+/// (fa + chord_at and fb + chord_at vs 0), `Above` for a term proved > 0; through AVX2 with Avx2.
+template <int W, bool Avx2, bool Above>
+uint64_t term_bits(const double* fa, const double* fb, double cone, bool chord, double chord_at) {
+#if BARCAST_AVX2_LANE_BITS
+  if constexpr (Avx2)
+    return chord ? sum_or_both_sign_bits_avx2<Above>(fa, fb, cone, chord_at, W) : sum_sign_bits_avx2<Above>(fa, fb, cone, W);
+#endif
+  return chord ? sum_or_both_sign_bits<Above>(fa, fb, cone, chord_at, W) : sum_sign_bits<Above>(fa, fb, cone, W);
+}
+
 }  // namespace
 
 void StepProof::set_bounds(const std::vector<SlopeCell>& cells) {
@@ -269,22 +280,10 @@ uint64_t StepProof::prove_node(int i, const double* const* values, double h, uin
     const size_t k = size_t(node.term);
     const double o = offset_[k], m = cone_margin(slope_[k], rounding_[k], h);
     const double bend = node.positive ? bend_above_[k] : bend_below_[k];
-#if BARCAST_AVX2_LANE_BITS
-    if constexpr (Avx2) {
-      if (bend < kInf) {
-        const double mc = chord_margin(bend, rounding_[k], h);
-        return node.positive ? sum_or_both_sign_bits_avx2<true>(fa, fb, 2 * o - m, o - mc, W)
-                             : sum_or_both_sign_bits_avx2<false>(fa, fb, 2 * o + m, o + mc, W);
-      }
-      return node.positive ? sum_sign_bits_avx2<true>(fa, fb, 2 * o - m, W) : sum_sign_bits_avx2<false>(fa, fb, 2 * o + m, W);
-    }
-#endif
-    if (bend < kInf) {
-      const double mc = chord_margin(bend, rounding_[k], h);
-      return node.positive ? sum_or_both_sign_bits<true>(fa, fb, 2 * o - m, o - mc, W)
-                           : sum_or_both_sign_bits<false>(fa, fb, 2 * o + m, o + mc, W);
-    }
-    return node.positive ? sum_sign_bits<true>(fa, fb, 2 * o - m, W) : sum_sign_bits<false>(fa, fb, 2 * o + m, W);
+    const bool chord = bend < kInf;
+    const double mc = chord ? chord_margin(bend, rounding_[k], h) : 0;
+    return node.positive ? term_bits<W, Avx2, true>(fa, fb, 2 * o - m, chord, o - mc)
+                         : term_bits<W, Avx2, false>(fa, fb, 2 * o + m, chord, o + mc);
   }
   // The second operand only for the lanes the first leaves open: either proves an `any`, both an
   // `all`. (Every bit returned is a proof; lanes outside `need` may miss theirs.)
