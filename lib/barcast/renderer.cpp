@@ -614,7 +614,9 @@ class BarCaster {
     const std::array<int, 4> own_box{x0, x1, y0, y1};
     const int* bb = bound_box ? bound_box : own_box.data();
     const ThreadScratch::SlopeKey key{tape_of_leaf.get(), leaf.leaf, bb[0], bb[1], bb[2], bb[3], z0};
+    bool new_bounds = false;  // whether the proof's bounds are to be set again (new cells or a new proof)
     if (!(s.slope_key == key)) {
+      new_bounds = true;
       const Interval mx(view_.pixel_x(bb[0]), view_.pixel_x(bb[1] - 1)), my(view_.pixel_y(bb[3] - 1), view_.pixel_y(bb[2])),
           mz(z0, 1.0);
       Interval local[3];
@@ -639,8 +641,9 @@ class BarCaster {
       s.proof.build(et);
       for (uint32_t slot : s.proof.term_slots()) s.lanes.want(slot);
       s.lanes_tape = tape_of_leaf, s.lanes_axes = axes;
+      new_bounds = true;
     }
-    s.proof.set_bounds(s.slope_cells);
+    if (new_bounds) s.proof.set_bounds(s.slope_cells);
     const double* terms[expr::StepProof::kMaxTerms];
     for (size_t k = 0; k < s.proof.term_slots().size(); ++k) terms[k] = s.lanes.values(s.proof.term_slots()[k]);
     constexpr int kN = expr::LanePoints::kLanes;
